@@ -1,0 +1,5 @@
+import sys
+
+from vsmpc.cli import main
+
+sys.exit(main())

@@ -1,0 +1,135 @@
+"""The exact backend: the MPC as a convex QP per axis, solved by DAQP with a reused workspace.
+
+Formulation (NOTES "The optimisation problem"). Per axis the variables are the camera's
+predicted positions c_1 … c_N and one slack s_n ≥ 0 per horizon step for the selected target's
+box (21), which is softened by an exact L1 penalty W Σ s_n:
+
+    min  ½ (2(N_r+1)) Σ c_n² + Σ f_n c_n + W Σ s_n
+    s.t. τ u⁻ ≤ c_n − c_{n−1} ≤ τ u⁺  (c_0 = c_m(t_k))           (16)
+         c_n + s_n ≥ lower_n,  c_n − s_n ≤ upper_n,  s_n ≥ 0       (21), selected target
+
+With W above every box multiplier, the soft problem has the hard problem's solution whenever the
+hard one is feasible, and otherwise minimises the total violation first (W from
+:func:`vsmpc.problem.penalty_weight`). The boxes of the non-selected targets (δ⁺, 2.08 m wide in
+the paper) are dropped exactly when they cannot cut the camera's reachable set, which is every step
+of the paper's scenario; otherwise their intersection is added as a second softened box (slack
+t_n, same W): an exact penalty too, whose violation measure is the worst of those boxes per step.
+
+Why DAQP. We measured, on this problem at N = 22 (2 robots, zero-width selected box, 2-core
+machine): DAQP's ``daqp.solve`` 155 µs per axis with setup, DAQP's reusable ``daqp.Model``
+15 µs per axis warm-started from the previous active set, Clarabel 400 µs, all three at the same
+optimum (|Δx| ≤ 3e-12). Active-set is exact (no tolerance-limited iterate), and DAQP keeps the
+factorisation and active set between calls, which an MPC whose data move a little each step
+rewards. The slacks make H singular; DAQP's proximal mode (``eps_prox = -1``, automatic) solves
+such QPs exactly. Tests cross-check the solutions against Clarabel.
+"""
+
+from __future__ import annotations
+
+import time
+
+import daqp
+import numpy as np
+from numpy.typing import NDArray
+
+from vsmpc.problem import MPCProblem, StepData
+from vsmpc.solution import Solution, Status, finish
+
+FloatArray = NDArray[np.float64]
+INF = np.inf
+
+
+class _AxisModel:
+    """One DAQP workspace for one axis and one variant (with or without the others' box)."""
+
+    def __init__(self, problem: MPCProblem, with_others: bool) -> None:
+        n = problem.horizon
+        self.n = n
+        self.n_slack = 2 if with_others else 1
+        nv = n * (1 + self.n_slack)
+        eye, zero = np.eye(n), np.zeros((n, n))
+        diff = eye - np.eye(n, k=-1)
+        rows = [np.hstack([diff] + [zero] * self.n_slack)]
+        for j in range(self.n_slack):
+            blocks = [eye] + [eye if i == j else zero for i in range(self.n_slack)]
+            rows.append(np.hstack(blocks))
+            blocks = [eye] + [-eye if i == j else zero for i in range(self.n_slack)]
+            rows.append(np.hstack(blocks))
+        self.A = np.vstack(rows)
+        self.H = np.zeros((nv, nv))
+        self.H[:n, :n] = problem.hessian * eye
+        self.f = np.concatenate([np.zeros(n), np.full(n * self.n_slack, problem.weight)])
+        m = nv + self.A.shape[0]
+        self.bu = np.full(m, INF)
+        self.bl = np.full(m, -INF)
+        self.bl[n:nv] = 0.0  # slacks ≥ 0
+        self.model = daqp.Model()
+        self.model.settings = {"eps_prox": -1.0, "primal_tol": 1e-9, "iter_limit": 5000}
+        self.ready = False
+        self.nv = nv
+
+    def solve(
+        self,
+        linear: FloatArray,
+        c0: float,
+        rate_lo: float,
+        rate_hi: float,
+        boxes: list[tuple[FloatArray, FloatArray]],
+    ) -> tuple[FloatArray, int, int]:
+        n, nv = self.n, self.nv
+        self.f[:n] = linear
+        self.bl[nv : nv + n] = rate_lo
+        self.bu[nv : nv + n] = rate_hi
+        self.bl[nv] += c0
+        self.bu[nv] += c0
+        row = nv + n
+        for lo, hi in boxes:
+            self.bl[row : row + n] = lo  # c + s ≥ lo
+            self.bu[row + n : row + 2 * n] = hi  # c − s ≤ hi
+            row += 2 * n
+        if not self.ready:
+            flag, _ = self.model.setup(self.H, self.f, self.A, self.bu, self.bl, np.zeros(self.bu.size, dtype=np.int32))
+            self.ready = flag >= 0
+        else:
+            self.model.update(f=self.f, bupper=self.bu, blower=self.bl)
+        x, _, exitflag, info = self.model.solve()
+        if exitflag < 0:
+            self.ready = False  # start the next call from scratch
+        return np.asarray(x[:n]), int(exitflag), int(info["iterations"])
+
+
+class QPBackend:
+    """Exact convex-QP backend (DAQP). ``solve`` ignores ``warm``: DAQP warm-starts itself."""
+
+    name = "qp"
+
+    def __init__(self, problem: MPCProblem) -> None:
+        self.problem = problem
+        self._models = {(axis, others): _AxisModel(problem, others) for axis in (0, 1) for others in (False, True)}
+
+    def solve(self, data: StepData, warm: FloatArray | None = None) -> Solution:
+        p = self.problem
+        start = time.perf_counter()
+        sel_lo, sel_hi = data.lower[data.selected], data.upper[data.selected]
+        oth = data.others_bounds() if data.others_active.any() else None
+        c = np.empty((p.horizon, 2))
+        status, iterations = int(Status.OK), 0
+        for axis in (0, 1):
+            others = bool(data.others_active[axis])
+            boxes = [(sel_lo[:, axis], sel_hi[:, axis])]
+            if others and oth is not None:
+                boxes.append((oth[0][:, axis], oth[1][:, axis]))
+            x, flag, its = self._models[(axis, others)].solve(
+                data.linear[:, axis],
+                float(data.camera_model[axis]),
+                p.tau * float(p.u_min[axis]),
+                p.tau * float(p.u_max[axis]),
+                boxes,
+            )
+            iterations += its
+            if flag < 0:
+                status |= Status.FAILED | (Status.EVAL_CAP if flag == -4 else Status.OK)
+            c[:, axis] = x
+        elapsed = time.perf_counter() - start
+        u = np.diff(np.vstack([data.camera_model, c]), axis=0) / p.tau
+        return finish(p, data, u, solve_time=elapsed, status=status, iterations=iterations, backend=self.name)

@@ -1,0 +1,63 @@
+"""Command line ``vsmpc`` (``main(argv=None) -> int``), one module per group of subcommands.
+
+Each module in :data:`COMMAND_MODULES` has ``register(subparsers)``, which adds its subcommands
+and sets ``func`` (``args -> int``) on each. Exit codes: 0 done, 2 bad input (one line on stderr
+naming the field and the value, nothing written), 130 interrupted.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+from vsmpc.cli.common import Parser
+from vsmpc.errors import InputError
+
+COMMAND_MODULES = ("vsmpc.cli.run",)
+
+DESCRIPTION = """\
+Active perception by model predictive control (Cazy, Wieber, Robuffo Giordano, Chaumette).
+
+A camera on a UAV with a small field of view keeps ground robots on their planned paths by
+looking at them now and then, and at a known landmark to correct its own drift. An MPC with
+uncertainty-driven tolerance constraints decides where it flies. Every command defaults to the
+paper's scenario (Sect. IV-A); pass a TOML file (see scenarios/paper.toml) to change it.
+
+examples:
+  vsmpc run                          # the paper's scenario, N = 22, exact QP, seed 0
+  vsmpc run --horizon 1 --seed 3     # the paper's Fig. 4 setting
+  vsmpc run --solver cobyla          # the paper's solver (NLopt COBYLA, 40 ms cap)
+  vsmpc horizon                      # Nmin_j, p_max_j, d_max, N from (27), check (28)
+"""
+
+
+def _version() -> str:
+    from vsmpc import __version__
+
+    return __version__
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = Parser(prog="vsmpc", description=DESCRIPTION, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--version", action="version", version=f"%(prog)s {_version()}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=Parser)
+    for name in COMMAND_MODULES:
+        importlib.import_module(name).register(sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if args.command is None:
+        parser.print_help()
+        return 2
+    try:
+        return int(args.func(args))
+    except InputError as exc:
+        print(f"vsmpc: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("vsmpc: interrupted", file=sys.stderr)
+        return 130

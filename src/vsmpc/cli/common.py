@@ -1,0 +1,40 @@
+"""Pieces shared by the subcommands: argument types, the scenario option, the parser class."""
+
+from __future__ import annotations
+
+import argparse
+from typing import Any
+
+from vsmpc.errors import InputError
+from vsmpc.scenario import Scenario, load, paper_scenario
+
+
+class Parser(argparse.ArgumentParser):
+    """argparse with one-line errors and exit code 2 (argparse's own convention)."""
+
+    def error(self, message: str) -> Any:
+        self.exit(2, f"{self.prog}: error: {message}\n")
+
+
+def horizon_arg(text: str) -> int | str:
+    """``--horizon``: an integer ≥ 1 or ``auto``."""
+    if text == "auto":
+        return "auto"
+    try:
+        return int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 1 or 'auto', got {text!r}") from None
+
+
+def add_scenario_argument(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("scenario", nargs="?", help="scenario TOML file or packaged name (default: the paper's)")
+
+
+def load_scenario(path: str | None, horizon: int | str | None = None) -> Scenario:
+    """The scenario of ``path`` (the paper's when None), with ``--horizon`` applied."""
+    s = paper_scenario() if path is None else load(path)
+    if horizon is not None:
+        if isinstance(horizon, int) and horizon < 1:
+            raise InputError("--horizon", horizon, "must be >= 1 or 'auto'")
+        s = s.with_(horizon=horizon)
+    return s

@@ -1,0 +1,116 @@
+"""Subcommands ``vsmpc run`` (simulate, summarise, write a run folder) and ``vsmpc horizon``."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+from typing import Any
+
+from vsmpc.cli.common import add_scenario_argument, horizon_arg, load_scenario
+from vsmpc.errors import InputError
+from vsmpc.horizon import report
+
+
+def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+    run = sub.add_parser(
+        "run",
+        help="simulate the closed loop, print a summary, write a run folder",
+        description="Simulate the closed loop of the paper and write OUT/run.npz and OUT/summary.json.",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
+    add_scenario_argument(run)
+    run.add_argument("--horizon", type=horizon_arg, default=None,
+                     help="prediction horizon N, or 'auto' for eq. (27) (default: the scenario's)")
+    run.add_argument("--solver", default="qp", choices=["qp", "cobyla"],
+                     help="qp: exact convex QP (DAQP); cobyla: the paper's NLopt COBYLA")
+    run.add_argument("--seed", type=int, default=0, help="seed of numpy.random.default_rng for all noise")
+    run.add_argument("--steps", type=int, default=None, help="number of steps K (default: the scenario's)")
+    run.add_argument("--noise", type=Path, default=None,
+                     help="npz of standard normals camera (K,2), robots (K,Nr,2), measurements (K,Nr+1,2)")
+    run.add_argument("--out", type=Path, default=None, help="run folder (default: runs/<name>-N<N>-<solver>-s<seed>)")
+    run.add_argument("--force", action="store_true", help="replace an existing --out folder")
+    run.add_argument("--quiet", action="store_true", help="print nothing but errors")
+    run.set_defaults(func=cmd_run)
+
+    hor = sub.add_parser(
+        "horizon",
+        help="print Nmin_j, p_max_j, d_max, N from (27) and the check (28)",
+        description="Thresholds (23)-(26), d_max (31)-(33), N from (27) and both readings of (28).",
+    )
+    add_scenario_argument(hor)
+    hor.add_argument("--horizon", type=horizon_arg, default=None, help="check this N instead of the scenario's")
+    hor.set_defaults(func=cmd_horizon)
+
+
+def cmd_horizon(args: argparse.Namespace) -> int:
+    s = load_scenario(args.scenario, args.horizon)
+    rep = report(s)
+    names = ["camera/landmark"] + [f"robot {i + 1}" for i in range(s.n_robots)]
+    print(f"scenario {s.name}: tau = {s.tau} s, delta- = {s.tolerance.delta_minus} m")
+    print(f"{'target':<18}{'Nmin_j (25)-(26)':>18}{'p_max_j (23)':>16}")
+    for name, nm, pm in zip(names, rep.n_min, rep.p_max, strict=True):
+        print(f"{name:<18}{nm:>18.3f}{pm:>16.6g}")
+    print(f"d_max (31) = d_m (33) + d_r (32) = {rep.d_m:.4f} + {rep.d_r:.4f} = {rep.d_max:.4f} m")
+    print(f"N from (27): d_max / (tau u_cmin) = {rep.d_max:.4f} / ({s.tau} * {rep.u_cmin}) = "
+          f"{rep.n_ratio:.3f} -> N = {rep.n_auto}")
+    n_min = min(rep.n_min)
+    print(f"horizon checked: N = {rep.horizon}")
+    print(f"(28) as printed,  N >= min Nmin_j = {n_min:.3f}: {'holds' if rep.printed_check else 'fails'}")
+    print(f"(28) corrected,   N <= min Nmin_j = {n_min:.3f}: {'holds' if rep.corrected_check else 'FAILS'}"
+          "  (the reading we check, see README errata)")
+    return 0
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    from vsmpc import results
+    from vsmpc.horizon import resolve
+    from vsmpc.simulation import load_noise, simulate
+
+    s = load_scenario(args.scenario, args.horizon)
+    n = resolve(s)
+    steps = s.steps if args.steps is None else args.steps
+    if steps < 1:
+        raise InputError("--steps", steps, "must be >= 1")
+    out = args.out or Path("runs") / f"{s.name}-N{n}-{args.solver}-s{args.seed}"
+    results.check_out_dir(out, args.force)
+    noise = load_noise(args.noise, steps, s.n_robots) if args.noise else None
+    rep = report(s)
+    if not rep.corrected_check and not args.quiet:
+        print(f"warning: N = {n} > min Nmin_j = {min(rep.n_min):.2f}: the horizon rule (28, corrected) fails; "
+              "drift may exceed |delta-| before the camera arrives", file=sys.stderr)
+
+    from tqdm import tqdm
+
+    with tqdm(total=steps, desc=f"{s.name} N={n} {args.solver}", unit="step", disable=None if not args.quiet else True,
+              leave=False, file=sys.stderr) as bar:
+        log = simulate(s, horizon=n, solver=args.solver, seed=args.seed, steps=steps, noise=noise,
+                       progress=lambda _k: bar.update(1))
+    if args.noise:
+        log.meta["noise_file"] = str(args.noise)
+    folder = results.write_run(log, out, force=args.force)
+    if not args.quiet:
+        print_summary(log, results.metrics(log), folder)
+    return 0
+
+
+def print_summary(log: Any, m: dict[str, Any], folder: Path) -> None:
+    s = log.scenario
+    print(f"{s.name}: N = {log.horizon}, solver = {log.solver}, seed = {log.seed}, "
+          f"{log.arrays['t'].size} steps in {log.wall_time:.3f} s")
+    print(f"success: {'yes' if m['success'] else 'no'}   strict (p_j <= p_max_j throughout): "
+          f"{'yes' if m['strict'] else 'no'}")
+    print(f"{'target':<18}{'err nominal [m]':>16}{'err desired [m]':>16}{'steps seen':>12}{'visits':>8}"
+          f"{'max p/p_max':>13}")
+    names = ["camera/landmark"] + [f"robot {i + 1}" for i in range(s.n_robots)]
+    for j, name in enumerate(names):
+        en = f"{m['tracking_error_nominal'][j - 1]:.4f}" if j else "-"
+        ed = f"{m['tracking_error_desired'][j - 1]:.4f}" if j else "-"
+        print(f"{name:<18}{en:>16}{ed:>16}{m['steps_seen'][j]:>12}{m['visits'][j]:>8}"
+              f"{m['max_uncertainty_ratio'][j]:>13.3f}")
+    faults = ", ".join(f"{k} {v}" for k, v in m["status_counts"].items() if v) or "none"
+    print(f"solve time: median {m['solve_time_median'] * 1e6:.0f} us, p99 {m['solve_time_p99'] * 1e6:.0f} us, "
+          f"max {m['solve_time_max'] * 1e6:.0f} us; status flags: {faults}")
+    print(f"wrote {folder}/run.npz, {folder}/summary.json")
+
+

@@ -1,0 +1,23 @@
+"""Errors raised on bad user input.
+
+Every rejection of something a user typed (a scenario file, a CLI option, a noise file, a run
+folder) is an :class:`InputError`: one line naming the field, with its path, and the offending
+value. The CLI turns it into that line on stderr and exit code 2, without a traceback.
+"""
+
+from __future__ import annotations
+
+
+class InputError(ValueError):
+    """Bad user input: ``field`` is the path of the field (``robots[1].sigma``), ``value`` what was given."""
+
+    def __init__(self, field: str, value: object, problem: str) -> None:
+        self.field = field
+        self.value = value
+        self.problem = problem
+        super().__init__(f"{field}: {problem} (got {_short(value)})")
+
+
+def _short(value: object, limit: int = 80) -> str:
+    text = repr(value)
+    return text if len(text) <= limit else text[: limit - 3] + "..."

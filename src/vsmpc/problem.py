@@ -1,0 +1,211 @@
+"""The MPC problem (13)–(16), (21), built once per scenario and horizon; each step updates vectors.
+
+Decision variables are the camera velocities u_c(t_k … t_{k+N−1}) (6); the camera model moves as
+c_n = c_m(t_k) + τ Σ_{l<n} u_l (4), (7). With s* = 0 the cost (14) is, per axis,
+J = Σ_{n=1..N} [(c_n − m)² + Σ_i (r_im(t_{k+n}) − c_n)²]
+  = Σ_n [(N_r+1) c_n² − 2 c_n (m + Σ_i r_im,n) + m² + Σ_i r_im,n²],
+so its Hessian in c is the constant 2(N_r+1) I and only the linear term moves with the robots'
+predicted models. The boxes (21) on s_0m = c_m − m and s_im = r_im − c_m (15) are bounds on c_n:
+target 0: m + s_min − δ_0 ≤ c_n ≤ m + s_max + δ_0; robot i: r_im,n − s_max − δ_i ≤ c_n ≤ r_im,n − s_min + δ_i.
+Cost, boxes and (16) are all per axis: the problem splits exactly into an x and a y problem.
+
+:meth:`MPCProblem.update` returns the vectors of one step as :class:`StepData`; every backend
+takes the same problem and data and returns a :class:`~vsmpc.solution.Solution`, whose residuals
+:meth:`MPCProblem.evaluate` recomputes on the paper's formulation.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from vsmpc import dynamics
+from vsmpc.scenario import Scenario
+from vsmpc.uncertainty import tolerances
+
+FloatArray = NDArray[np.float64]
+
+VIOLATION_TOL = 1e-7
+"""Box violation [m] below which a plan counts as satisfying (21)."""
+
+
+@dataclass(frozen=True)
+class StepData:
+    """The vectors of one MPC step.
+
+    Attributes:
+        k: step index.
+        selected: the target j selected by (20).
+        camera_model: c_m(t_k) [m], (2,).
+        robots_pred: predicted robot models r_im(t_{k+1..k+N}) [m], (N, N_r, 2).
+        lower, upper: bounds of the boxes (21) on c_n for every target [m], (N_r+1, N, 2).
+        linear: linear term of the per-axis cost, −2 (m + Σ_i r_im,n), (N, 2).
+        constant: the constant of J (both axes).
+        others_active: per axis, whether some non-selected (δ⁺) box can be active on the
+            camera's reachable set; when not, the backends drop those boxes exactly.
+    """
+
+    k: int
+    selected: int
+    camera_model: FloatArray
+    robots_pred: FloatArray
+    lower: FloatArray
+    upper: FloatArray
+    linear: FloatArray
+    constant: float
+    others_active: NDArray[np.bool_]
+
+    def others_bounds(self) -> tuple[FloatArray, FloatArray]:
+        """Intersection of the non-selected targets' boxes, (N, 2) each (±inf if none)."""
+        mask = np.ones(self.lower.shape[0], dtype=bool)
+        mask[self.selected] = False
+        if not mask.any():
+            shape = self.lower.shape[1:]
+            return np.full(shape, -np.inf), np.full(shape, np.inf)
+        return self.lower[mask].max(axis=0), self.upper[mask].min(axis=0)
+
+
+@dataclass(frozen=True)
+class Evaluation:
+    """Residuals of a plan on the paper's formulation.
+
+    Attributes:
+        objective: J of (14) [m²].
+        violation: L1 violation of all boxes (21), summed over targets, steps and axes [m].
+        selected_violation: the part of ``violation`` due to the selected target's box [m].
+        bound_violation: largest violation of the velocity bounds (16) [m/s].
+    """
+
+    objective: float
+    violation: float
+    selected_violation: float
+    bound_violation: float
+
+
+def penalty_weight(s: Scenario, horizon: int) -> float:
+    """W of the exact L1 penalty (NOTES), when the scenario says ``"auto"``.
+
+    A box multiplier of the hard problem holds back at most the whole cost gradient along the
+    horizon chain, Σ_n |∂J/∂c_n| ≤ 2 (N_r+1) N D, with D a bound on the distance between the
+    camera and the mean of the targets. We take D as the extent of the scenario (camera, landmark,
+    desired paths over the run) plus the widest box, and W = max(1e3, 2 · 2 (N_r+1) N D): twice
+    that bound, and never below the NOTES' 1e3. A test checks the soft and hard QPs agree.
+    """
+    if s.solver.penalty_weight != "auto":
+        return float(s.solver.penalty_weight)
+    table = dynamics.desired_table(tuple(r.trajectory for r in s.robots), s.tau, s.steps + horizon)
+    pts = np.concatenate([table.reshape(-1, 2), [s.camera.position, s.landmark]])
+    extent = float(np.max(pts.max(axis=0) - pts.min(axis=0)))
+    widest = max(abs(s.tolerance.delta_plus), abs(s.tolerance.delta_minus)) + float(
+        np.max(np.subtract(s.sensor.fov_max, s.sensor.fov_min))
+    )
+    return max(1e3, 4.0 * (s.n_robots + 1) * horizon * (extent + widest))
+
+
+class MPCProblem:
+    """The MPC of one scenario at one horizon N: constant matrices, per-step vectors."""
+
+    def __init__(self, scenario: Scenario, horizon: int) -> None:
+        s = scenario
+        self.scenario = s
+        self.horizon = n = int(horizon)
+        self.tau = s.tau
+        self.n_robots = s.n_robots
+        self.n_targets = s.n_robots + 1
+        self.landmark = np.array(s.landmark, dtype=float)
+        self.u_min = np.array(s.camera.velocity_min, dtype=float)
+        self.u_max = np.array(s.camera.velocity_max, dtype=float)
+        self.fov_min = np.array(s.sensor.fov_min, dtype=float)
+        self.fov_max = np.array(s.sensor.fov_max, dtype=float)
+        self.delta_minus = s.tolerance.delta_minus
+        self.delta_plus = s.tolerance.delta_plus
+        self.hessian = 2.0 * self.n_targets
+        """Per-axis Hessian of J in c, a multiple of the identity: 2 (N_r+1)."""
+        self.weight = penalty_weight(s, n)
+        self.steps_ahead = np.arange(1, n + 1, dtype=float)
+        # Robot model prediction, one operator per distinct gain (robots grouped by gain).
+        gains = np.array([r.gain for r in s.robots])
+        self.gains = gains
+        self._groups = []
+        for g in np.unique(gains):
+            idx = np.flatnonzero(gains == g)
+            powers, op = dynamics.robot_prediction_operator(n, s.tau, float(g))
+            self._groups.append((idx, powers, op))
+
+    # ------------------------------------------------------------------ prediction
+    def predict_robots(self, robots_model: FloatArray, desired_window: FloatArray) -> FloatArray:
+        """r_im(t_{k+1..k+N}) under (8), (N, N_r, 2), from r_im(t_k) (N_r, 2) and r*(t_{k..k+N−1})."""
+        n = self.horizon
+        out = np.empty((n, self.n_robots, 2))
+        for idx, powers, op in self._groups:
+            window = desired_window[:, idx, :].reshape(n, -1)
+            forced = (op @ window).reshape(n, idx.size, 2)
+            out[:, idx, :] = powers[:, None, None] * robots_model[idx][None] + forced
+        return out
+
+    def camera_positions(self, camera_model: FloatArray, u: FloatArray) -> FloatArray:
+        """c_m(t_{k+1..k+N}) = A c_m(t_k) + B u, eqs (4), (7); ``u`` (N, 2) → (N, 2)."""
+        return camera_model + self.tau * np.cumsum(u, axis=0)
+
+    # ------------------------------------------------------------------ step vectors
+    def update(
+        self,
+        k: int,
+        camera_model: FloatArray,
+        robots_model: FloatArray,
+        selected: int,
+        desired_window: FloatArray,
+    ) -> StepData:
+        """The vectors of step k for the selected target (20), with tolerances (22)."""
+        pred = self.predict_robots(robots_model, desired_window)
+        delta = tolerances(selected, self.n_targets, self.delta_minus, self.delta_plus)
+        n = self.horizon
+        lower = np.empty((self.n_targets, n, 2))
+        upper = np.empty((self.n_targets, n, 2))
+        lower[0] = self.landmark + self.fov_min - delta[0]
+        upper[0] = self.landmark + self.fov_max + delta[0]
+        robots_t = pred.transpose(1, 0, 2)  # (N_r, N, 2)
+        d = delta[1:, None, None]
+        lower[1:] = robots_t - self.fov_max - d
+        upper[1:] = robots_t - self.fov_min + d
+        total = self.landmark + pred.sum(axis=1)  # (N, 2)
+        constant = float(n * np.dot(self.landmark, self.landmark) + np.sum(pred * pred))
+        # Non-selected boxes can be active only if they cut the camera's reachable set.
+        mask = np.ones(self.n_targets, dtype=bool)
+        mask[selected] = False
+        reach_lo = camera_model + self.tau * self.steps_ahead[:, None] * self.u_min
+        reach_hi = camera_model + self.tau * self.steps_ahead[:, None] * self.u_max
+        if mask.any():
+            lo_o, hi_o = lower[mask].max(axis=0), upper[mask].min(axis=0)
+            active = np.any((lo_o > reach_lo) | (hi_o < reach_hi), axis=0)
+        else:
+            active = np.zeros(2, dtype=bool)
+        return StepData(
+            k=k,
+            selected=selected,
+            camera_model=np.asarray(camera_model, dtype=float),
+            robots_pred=pred,
+            lower=lower,
+            upper=upper,
+            linear=-2.0 * total,
+            constant=constant,
+            others_active=active,
+        )
+
+    # ------------------------------------------------------------------ residuals
+    def evaluate(self, data: StepData, u: FloatArray) -> Evaluation:
+        """J (14), L1 box violation (21) and velocity-bound violation (16) of the plan ``u`` (N, 2)."""
+        c = self.camera_positions(data.camera_model, u)
+        objective = float(
+            np.sum((c - self.landmark) ** 2) + np.sum((data.robots_pred - c[:, None, :]) ** 2)
+        )
+        excess = np.maximum(data.lower - c[None], 0.0) + np.maximum(c[None] - data.upper, 0.0)
+        bound = float(max(np.max(self.u_min - u, initial=0.0), np.max(u - self.u_max, initial=0.0)))
+        return Evaluation(
+            objective=objective,
+            violation=float(excess.sum()),
+            selected_violation=float(excess[data.selected].sum()),
+            bound_violation=bound,
+        )

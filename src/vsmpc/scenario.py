@@ -1,0 +1,427 @@
+"""Scenario settings: typed, validated, immutable; loaded from TOML; the paper's as default.
+
+All positions are world-frame [m], velocities [m/s], times [s]. The paper's scenario
+(Sect. IV-A) is :func:`paper_scenario`; ``scenarios/paper.toml`` holds the same values and a
+test checks that the two are equal.
+
+A scenario file has the tables ``[simulation]``, ``[camera]``, ``[landmark]``, ``[sensor]``,
+``[tolerance]``, optional ``[solver]``, and one ``[[robots]]`` entry per robot with a
+``[robots.trajectory]`` table; see ``scenarios/paper.toml`` for every key with its unit.
+Unknown keys, missing keys, wrong types, NaN/inf and out-of-range values are rejected with an
+:class:`~vsmpc.errors.InputError` naming the field path (``robots[1].sigma``) and the value.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any, Literal
+
+from vsmpc.errors import InputError
+from vsmpc.trajectories import Circle, Trajectory, phase_through
+
+Vec2 = tuple[float, float]
+
+
+@dataclass(frozen=True)
+class Camera:
+    """The UAV-borne camera, eq. (1).
+
+    Attributes:
+        position: initial position c(t0) = c_m(t0) [m].
+        velocity_min: lower velocity bound u_c⁻ per axis [m/s], eq. (16).
+        velocity_max: upper velocity bound u_c⁺ per axis [m/s], eq. (16).
+        sigma: σ_c, std. dev. of the velocity noise n_c per axis [m/s], eq. (2).
+    """
+
+    position: Vec2
+    velocity_min: Vec2
+    velocity_max: Vec2
+    sigma: float
+
+
+@dataclass(frozen=True)
+class Robot:
+    """A ground robot, eqs (1), (8).
+
+    Attributes:
+        position: initial position r_i(t0) = r_im(t0) [m].
+        sigma: σ_i, std. dev. of the velocity noise n_i per axis [m/s].
+        gain: k of the tracking law u_i = k (r_i* − r_im), eq. (8) [1/s].
+        trajectory: the desired trajectory r_i*(t).
+    """
+
+    position: Vec2
+    sigma: float
+    gain: float
+    trajectory: Trajectory
+
+
+@dataclass(frozen=True)
+class Sensor:
+    """The camera's field of view and measurement noise, eqs (11)–(12).
+
+    Attributes:
+        fov_min: s_min, lower corner of the visibility range in the camera frame [m].
+        fov_max: s_max, upper corner [m].
+        sigma: σ_s, std. dev. of the measurement noise n_s per axis [m].
+    """
+
+    fov_min: Vec2
+    fov_max: Vec2
+    sigma: float
+
+
+@dataclass(frozen=True)
+class Tolerance:
+    """Tolerances of eq. (22): δ⁻ for the selected target, δ⁺ for the others [m]."""
+
+    delta_plus: float
+    delta_minus: float
+
+
+@dataclass(frozen=True)
+class SolverSettings:
+    """Settings of the MPC backends.
+
+    Attributes:
+        penalty_weight: W of the exact L1 penalty on the softened boxes (NOTES), or ``"auto"``
+            for the bound derived in :func:`vsmpc.problem.penalty_weight`.
+        cobyla_max_time: NLopt ``maxtime`` per COBYLA call [s]; the paper's 40 ms.
+        cobyla_max_eval: NLopt ``maxeval`` per call (NLopt's COBYLA can overrun ``maxtime``).
+        cobyla_xtol_rel: NLopt ``xtol_rel``.
+        cobyla_xtol_abs: NLopt ``xtol_abs`` on every velocity [m/s].
+    """
+
+    penalty_weight: float | Literal["auto"] = "auto"
+    cobyla_max_time: float = 0.04
+    cobyla_max_eval: int = 2000
+    cobyla_xtol_rel: float = 1e-6
+    cobyla_xtol_abs: float = 1e-6
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A whole scenario: camera, landmark m [m], sensor, tolerances, robots, timing.
+
+    Attributes:
+        tau: sampling period τ [s].
+        steps: number of steps K of a run (t_k = k τ, k = 0 … K−1).
+        horizon: prediction horizon N (≥ 1), or ``"auto"`` for N from eq. (27).
+    """
+
+    name: str
+    tau: float
+    steps: int
+    horizon: int | Literal["auto"]
+    camera: Camera
+    landmark: Vec2
+    sensor: Sensor
+    tolerance: Tolerance
+    robots: tuple[Robot, ...]
+    solver: SolverSettings = field(default_factory=SolverSettings)
+
+    @property
+    def n_robots(self) -> int:
+        return len(self.robots)
+
+    def with_(self, **changes: Any) -> Scenario:
+        """A copy with some top-level fields changed, validated again."""
+        return validate(replace(self, **changes))
+
+    def to_dict(self) -> dict[str, Any]:
+        """The scenario as the tables of a TOML file (``from_dict(s.to_dict()) == s``)."""
+        return {
+            "name": self.name,
+            "simulation": {"tau": self.tau, "steps": self.steps, "horizon": self.horizon},
+            "camera": {
+                "position": list(self.camera.position),
+                "velocity_min": list(self.camera.velocity_min),
+                "velocity_max": list(self.camera.velocity_max),
+                "sigma": self.camera.sigma,
+            },
+            "landmark": {"position": list(self.landmark)},
+            "sensor": {
+                "fov_min": list(self.sensor.fov_min),
+                "fov_max": list(self.sensor.fov_max),
+                "sigma": self.sensor.sigma,
+            },
+            "tolerance": {
+                "delta_plus": self.tolerance.delta_plus,
+                "delta_minus": self.tolerance.delta_minus,
+            },
+            "solver": {
+                "penalty_weight": self.solver.penalty_weight,
+                "cobyla_max_time": self.solver.cobyla_max_time,
+                "cobyla_max_eval": self.solver.cobyla_max_eval,
+                "cobyla_xtol_rel": self.solver.cobyla_xtol_rel,
+                "cobyla_xtol_abs": self.solver.cobyla_xtol_abs,
+            },
+            "robots": [
+                {
+                    "position": list(r.position),
+                    "sigma": r.sigma,
+                    "gain": r.gain,
+                    "trajectory": r.trajectory.to_dict(),
+                }
+                for r in self.robots
+            ],
+        }
+
+
+# ----------------------------------------------------------------------------------------
+# Reading and validation
+
+
+class _Table:
+    """A TOML table read with its path, so that every error names the field."""
+
+    def __init__(self, data: Any, path: str) -> None:
+        if not isinstance(data, dict):
+            raise InputError(path or "<root>", data, "expected a table")
+        self.data = data
+        self.path = path
+        self.used: set[str] = set()
+
+    def _key(self, key: str) -> str:
+        return f"{self.path}.{key}" if self.path else key
+
+    def has(self, key: str) -> bool:
+        return key in self.data
+
+    def raw(self, key: str, default: Any = ...) -> Any:
+        self.used.add(key)
+        if key not in self.data:
+            if default is ...:
+                raise InputError(self._key(key), None, "missing required field")
+            return default
+        return self.data[key]
+
+    def number(self, key: str, default: Any = ..., *, positive: bool = False) -> float:
+        value = self.raw(key, default)
+        return _number(self._key(key), value, positive=positive)
+
+    def integer(self, key: str, default: Any = ..., *, minimum: int | None = None) -> int:
+        name, value = self._key(key), self.raw(key, default)
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise InputError(name, value, "expected an integer")
+        if minimum is not None and value < minimum:
+            raise InputError(name, value, f"must be >= {minimum}")
+        return value
+
+    def vec2(self, key: str, default: Any = ...) -> Vec2:
+        name, value = self._key(key), self.raw(key, default)
+        if not isinstance(value, (list, tuple)) or len(value) != 2:
+            raise InputError(name, value, "expected a pair [x, y]")
+        return (_number(f"{name}[0]", value[0]), _number(f"{name}[1]", value[1]))
+
+    def table(self, key: str) -> _Table:
+        return _Table(self.raw(key), self._key(key))
+
+    def finish(self) -> None:
+        unknown = sorted(set(self.data) - self.used)
+        if unknown:
+            raise InputError(self._key(unknown[0]), self.data[unknown[0]], "unknown key")
+
+
+def _number(name: str, value: Any, *, positive: bool = False) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise InputError(name, value, "expected a number")
+    value = float(value)
+    if not math.isfinite(value):
+        raise InputError(name, value, "must be finite")
+    if positive and value <= 0:
+        raise InputError(name, value, "must be > 0")
+    return value
+
+
+def _trajectory(t: _Table, start: Vec2) -> Trajectory:
+    kind = t.raw("kind")
+    if kind != "circle":
+        raise InputError(t._key("kind"), kind, "unknown trajectory kind (known: 'circle')")
+    centre = t.vec2("centre")
+    direction = t.raw("direction", "ccw")
+    if direction not in ("ccw", "cw"):
+        raise InputError(t._key("direction"), direction, "expected 'ccw' or 'cw'")
+    phase = t.number("phase") if t.has("phase") else phase_through(centre, start)
+    circle = Circle(
+        centre=centre,
+        radius=t.number("radius", positive=True),
+        angular_speed=t.number("angular_speed", positive=True),
+        direction=direction,
+        phase=phase,
+    )
+    t.finish()
+    return circle
+
+
+def from_dict(data: dict[str, Any], name: str = "scenario") -> Scenario:
+    """Build and validate a :class:`Scenario` from the tables of a TOML document."""
+    root = _Table(data, "")
+    sim = root.table("simulation")
+    horizon_raw = sim.raw("horizon", "auto")
+    horizon: int | Literal["auto"]
+    if horizon_raw == "auto":
+        horizon = "auto"
+    else:
+        horizon = sim.integer("horizon", minimum=1)
+    tau = sim.number("tau", positive=True)
+    steps = sim.integer("steps", minimum=1)
+    sim.finish()
+
+    cam = root.table("camera")
+    camera = Camera(
+        position=cam.vec2("position"),
+        velocity_min=cam.vec2("velocity_min"),
+        velocity_max=cam.vec2("velocity_max"),
+        sigma=cam.number("sigma", positive=True),
+    )
+    cam.finish()
+
+    lm = root.table("landmark")
+    landmark = lm.vec2("position")
+    lm.finish()
+
+    sen = root.table("sensor")
+    sensor = Sensor(
+        fov_min=sen.vec2("fov_min"),
+        fov_max=sen.vec2("fov_max"),
+        sigma=sen.number("sigma", positive=True),
+    )
+    sen.finish()
+
+    tol = root.table("tolerance")
+    tolerance = Tolerance(delta_plus=tol.number("delta_plus"), delta_minus=tol.number("delta_minus"))
+    tol.finish()
+
+    solver = SolverSettings()
+    if root.has("solver"):
+        sol = root.table("solver")
+        w = sol.raw("penalty_weight", "auto")
+        weight: float | Literal["auto"] = (
+            "auto" if w == "auto" else _number("solver.penalty_weight", w, positive=True)
+        )
+        solver = SolverSettings(
+            penalty_weight=weight,
+            cobyla_max_time=sol.number("cobyla_max_time", solver.cobyla_max_time, positive=True),
+            cobyla_max_eval=sol.integer("cobyla_max_eval", solver.cobyla_max_eval, minimum=1),
+            cobyla_xtol_rel=sol.number("cobyla_xtol_rel", solver.cobyla_xtol_rel, positive=True),
+            cobyla_xtol_abs=sol.number("cobyla_xtol_abs", solver.cobyla_xtol_abs, positive=True),
+        )
+        sol.finish()
+
+    entries = root.raw("robots")
+    if not isinstance(entries, list):
+        raise InputError("robots", entries, "expected an array of tables [[robots]]")
+    robots = []
+    for i, entry in enumerate(entries):
+        rt = _Table(entry, f"robots[{i}]")
+        position = rt.vec2("position")
+        robots.append(
+            Robot(
+                position=position,
+                sigma=rt.number("sigma", positive=True),
+                gain=rt.number("gain", positive=True),
+                trajectory=_trajectory(rt.table("trajectory"), position),
+            )
+        )
+        rt.finish()
+    scenario_name = root.raw("name", name)
+    if not isinstance(scenario_name, str):
+        raise InputError("name", scenario_name, "expected a string")
+    root.finish()
+    return validate(
+        Scenario(
+            name=scenario_name,
+            tau=tau,
+            steps=steps,
+            horizon=horizon,
+            camera=camera,
+            landmark=landmark,
+            sensor=sensor,
+            tolerance=tolerance,
+            robots=tuple(robots),
+            solver=solver,
+        )
+    )
+
+
+MAX_HORIZON = 10_000
+
+
+def validate(s: Scenario) -> Scenario:
+    """Check the relations between fields; return ``s`` unchanged or raise InputError."""
+    if len(s.robots) == 0:
+        raise InputError("robots", [], "at least one robot is needed")
+    for axis, a in enumerate("xy"):
+        lo, hi = s.camera.velocity_min[axis], s.camera.velocity_max[axis]
+        if lo >= hi:
+            raise InputError(f"camera.velocity_min[{axis}]", lo, f"must be < velocity_max[{axis}] = {hi}")
+        lo, hi = s.sensor.fov_min[axis], s.sensor.fov_max[axis]
+        if lo >= hi:
+            raise InputError(f"sensor.fov_min[{axis}]", lo, f"must be < fov_max[{axis}] = {hi} ({a} axis)")
+        # the box (21) of the selected target, s_min − δ⁻ ≤ s ≤ s_max + δ⁻, must not be empty
+        half = (hi - lo) / 2
+        if s.tolerance.delta_minus < -half - 1e-12:
+            raise InputError(
+                "tolerance.delta_minus",
+                s.tolerance.delta_minus,
+                f"must be >= -{half:g}: a larger negative tolerance empties the box (21) on the {a} axis",
+            )
+    if s.tolerance.delta_plus <= s.tolerance.delta_minus:
+        raise InputError(
+            "tolerance.delta_plus", s.tolerance.delta_plus, f"must be > delta_minus = {s.tolerance.delta_minus}"
+        )
+    if s.tolerance.delta_minus == 0 and s.tolerance.delta_plus == 0:
+        raise InputError("tolerance.delta_minus", 0.0, "delta_minus and delta_plus cannot both be 0")
+    if isinstance(s.horizon, int) and not (1 <= s.horizon <= MAX_HORIZON):
+        raise InputError("simulation.horizon", s.horizon, f"must be between 1 and {MAX_HORIZON}")
+    return s
+
+
+def load(path: str | Path) -> Scenario:
+    """Load a scenario from a TOML file (or the name of a packaged one, e.g. ``paper``)."""
+    p = Path(path)
+    if not p.exists() and not p.suffix:
+        packaged = Path(__file__).parent / "scenarios" / f"{p.name}.toml"
+        if packaged.exists():
+            p = packaged
+    try:
+        text = p.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InputError("scenario", str(path), f"cannot read file: {exc.__class__.__name__}") from None
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise InputError(str(path), "", f"malformed TOML: {exc}") from None
+    return from_dict(data, name=p.stem)
+
+
+def paper_scenario() -> Scenario:
+    """The paper's scenario, Sect. IV-A (embedded default; equals ``scenarios/paper.toml``)."""
+    return Scenario(
+        name="paper",
+        tau=0.04,
+        steps=375,
+        horizon=22,
+        camera=Camera(position=(0.7, 0.6), velocity_min=(-2.0, -2.0), velocity_max=(2.0, 2.0), sigma=0.07),
+        landmark=(0.5, 0.5),
+        sensor=Sensor(fov_min=(-0.08, -0.08), fov_max=(0.08, 0.08), sigma=0.005),
+        tolerance=Tolerance(delta_plus=2.0, delta_minus=-0.08),
+        robots=(
+            Robot(
+                position=(0.5, 0.7),
+                sigma=0.09,
+                gain=1.0,
+                trajectory=Circle(centre=(0.5, 0.9), radius=0.2, angular_speed=1.0, phase=-math.pi / 2),
+            ),
+            Robot(
+                position=(1.0, 0.7),
+                sigma=0.08,
+                gain=1.0,
+                trajectory=Circle(centre=(1.0, 0.5), radius=0.2, angular_speed=1.0, phase=math.pi / 2),
+            ),
+        ),
+    )
