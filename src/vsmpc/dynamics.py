@@ -33,7 +33,7 @@ def robot_control(gain: FloatArray, desired: FloatArray, model: FloatArray) -> F
 def prediction_matrices(n: int, tau: float) -> tuple[FloatArray, FloatArray]:
     """The matrices A (2N×2) and B (2N×2N) of eq. (7), coordinates interleaved (x, y)."""
     a = np.tile(np.eye(2), (n, 1))
-    b = tau * np.kron(np.tril(np.ones((n, n))), np.eye(2))
+    b = np.asarray(tau * np.kron(np.tril(np.ones((n, n))), np.eye(2)), dtype=np.float64)
     return a, b
 
 
@@ -47,13 +47,13 @@ def robot_prediction_operator(n: int, tau: float, gain: float) -> tuple[FloatArr
     a, b = 1.0 - tau * gain, tau * gain
     idx = np.arange(n)
     expo = idx[:, None] - idx[None, :]
-    g = np.where(expo >= 0, b * a ** np.maximum(expo, 0), 0.0)
-    return a ** (idx + 1.0), g
+    g = np.where(expo >= 0, b * a ** np.maximum(expo, 0), 0.0).astype(np.float64)
+    return np.asarray(a ** (idx + 1.0), dtype=np.float64), g
 
 
 def desired_table(trajectories: tuple[Trajectory, ...], tau: float, n_samples: int) -> FloatArray:
     """r_i*(t_k) for k = 0 … n_samples−1, shape (n_samples, N_r, 2): sampled once per run."""
-    t = tau * np.arange(n_samples)
+    t = tau * np.arange(n_samples, dtype=np.float64)
     return np.stack([traj.position(t) for traj in trajectories], axis=1)
 
 

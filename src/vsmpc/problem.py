@@ -27,7 +27,7 @@ from vsmpc.uncertainty import tolerances
 
 FloatArray = NDArray[np.float64]
 
-VIOLATION_TOL = 1e-7
+VIOLATION_TOL = 1e-9
 """Box violation [m] below which a plan counts as satisfying (21)."""
 
 

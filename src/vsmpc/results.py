@@ -133,7 +133,7 @@ def write_run(
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
     try:
-        np.savez_compressed(tmp / "run.npz", **log.arrays)
+        np.savez_compressed(tmp / "run.npz", allow_pickle=False, **log.arrays)
         doc = summary(log) | (extra or {})
         (tmp / "summary.json").write_text(json.dumps(doc, indent=2) + "\n", encoding="utf-8")
         if also is not None:

@@ -27,7 +27,10 @@ FloatArray = NDArray[np.float64]
 class Trajectory(Protocol):
     """A desired trajectory: world-frame position [m] and velocity [m/s] at times t [s]."""
 
-    kind: str
+    @property
+    def kind(self) -> str:
+        """The trajectory's kind, as in the scenario file (``"circle"``)."""
+        ...
 
     def position(self, t: FloatArray) -> FloatArray:
         """r*(t), shape (T, 2) for t of shape (T,)."""

@@ -1,0 +1,57 @@
+"""Shared test helpers: states recorded from a real closed loop, a reference QP solver."""
+
+from __future__ import annotations
+
+import clarabel
+import numpy as np
+import scipy.sparse as sp
+
+from vsmpc import dynamics
+from vsmpc.problem import MPCProblem, StepData
+from vsmpc.scenario import Scenario, paper_scenario
+from vsmpc.simulation import simulate
+
+
+def recorded_states(horizon: int, steps: int = 120, seed: int = 0, scenario: Scenario | None = None):
+    """(problem, [StepData ...]) for every step of a real qp closed loop."""
+    s = scenario or paper_scenario()
+    log = simulate(s, horizon=horizon, seed=seed, steps=steps)
+    problem = MPCProblem(s, horizon)
+    desired = dynamics.desired_table(tuple(r.trajectory for r in s.robots), s.tau, steps + horizon)
+    data = [
+        problem.update(k, log["camera_model"][k], log["robots_model"][k], int(log["selected"][k]),
+                       desired[k : k + horizon])
+        for k in range(steps)
+    ]
+    return problem, data
+
+
+def hard_qp(problem: MPCProblem, data: StepData) -> np.ndarray | None:
+    """The hard problem (all boxes (21) hard), per axis with Clarabel; None if infeasible."""
+    n = problem.horizon
+    c = np.empty((n, 2))
+    diff = np.eye(n) - np.eye(n, k=-1)
+    for axis in range(2):
+        rows = [diff, -diff]
+        rate_hi = np.full(n, problem.tau * problem.u_max[axis])
+        rate_lo = np.full(n, problem.tau * problem.u_min[axis])
+        rate_hi[0] += data.camera_model[axis]
+        rate_lo[0] += data.camera_model[axis]
+        b = [rate_hi, -rate_lo]
+        lo = data.lower[:, :, axis].max(axis=0)
+        hi = data.upper[:, :, axis].min(axis=0)
+        rows += [np.eye(n), -np.eye(n)]
+        b += [hi, -lo]
+        a_mat = sp.csc_matrix(np.vstack(rows))
+        settings = clarabel.DefaultSettings()
+        settings.verbose = False
+        settings.tol_gap_abs = settings.tol_gap_rel = settings.tol_feas = 1e-10
+        solver = clarabel.DefaultSolver(
+            sp.csc_matrix(problem.hessian * np.eye(n)), data.linear[:, axis], a_mat, np.concatenate(b),
+            [clarabel.NonnegativeConeT(a_mat.shape[0])], settings,
+        )
+        result = solver.solve()
+        if str(result.status) != "Solved":
+            return None
+        c[:, axis] = result.x
+    return np.diff(np.vstack([data.camera_model, c]), axis=0) / problem.tau

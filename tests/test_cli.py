@@ -1,0 +1,124 @@
+"""The CLI end to end, in-process, on real files in a temporary folder."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from vsmpc.cli import main
+
+ROOT = Path(__file__).resolve().parents[1]
+PAPER = (ROOT / "scenarios" / "paper.toml").read_text()
+
+
+def test_run_writes_folder_and_prints_summary(tmp_path, capsys):
+    out = tmp_path / "run"
+    assert main(["run", "--steps", "40", "--out", str(out), "--no-figures"]) == 0
+    text = capsys.readouterr().out
+    assert "success" in text and "strict" in text and "solve time" in text
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["horizon"] == 22 and summary["solver"] == "qp" and summary["seed"] == 0
+    assert set(summary["metrics"]) >= {"success", "strict", "tracking_error_nominal", "visits", "solve_time_p99"}
+    assert summary["versions"]["daqp"] != "not installed"
+    with np.load(out / "run.npz") as f:
+        assert f["camera"].shape == (40, 2)
+    assert not list(tmp_path.glob(".run.*"))  # no temporary folder left behind
+
+
+def test_run_refuses_existing_out_and_force_replaces(tmp_path, capsys):
+    out = tmp_path / "run"
+    assert main(["run", "--steps", "10", "--out", str(out), "--no-figures"]) == 0
+    before = (out / "summary.json").read_bytes()
+    capsys.readouterr()
+    assert main(["run", "--steps", "12", "--out", str(out), "--no-figures"]) == 2
+    err = capsys.readouterr().err
+    assert "--out" in err and "--force" in err and len(err.strip().splitlines()) == 1
+    assert (out / "summary.json").read_bytes() == before
+    assert main(["run", "--steps", "12", "--out", str(out), "--force", "--no-figures"]) == 0
+    assert json.loads((out / "summary.json").read_text())["steps"] == 12
+
+
+def test_horizon_command(capsys):
+    assert main(["horizon"]) == 0
+    text = capsys.readouterr().out
+    assert "34.188" in text and "39.331" in text and "1.7403" in text and "N = 22" in text
+    assert "as printed" in text and "corrected" in text
+
+
+def test_run_with_scenario_file_and_auto_horizon(tmp_path, capsys):
+    path = tmp_path / "s.toml"
+    path.write_text(PAPER.replace("horizon = 22 ", 'horizon = "auto" '))
+    out = tmp_path / "r"
+    assert main(["run", str(path), "--steps", "10", "--out", str(out), "--no-figures"]) == 0
+    assert json.loads((out / "summary.json").read_text())["horizon"] == 22
+
+
+def test_noise_file_option(tmp_path):
+    from vsmpc.simulation import draw_noise
+
+    n = draw_noise(3, 20, 2)
+    np.savez(tmp_path / "n.npz", camera=n.camera, robots=n.robots, measurements=n.measurements)
+    assert main(["run", "--steps", "20", "--seed", "3", "--out", str(tmp_path / "a"), "--no-figures"]) == 0
+    assert main(["run", "--steps", "20", "--noise", str(tmp_path / "n.npz"), "--out", str(tmp_path / "b"),
+                 "--no-figures"]) == 0
+    with np.load(tmp_path / "a" / "run.npz") as a, np.load(tmp_path / "b" / "run.npz") as b:
+        assert np.array_equal(a["camera"], b["camera"])
+
+
+BAD_SCENARIOS = {
+    "malformed": ("[camera\n", "malformed TOML"),
+    "unknown_key": (PAPER.replace("sigma = 0.07 ", "sigma = 0.07\nspeed = 1 "), "camera.speed: unknown key"),
+    "missing": (PAPER.replace("sigma = 0.005 ", ""), "sensor.sigma: missing"),
+    "nan": (PAPER.replace("sigma = 0.09 ", "sigma = nan "), "robots[0].sigma: must be finite"),
+    "negative_sigma": (PAPER.replace("sigma = 0.08 ", "sigma = -0.08 "), "robots[1].sigma: must be > 0"),
+    "fov": (PAPER.replace("fov_min = [-0.08, -0.08]", "fov_min = [0.08, -0.08]"), "sensor.fov_min[0]"),
+    "velocity": (PAPER.replace("velocity_min = [-2.0, -2.0]", "velocity_min = [-2.0, 3.0]"),
+                 "camera.velocity_min[1]"),
+    "horizon": (PAPER.replace("horizon = 22 ", "horizon = 0 "), "simulation.horizon"),
+    "no_robots": ("robots = []\n" + PAPER.split("[[robots]]")[0], "robots: at least one robot"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(BAD_SCENARIOS))
+def test_bad_scenarios_exit_2_with_one_line(tmp_path, capsys, case):
+    text, fragment = BAD_SCENARIOS[case]
+    path = tmp_path / "bad.toml"
+    path.write_text(text)
+    out = tmp_path / "out"
+    assert main(["run", str(path), "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert fragment in err
+    assert len(err.strip().splitlines()) == 1 and "Traceback" not in err
+    assert not out.exists()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["bad.toml"]
+
+
+@pytest.mark.parametrize(
+    ("argv", "fragment"),
+    [
+        (["run", "--horizon", "0"], "--horizon"),
+        (["run", "--horizon", "abc"], "--horizon"),
+        (["run", "--solver", "gurobi"], "--solver"),
+        (["run", "--steps", "0"], "--steps"),
+        (["run", "missing.toml"], "cannot read"),
+        (["horizon", "--horizon", "-3"], "--horizon"),
+    ],
+)
+def test_bad_options_exit_2(tmp_path, capsys, argv, fragment, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert fragment in err and "Traceback" not in err
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_help_is_useful(capsys):
+    assert main(["--help"]) == 0
+    text = capsys.readouterr().out
+    assert "run" in text and "horizon" in text and "example" in text
+    assert main(["run", "--help"]) == 0
+    text = capsys.readouterr().out
+    assert "--horizon" in text and "--solver" in text and "--seed" in text

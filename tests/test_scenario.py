@@ -1,0 +1,109 @@
+"""Scenario loading, validation and the embedded paper default."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+from vsmpc.errors import InputError
+from vsmpc.scenario import from_dict, load, paper_scenario
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_packaged_paper_toml_equals_embedded_default():
+    assert load(ROOT / "scenarios" / "paper.toml") == paper_scenario()
+    assert load("paper") == paper_scenario()
+
+
+def test_to_dict_round_trip():
+    s = paper_scenario()
+    assert from_dict(s.to_dict()) == s
+
+
+def test_paper_values():
+    s = paper_scenario()
+    assert s.tau == 0.04 and s.steps == 375 and s.horizon == 22
+    assert s.camera.position == (0.7, 0.6) and s.landmark == (0.5, 0.5)
+    assert [r.sigma for r in s.robots] == [0.09, 0.08]
+    # desired circles pass through the initial positions (r*(t0) = r(t0)) with the paper's velocities
+    import numpy as np
+
+    for robot, sign in zip(s.robots, (1.0, -1.0), strict=True):
+        t = np.array([0.0, 0.7, 2.0])
+        assert np.allclose(robot.trajectory.position(np.array([0.0]))[0], robot.position)
+        v = robot.trajectory.velocity(t)
+        assert np.allclose(v, sign * 0.2 * np.stack([np.cos(t), np.sin(t)], axis=1))
+
+
+def test_phase_derived_from_initial_position_when_absent():
+    d = paper_scenario().to_dict()
+    for r in d["robots"]:
+        del r["trajectory"]["phase"]
+    s = from_dict(d)
+    assert s == paper_scenario()
+
+
+def _bad(mutate):
+    d = paper_scenario().to_dict()
+    mutate(d)
+    with pytest.raises(InputError) as info:
+        from_dict(d)
+    return str(info.value)
+
+
+@pytest.mark.parametrize(
+    ("mutate", "fragment"),
+    [
+        (lambda d: d["camera"].update(sigma=-0.1), "camera.sigma"),
+        (lambda d: d["camera"].update(sigma=0), "camera.sigma"),
+        (lambda d: d["robots"][1].update(sigma=math.nan), "robots[1].sigma"),
+        (lambda d: d["sensor"].update(sigma=math.inf), "sensor.sigma"),
+        (lambda d: d["sensor"].update(fov_min=[0.1, -0.08]), "sensor.fov_min[0]"),
+        (lambda d: d["camera"].update(velocity_min=[2.0, -2.0]), "camera.velocity_min[0]"),
+        (lambda d: d["simulation"].update(horizon=0), "simulation.horizon"),
+        (lambda d: d["simulation"].update(tau=0), "simulation.tau"),
+        (lambda d: d.update(robots=[]), "robots"),
+        (lambda d: d["camera"].update(speed=3), "camera.speed"),
+        (lambda d: d["camera"].pop("sigma"), "camera.sigma"),
+        (lambda d: d["robots"][0]["trajectory"].update(kind="spiral"), "robots[0].trajectory.kind"),
+        (lambda d: d["robots"][0].update(position=[1.0]), "robots[0].position"),
+        (lambda d: d["robots"][0].update(gain="fast"), "robots[0].gain"),
+        (lambda d: d["tolerance"].update(delta_minus=-0.2), "tolerance.delta_minus"),
+        (lambda d: d["simulation"].update(steps=1.5), "simulation.steps"),
+    ],
+)
+def test_bad_fields_name_the_field_and_value(mutate, fragment):
+    message = _bad(mutate)
+    assert message.startswith(fragment + ":")
+    assert "got" in message
+
+
+def test_malformed_toml_is_an_input_error(tmp_path):
+    path = tmp_path / "bad.toml"
+    path.write_text("[camera\nposition = [0, 0]\n")
+    with pytest.raises(InputError, match="malformed TOML"):
+        load(path)
+    with pytest.raises(InputError, match="cannot read"):
+        load(tmp_path / "missing.toml")
+
+
+@given(sigma=st.floats(allow_nan=True, allow_infinity=True))
+def test_any_robot_sigma_is_accepted_or_rejected_cleanly(sigma):
+    d = paper_scenario().to_dict()
+    d["robots"][0]["sigma"] = sigma
+    if math.isfinite(sigma) and sigma > 0:
+        assert from_dict(d).robots[0].sigma == sigma
+    else:
+        with pytest.raises(InputError, match=r"robots\[0\]\.sigma"):
+            from_dict(d)
+
+
+def test_scenarios_are_immutable():
+    s = paper_scenario()
+    with pytest.raises(AttributeError):
+        s.tau = 1.0  # type: ignore[misc]
