@@ -29,8 +29,13 @@ def test_pmax_reference_values():
 
 def test_dmax_and_horizon():
     rep = report(paper_scenario())
-    assert rep.d_r == pytest.approx(0.4 + math.hypot(0.5, 0.4), rel=1e-12)
-    assert rep.d_m == pytest.approx(0.7, rel=1e-12)
+    # numeric legs against (32), (33); sampling error <= 2 R (1 - cos(pi/1440)) ~ 1e-6 m
+    assert rep.d_r == pytest.approx(0.4 + math.hypot(0.5, 0.4), abs=2e-6)
+    assert rep.d_m == pytest.approx(0.7, abs=2e-6)
+    assert (rep.leg_m.a, rep.leg_m.b) == (0, 2)  # the landmark's farthest robot is robot 2
+    assert rep.leg_r is not None and (rep.leg_r.a, rep.leg_r.b) == (1, 2)
+    assert rep.d_max_closed_form == pytest.approx(0.7 + 0.4 + math.hypot(0.5, 0.4), rel=1e-12)
+    assert rep.d_max == pytest.approx(rep.d_max_closed_form, abs=4e-6)
     assert rep.d_max == pytest.approx(1.7403, abs=5e-5)
     assert rep.n_ratio == pytest.approx(21.754, abs=1e-3)
     assert rep.n_auto == 22

@@ -164,3 +164,14 @@ def test_cobyla_short_run_completes_within_cap():
     assert st.max() < 3 * cap
     assert np.all(np.abs(log["u_camera"]) <= 2.0)
     assert not np.any(log["solver_status"] & Status.FAILED)
+
+
+def test_cobyla_without_time_cap_is_deterministic():
+    s = paper_scenario()
+    s = s.with_(solver=s.solver.__class__(cobyla_max_time=0.0, cobyla_max_eval=60))
+    a = simulate(s, horizon=5, solver="cobyla", seed=2, steps=25)
+    b = simulate(s, horizon=5, solver="cobyla", seed=2, steps=25)
+    for key in a.arrays:
+        if key != "solve_time":
+            assert np.array_equal(a[key], b[key]), key
+    assert not np.any(a["solver_status"] & Status.TIME_CAP)

@@ -1,4 +1,9 @@
-"""The camera controller: the MPC problem, a backend, warm starts, and a fallback on faults.
+"""Camera controllers: the paper's MPC (problem, backend, warm start, fallback) and a factory.
+
+Every controller has ``plan(k, camera_model, robots_model, selected, desired_window, seen, ratio)``
+and ``reset()``: the simulation calls ``plan`` once per step with the models after correction, the
+target selected by (20), r*(t_k … t_{k+N−1}), which targets were just seen and p_j/p_max_j. The
+baselines of :mod:`vsmpc.schedulers` have the same interface, so runs and sweeps compare them.
 
 A controller answers, at each step, with a :class:`~vsmpc.solution.Solution` whose first
 velocity is applied. A backend that raises, returns NaN or reports failure never stops the run:
@@ -9,6 +14,7 @@ velocity nearest zero within the bounds (16); the step's status gets FAILED | FA
 from __future__ import annotations
 
 import time
+from typing import Protocol
 
 import numpy as np
 from numpy.typing import NDArray
@@ -19,6 +25,43 @@ from vsmpc.scenario import Scenario
 from vsmpc.solution import Backend, Solution, Status, finish
 
 FloatArray = NDArray[np.float64]
+
+
+CONTROLLERS = ("mpc", "round-robin", "greedy")
+
+
+class Controller(Protocol):
+    """What the closed loop needs from a camera controller."""
+
+    name: str
+
+    def reset(self) -> None: ...
+
+    def plan(
+        self,
+        k: int,
+        camera_model: FloatArray,
+        robots_model: FloatArray,
+        selected: int,
+        desired_window: FloatArray,
+        seen: NDArray[np.bool_] | None = None,
+        ratio: FloatArray | None = None,
+    ) -> Solution: ...
+
+
+def make_controller(name: str, scenario: Scenario, horizon: int, solver: str = "qp") -> Controller:
+    """``mpc`` (with ``solver``), ``round-robin`` or ``greedy``."""
+    if name == "mpc":
+        return MPCController(scenario, horizon, solver)
+    from vsmpc.schedulers import Greedy, RoundRobin
+
+    if name == "round-robin":
+        return RoundRobin(scenario)
+    if name == "greedy":
+        return Greedy(scenario)
+    from vsmpc.errors import InputError
+
+    raise InputError("--controller", name, f"unknown controller (known: {', '.join(CONTROLLERS)})")
 
 
 def shift(plan: FloatArray) -> FloatArray:
@@ -45,7 +88,10 @@ class MPCController:
         robots_model: FloatArray,
         selected: int,
         desired_window: FloatArray,
+        seen: NDArray[np.bool_] | None = None,
+        ratio: FloatArray | None = None,
     ) -> Solution:
+        """Solve the MPC for the target ``selected`` by (20); ``seen`` and ``ratio`` are unused."""
         p = self.problem
         data = p.update(k, camera_model, robots_model, selected, desired_window)
         warm = None if self.previous is None else shift(self.previous)

@@ -1,9 +1,25 @@
-"""The prediction horizon N, eqs (27)–(28), with d_max from (31)–(33).
+"""The prediction horizon N, eqs (27)–(28), with d_max from the trajectories themselves.
 
 (27): N ≥ d_max / (τ u_cmin), u_cmin = min(|u_c⁻|, |u_c⁺|) over both axes; we take the smallest
-such integer. d_max is (31)–(33) generalised to any number of circles: d_r is the largest
-R_i + R_j + |C_i − C_j| over pairs of robots (0 for one robot), d_m the largest R_i + |C_i − m|,
-d_max = d_m + d_r. For the paper's two circles this is exactly (31)–(33): 1.7403 m, N = 22.
+such integer.
+
+d_max, eq. (31), is the longest path the camera may have to fly to correct the models. The paper
+derives it by hand for its two circles, (31)–(33): d_max = d_m + d_r, with d_m the largest distance
+from the landmark to a robot's path and d_r the largest distance between the two robots' paths.
+We compute the same two legs numerically for any trajectories and any number of robots:
+
+- each robot's *reachable set* is its desired path sampled over one period (over the whole run,
+  t ∈ [0, (K+N) τ], when it does not repeat);
+- d_m = max_i max_{p on path i} |p − m| (the landmark's leg, to the farthest robot),
+  d_r = max_{i<j} max_{p on i, q on j} |p − q| (the longest robot-to-robot leg; 0 for one robot);
+- each leg departs from where the camera may be while it dwells on a target: within the box (21)
+  of the selected target, a square of half-width w = max(|s_min − δ⁻|, |s_max + δ⁻|) per axis,
+  so each leg is widened by √2 w (w = 0 for the paper's δ⁻ = −s_max);
+- d_max = (d_m + √2 w) + (d_r + √2 w).
+
+For the paper's circles this equals (31)–(33), 1.7403 m, N = 22, up to the sampling error
+(≤ R (1 − cos(π/S)) per end with S samples per path; S = 1440 up to 3 robots: 5e-7 m for
+R = 0.2 m, S = 360 beyond: 8e-6 m).
 
 (28) is printed as N ≥ min_j Nmin_j, which the paper's own N = 22 < 34.19 contradicts; its
 argument needs the camera to arrive before the drift exceeds |δ⁻|, i.e. **N ≤ min_j Nmin_j**
@@ -14,12 +30,33 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import lru_cache
 from itertools import combinations
+
+import numpy as np
+from numpy.typing import NDArray
 
 from vsmpc.errors import InputError
 from vsmpc.scenario import Scenario
 from vsmpc.trajectories import Circle
 from vsmpc.uncertainty import thresholds
+
+FloatArray = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class Leg:
+    """A leg of d_max between targets ``a`` and ``b`` (0 the landmark, i robot i) [m]."""
+
+    a: int
+    b: int
+    distance: float
+
+    def describe(self) -> str:
+        def name(j: int) -> str:
+            return "landmark" if j == 0 else f"robot {j}"
+
+        return f"{name(self.a)} -> {name(self.b)}"
 
 
 @dataclass(frozen=True)
@@ -27,8 +64,10 @@ class HorizonReport:
     """Everything `vsmpc horizon` prints.
 
     Attributes:
-        d_max: longest camera path d_max [m], eq. (31).
-        d_r: eq. (32) [m]; d_m: eq. (33) [m].
+        d_max: longest camera path d_max [m], eq. (31), computed numerically.
+        d_m: the landmark's leg (33) [m]; d_r: the robots' leg (32) [m] (with the widening).
+        leg_m, leg_r: which targets give d_m and d_r.
+        d_max_closed_form: (31)–(33) by hand when every robot is on a circle, else None.
         u_cmin: slowest camera speed bound [m/s], eq. (27).
         n_ratio: d_max / (τ u_cmin), real-valued.
         n_auto: N from (27), the smallest integer ≥ n_ratio.
@@ -39,8 +78,11 @@ class HorizonReport:
     """
 
     d_max: float
-    d_r: float
     d_m: float
+    d_r: float
+    leg_m: Leg
+    leg_r: Leg | None
+    d_max_closed_form: float | None
     u_cmin: float
     n_ratio: float
     n_auto: int
@@ -51,19 +93,61 @@ class HorizonReport:
     corrected_check: bool
 
 
-def d_max_circles(s: Scenario) -> tuple[float, float, float]:
-    """(d_max, d_r, d_m) by (31)–(33) for robots on circles."""
-    circles = []
-    for i, r in enumerate(s.robots):
-        if not isinstance(r.trajectory, Circle):
-            raise InputError(f"robots[{i}].trajectory.kind", r.trajectory.kind, "(31)-(33) need circles")
-        circles.append(r.trajectory)
-    d_r = max(
-        (a.radius + b.radius + math.dist(a.centre, b.centre) for a, b in combinations(circles, 2)),
-        default=0.0,
+def d_max_circles(s: Scenario) -> float | None:
+    """(31)–(33) by hand, generalised to N_r circles; None if some robot is not on a circle."""
+    circles = [r.trajectory for r in s.robots]
+    if not all(isinstance(c, Circle) for c in circles):
+        return None
+    cs = [c for c in circles if isinstance(c, Circle)]
+    d_r = max((a.radius + b.radius + math.dist(a.centre, b.centre) for a, b in combinations(cs, 2)), default=0.0)
+    d_m = max(c.radius + math.dist(c.centre, s.landmark) for c in cs)
+    return d_m + d_r
+
+
+def reachable_sets(s: Scenario, horizon: int, samples: int | None = None) -> list[FloatArray]:
+    """Each robot's desired path sampled over a period (or the run), (S, 2) per robot."""
+    if samples is None:
+        samples = 1440 if s.n_robots <= 3 else 360
+    out = []
+    for r in s.robots:
+        period = r.trajectory.period
+        if period is not None and period == 0:
+            t = np.zeros(1)
+        elif period is not None:
+            t = np.linspace(0.0, period, samples, endpoint=False)
+        else:
+            t = np.linspace(0.0, (s.steps + horizon) * s.tau, samples)
+        pts = r.trajectory.position(t)
+        corners = getattr(r.trajectory, "points", None)  # a polyline's vertices, which sampling may miss
+        out.append(pts if corners is None else np.vstack([pts, np.asarray(corners, dtype=float)]))
+    return out
+
+
+def _farthest(a: FloatArray, b: FloatArray) -> float:
+    """max_{p ∈ a, q ∈ b} |p − q|."""
+    d2 = (a * a).sum(1)[:, None] + (b * b).sum(1)[None, :] - 2.0 * a @ b.T
+    return float(math.sqrt(max(float(d2.max()), 0.0)))
+
+
+def widening(s: Scenario) -> float:
+    """√2 w, w the half-width of the selected target's box (21) (0 when δ⁻ = −s_max)."""
+    dm = s.tolerance.delta_minus
+    w = max(max(abs(lo - dm), abs(hi + dm)) for lo, hi in zip(s.sensor.fov_min, s.sensor.fov_max, strict=True))
+    return math.sqrt(2.0) * w
+
+
+def d_max_numeric(s: Scenario, horizon: int) -> tuple[float, Leg, Leg | None]:
+    """d_max (31) for any trajectories, with the legs that give it (see module docstring)."""
+    sets = reachable_sets(s, horizon)
+    m = np.asarray(s.landmark, dtype=float)[None]
+    wide = widening(s)
+    leg_m = max((Leg(0, i + 1, _farthest(m, p) + wide) for i, p in enumerate(sets)), key=lambda g: g.distance)
+    leg_r = max(
+        (Leg(i + 1, j + 1, _farthest(sets[i], sets[j]) + wide) for i, j in combinations(range(len(sets)), 2)),
+        key=lambda g: g.distance,
+        default=None,
     )
-    d_m = max(c.radius + math.dist(c.centre, s.landmark) for c in circles)
-    return d_m + d_r, d_r, d_m
+    return leg_m.distance + (leg_r.distance if leg_r else 0.0), leg_m, leg_r
 
 
 def u_cmin(s: Scenario) -> float:
@@ -71,20 +155,27 @@ def u_cmin(s: Scenario) -> float:
     return min(abs(v) for v in (*s.camera.velocity_min, *s.camera.velocity_max))
 
 
+@lru_cache(maxsize=128)
 def report(s: Scenario) -> HorizonReport:
-    d_max, d_r, d_m = d_max_circles(s)
+    """The horizon analysis of a scenario (cached: scenarios are immutable)."""
     speed = u_cmin(s)
     if speed <= 0:
         raise InputError("camera.velocity_min", s.camera.velocity_min, "(27) needs a non-zero speed bound")
+    # the run length enters only for paths that do not repeat; use the scenario's horizon or a guess
+    guess = s.horizon if isinstance(s.horizon, int) else 0
+    d_max, leg_m, leg_r = d_max_numeric(s, guess)
     ratio = d_max / (s.tau * speed)
     n_auto = max(1, math.ceil(ratio - 1e-9))
     th = thresholds(s)
-    horizon = n_auto if s.horizon == "auto" else s.horizon
+    horizon = n_auto if s.horizon == "auto" else int(s.horizon)
     smallest = float(th.n_min.min())
     return HorizonReport(
         d_max=d_max,
-        d_r=d_r,
-        d_m=d_m,
+        d_m=leg_m.distance,
+        d_r=leg_r.distance if leg_r else 0.0,
+        leg_m=leg_m,
+        leg_r=leg_r,
+        d_max_closed_form=d_max_circles(s),
         u_cmin=speed,
         n_ratio=ratio,
         n_auto=n_auto,

@@ -58,6 +58,7 @@ def metrics(log: RunLog) -> dict[str, Any]:
     st = a["solve_time"]
     status = a["solver_status"]
     faults = {f.name: int(np.count_nonzero(status & f.value)) for f in Status if f.value and f.name}
+    travel = float(np.linalg.norm(np.diff(a["camera"], axis=0), axis=1).sum())
     return {
         "success": success,
         "strict": strict,
@@ -71,6 +72,7 @@ def metrics(log: RunLog) -> dict[str, Any]:
         "solve_time_max": float(st.max()),
         "status_counts": faults,
         "max_violation": float(np.nanmax(a["violation"])) if np.any(np.isfinite(a["violation"])) else None,
+        "camera_distance": travel,
         "wall_time": log.wall_time,
     }
 
@@ -92,6 +94,7 @@ def summary(log: RunLog) -> dict[str, Any]:
         "seed": log.seed,
         "horizon": log.horizon,
         "solver": log.solver,
+        "controller": log.controller,
         "steps": int(log.arrays["t"].size),
         "horizon_check": {
             "n_min": list(rep.n_min),
@@ -132,6 +135,9 @@ def write_run(
     check_out_dir(out, force)
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
+    umask = os.umask(0)
+    os.umask(umask)
+    tmp.chmod(0o777 & ~umask)  # mkdtemp makes it 0700; a run folder gets the usual permissions
     try:
         np.savez_compressed(tmp / "run.npz", allow_pickle=False, **log.arrays)
         doc = summary(log) | (extra or {})

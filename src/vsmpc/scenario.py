@@ -14,13 +14,12 @@ Unknown keys, missing keys, wrong types, NaN/inf and out-of-range values are rej
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Literal
 
 from vsmpc.errors import InputError
-from vsmpc.trajectories import Circle, Trajectory, phase_through
+from vsmpc.trajectories import Circle, Trajectory
 
 Vec2 = tuple[float, float]
 
@@ -47,7 +46,8 @@ class Robot:
     """A ground robot, eqs (1), (8).
 
     Attributes:
-        position: initial position r_i(t0) = r_im(t0) [m].
+        position: initial position r_i(t0) = r_im(t0) [m]; the file may leave it out, and it is
+            then the trajectory's r_i*(t0).
         sigma: σ_i, std. dev. of the velocity noise n_i per axis [m/s].
         gain: k of the tracking law u_i = k (r_i* − r_im), eq. (8) [1/s].
         trajectory: the desired trajectory r_i*(t).
@@ -89,7 +89,10 @@ class SolverSettings:
     Attributes:
         penalty_weight: W of the exact L1 penalty on the softened boxes (NOTES), or ``"auto"``
             for the bound derived in :func:`vsmpc.problem.penalty_weight`.
-        cobyla_max_time: NLopt ``maxtime`` per COBYLA call [s]; the paper's 40 ms.
+        cobyla_max_time: NLopt ``maxtime`` per COBYLA call [s]; the paper's 40 ms. A wall-clock
+            cap makes COBYLA runs depend on the machine's speed and load, so they are not
+            repeatable bit for bit; 0 disables it, leaving ``cobyla_max_eval`` as the only cap
+            (deterministic: the same seed gives the same run).
         cobyla_max_eval: NLopt ``maxeval`` per call (NLopt's COBYLA can overrun ``maxtime``).
         cobyla_xtol_rel: NLopt ``xtol_rel``.
         cobyla_xtol_abs: NLopt ``xtol_abs`` on every velocity [m/s].
@@ -171,190 +174,19 @@ class Scenario:
         }
 
 
-# ----------------------------------------------------------------------------------------
-# Reading and validation
-
-
-class _Table:
-    """A TOML table read with its path, so that every error names the field."""
-
-    def __init__(self, data: Any, path: str) -> None:
-        if not isinstance(data, dict):
-            raise InputError(path or "<root>", data, "expected a table")
-        self.data = data
-        self.path = path
-        self.used: set[str] = set()
-
-    def _key(self, key: str) -> str:
-        return f"{self.path}.{key}" if self.path else key
-
-    def has(self, key: str) -> bool:
-        return key in self.data
-
-    def raw(self, key: str, default: Any = ...) -> Any:
-        self.used.add(key)
-        if key not in self.data:
-            if default is ...:
-                raise InputError(self._key(key), None, "missing required field")
-            return default
-        return self.data[key]
-
-    def number(self, key: str, default: Any = ..., *, positive: bool = False) -> float:
-        value = self.raw(key, default)
-        return _number(self._key(key), value, positive=positive)
-
-    def integer(self, key: str, default: Any = ..., *, minimum: int | None = None) -> int:
-        name, value = self._key(key), self.raw(key, default)
-        if isinstance(value, bool) or not isinstance(value, int):
-            raise InputError(name, value, "expected an integer")
-        if minimum is not None and value < minimum:
-            raise InputError(name, value, f"must be >= {minimum}")
-        return value
-
-    def vec2(self, key: str, default: Any = ...) -> Vec2:
-        name, value = self._key(key), self.raw(key, default)
-        if not isinstance(value, (list, tuple)) or len(value) != 2:
-            raise InputError(name, value, "expected a pair [x, y]")
-        return (_number(f"{name}[0]", value[0]), _number(f"{name}[1]", value[1]))
-
-    def table(self, key: str) -> _Table:
-        return _Table(self.raw(key), self._key(key))
-
-    def finish(self) -> None:
-        unknown = sorted(set(self.data) - self.used)
-        if unknown:
-            raise InputError(self._key(unknown[0]), self.data[unknown[0]], "unknown key")
-
-
-def _number(name: str, value: Any, *, positive: bool = False) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise InputError(name, value, "expected a number")
-    value = float(value)
-    if not math.isfinite(value):
-        raise InputError(name, value, "must be finite")
-    if positive and value <= 0:
-        raise InputError(name, value, "must be > 0")
-    return value
-
-
-def _trajectory(t: _Table, start: Vec2) -> Trajectory:
-    kind = t.raw("kind")
-    if kind != "circle":
-        raise InputError(t._key("kind"), kind, "unknown trajectory kind (known: 'circle')")
-    centre = t.vec2("centre")
-    direction = t.raw("direction", "ccw")
-    if direction not in ("ccw", "cw"):
-        raise InputError(t._key("direction"), direction, "expected 'ccw' or 'cw'")
-    phase = t.number("phase") if t.has("phase") else phase_through(centre, start)
-    circle = Circle(
-        centre=centre,
-        radius=t.number("radius", positive=True),
-        angular_speed=t.number("angular_speed", positive=True),
-        direction=direction,
-        phase=phase,
-    )
-    t.finish()
-    return circle
-
-
-def from_dict(data: dict[str, Any], name: str = "scenario") -> Scenario:
-    """Build and validate a :class:`Scenario` from the tables of a TOML document."""
-    root = _Table(data, "")
-    sim = root.table("simulation")
-    horizon_raw = sim.raw("horizon", "auto")
-    horizon: int | Literal["auto"]
-    if horizon_raw == "auto":
-        horizon = "auto"
-    else:
-        horizon = sim.integer("horizon", minimum=1)
-    tau = sim.number("tau", positive=True)
-    steps = sim.integer("steps", minimum=1)
-    sim.finish()
-
-    cam = root.table("camera")
-    camera = Camera(
-        position=cam.vec2("position"),
-        velocity_min=cam.vec2("velocity_min"),
-        velocity_max=cam.vec2("velocity_max"),
-        sigma=cam.number("sigma", positive=True),
-    )
-    cam.finish()
-
-    lm = root.table("landmark")
-    landmark = lm.vec2("position")
-    lm.finish()
-
-    sen = root.table("sensor")
-    sensor = Sensor(
-        fov_min=sen.vec2("fov_min"),
-        fov_max=sen.vec2("fov_max"),
-        sigma=sen.number("sigma", positive=True),
-    )
-    sen.finish()
-
-    tol = root.table("tolerance")
-    tolerance = Tolerance(delta_plus=tol.number("delta_plus"), delta_minus=tol.number("delta_minus"))
-    tol.finish()
-
-    solver = SolverSettings()
-    if root.has("solver"):
-        sol = root.table("solver")
-        w = sol.raw("penalty_weight", "auto")
-        weight: float | Literal["auto"] = (
-            "auto" if w == "auto" else _number("solver.penalty_weight", w, positive=True)
-        )
-        solver = SolverSettings(
-            penalty_weight=weight,
-            cobyla_max_time=sol.number("cobyla_max_time", solver.cobyla_max_time, positive=True),
-            cobyla_max_eval=sol.integer("cobyla_max_eval", solver.cobyla_max_eval, minimum=1),
-            cobyla_xtol_rel=sol.number("cobyla_xtol_rel", solver.cobyla_xtol_rel, positive=True),
-            cobyla_xtol_abs=sol.number("cobyla_xtol_abs", solver.cobyla_xtol_abs, positive=True),
-        )
-        sol.finish()
-
-    entries = root.raw("robots")
-    if not isinstance(entries, list):
-        raise InputError("robots", entries, "expected an array of tables [[robots]]")
-    robots = []
-    for i, entry in enumerate(entries):
-        rt = _Table(entry, f"robots[{i}]")
-        position = rt.vec2("position")
-        robots.append(
-            Robot(
-                position=position,
-                sigma=rt.number("sigma", positive=True),
-                gain=rt.number("gain", positive=True),
-                trajectory=_trajectory(rt.table("trajectory"), position),
-            )
-        )
-        rt.finish()
-    scenario_name = root.raw("name", name)
-    if not isinstance(scenario_name, str):
-        raise InputError("name", scenario_name, "expected a string")
-    root.finish()
-    return validate(
-        Scenario(
-            name=scenario_name,
-            tau=tau,
-            steps=steps,
-            horizon=horizon,
-            camera=camera,
-            landmark=landmark,
-            sensor=sensor,
-            tolerance=tolerance,
-            robots=tuple(robots),
-            solver=solver,
-        )
-    )
-
-
 MAX_HORIZON = 10_000
+MAX_ROBOTS = 50
+MAX_STEPS = 10_000_000
 
 
 def validate(s: Scenario) -> Scenario:
     """Check the relations between fields; return ``s`` unchanged or raise InputError."""
     if len(s.robots) == 0:
         raise InputError("robots", [], "at least one robot is needed")
+    if len(s.robots) > MAX_ROBOTS:
+        raise InputError("robots", f"{len(s.robots)} robots", f"at most {MAX_ROBOTS} robots are supported")
+    if s.steps > MAX_STEPS:
+        raise InputError("simulation.steps", s.steps, f"must be <= {MAX_STEPS}")
     for axis, a in enumerate("xy"):
         lo, hi = s.camera.velocity_min[axis], s.camera.velocity_max[axis]
         if lo >= hi:
@@ -376,27 +208,25 @@ def validate(s: Scenario) -> Scenario:
         )
     if s.tolerance.delta_minus == 0 and s.tolerance.delta_plus == 0:
         raise InputError("tolerance.delta_minus", 0.0, "delta_minus and delta_plus cannot both be 0")
+    if s.solver.cobyla_max_time < 0:
+        raise InputError("solver.cobyla_max_time", s.solver.cobyla_max_time, "must be >= 0 (0: no time cap)")
     if isinstance(s.horizon, int) and not (1 <= s.horizon <= MAX_HORIZON):
         raise InputError("simulation.horizon", s.horizon, f"must be between 1 and {MAX_HORIZON}")
     return s
 
 
+def from_dict(data: dict[str, Any], name: str = "scenario") -> Scenario:
+    """Build and validate a :class:`Scenario` from the tables of a TOML document."""
+    from vsmpc.scenario_file import from_dict as parse
+
+    return parse(data, name)
+
+
 def load(path: str | Path) -> Scenario:
     """Load a scenario from a TOML file (or the name of a packaged one, e.g. ``paper``)."""
-    p = Path(path)
-    if not p.exists() and not p.suffix:
-        packaged = Path(__file__).parent / "scenarios" / f"{p.name}.toml"
-        if packaged.exists():
-            p = packaged
-    try:
-        text = p.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputError("scenario", str(path), f"cannot read file: {exc.__class__.__name__}") from None
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise InputError(str(path), "", f"malformed TOML: {exc}") from None
-    return from_dict(data, name=p.stem)
+    from vsmpc.scenario_file import load as read
+
+    return read(path)
 
 
 def paper_scenario() -> Scenario:

@@ -22,7 +22,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from vsmpc import dynamics
-from vsmpc.controller import MPCController
+from vsmpc.controller import Controller, MPCController, make_controller
 from vsmpc.errors import InputError
 from vsmpc.horizon import resolve
 from vsmpc.scenario import Scenario
@@ -84,6 +84,8 @@ class RunLog:
     arrays: dict[str, NDArray[Any]]
     wall_time: float
     meta: dict[str, Any] = field(default_factory=dict)
+    controller: str = "mpc"
+    """``mpc`` or the baseline's name; ``solver`` is the MPC backend (or the baseline's name)."""
 
     def __getitem__(self, key: str) -> NDArray[Any]:
         return self.arrays[key]
@@ -97,10 +99,14 @@ def simulate(
     seed: int = 0,
     steps: int | None = None,
     noise: Noise | None = None,
-    controller: MPCController | None = None,
+    controller: Controller | str | None = None,
     progress: Callable[[int], None] | None = None,
 ) -> RunLog:
-    """Run the closed loop; returns its log. ``noise`` overrides the draws of ``seed``."""
+    """Run the closed loop; returns its log. ``noise`` overrides the draws of ``seed``.
+
+    ``controller`` is a controller object, or the name of one (``mpc``, ``round-robin``,
+    ``greedy``); by default the MPC with ``solver``.
+    """
     s = scenario
     n = resolve(s) if horizon is None else int(horizon)
     if n < 1:
@@ -111,7 +117,10 @@ def simulate(
     nr, tau = s.n_robots, s.tau
     if noise is None:
         noise = draw_noise(seed, k_steps, nr)
-    ctrl = controller if controller is not None else MPCController(s, n, solver)
+    if controller is None or isinstance(controller, str):
+        ctrl = make_controller(controller or "mpc", s, n, solver)
+    else:
+        ctrl = controller
     ctrl.reset()
 
     sig = sigmas(s)
@@ -161,7 +170,9 @@ def simulate(
         p_pred = predict(p, seen, n, tau, sig, sigma_s)
         j = select(p_pred, th.p_max)
         # 4.–5. tolerances (22) and MPC (13)–(21)
-        sol = ctrl.plan(k, cm, rm, j, desired[k : k + n])
+        sol = ctrl.plan(k, cm, rm, j, desired[k : k + n], seen, p / th.p_max)
+        if sol.target >= 0:  # a baseline flies to a target of its own choosing
+            j = sol.target
         uc = sol.u[0]
         # 6. robot control (8)
         ui = dynamics.robot_control(gain, desired[k], rm)
@@ -187,4 +198,5 @@ def simulate(
         "n_min": th.n_min.copy(),
         **log,
     }
-    return RunLog(scenario=s, horizon=n, solver=ctrl.name, seed=seed, arrays=arrays, wall_time=wall)
+    kind = "mpc" if isinstance(ctrl, MPCController) else ctrl.name
+    return RunLog(scenario=s, horizon=n, solver=ctrl.name, seed=seed, arrays=arrays, wall_time=wall, controller=kind)

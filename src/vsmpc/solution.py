@@ -55,6 +55,8 @@ class Solution:
         status: :class:`Status` flags.
         iterations: solver iterations (DAQP) or evaluations (COBYLA).
         backend: the backend's name.
+        target: the target the controller flies to, when it chooses its own (baselines); −1 when
+            it follows the selection (20) it was given (the MPC).
     """
 
     u: FloatArray
@@ -65,6 +67,7 @@ class Solution:
     status: int
     iterations: int
     backend: str
+    target: int = -1
 
     def residuals(self, problem: MPCProblem, data: StepData) -> Evaluation:
         """Recompute objective and violations from ``u`` on the paper's formulation."""

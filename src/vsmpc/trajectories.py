@@ -1,26 +1,40 @@
 """Desired robot trajectories r_i*(t) and their velocities v_i*(t).
 
 A trajectory is anything with ``position(t)`` and ``velocity(t)`` taking an array of times
-``t`` [s] of shape (T,) and returning world-frame arrays of shape (T, 2) in [m] and [m/s].
-The MPC's prediction and the simulation both sample the same trajectory object at the same
-times t_k = k·τ (see :func:`vsmpc.dynamics.desired_table`), so they never disagree.
+``t`` [s] of shape (T,) and returning world-frame arrays of shape (T, 2) in [m] and [m/s], and a
+``period`` [s] (``None`` when not periodic). The MPC's prediction and the simulation both sample
+the same trajectory object at the same times t_k = k·τ (see :func:`vsmpc.dynamics.desired_table`),
+so they never disagree.
 
-The paper (Sect. IV-A.2, eqs (29)–(30)) uses circles: r_1* with centre (0.5, 0.9) and desired
-velocity 0.2 (cos t, sin t), r_2* with centre (1, 0.5) and velocity −0.2 (cos t, sin t); both
-are counter-clockwise circles of radius 0.2 m at 1 rad/s through the robots' initial
-positions. (29)–(30) are the discrete sum of that velocity; we use the exact circle (NOTES).
+Kinds (the ``kind`` key of a ``[robots.trajectory]`` table):
+
+- ``circle``: centre, radius, angular_speed [rad/s], direction (``ccw``/``cw``), phase [rad].
+  The paper (Sect. IV-A.2, (29)–(30)) uses circles: r_1* with centre (0.5, 0.9) and desired
+  velocity 0.2 (cos t, sin t), r_2* with centre (1, 0.5) and −0.2 (cos t, sin t): both
+  counter-clockwise, radius 0.2 m, 1 rad/s, through the robots' initial positions; (29)–(30)
+  are the discrete sum of that velocity, we use the exact circle (NOTES).
+- ``line``: start [m], velocity [m/s]: r*(t) = start + velocity·t, for ever.
+- ``waypoints``: a polyline ``points`` travelled at constant ``speed`` [m/s], or reached at
+  ``times`` [s] (increasing, one per point; before the first time the robot waits at the first
+  point). ``closed = true`` returns to the first point and repeats (with ``times``, give one more
+  time: the arrival back at the first point). An open polyline ends as ``end`` says: ``stop``
+  (wait at the last point, the default) or ``reverse`` (back and forth for ever).
+- ``lissajous``: r*(t) = centre + amplitude·sin(frequency·t + phase) per axis (frequency in rad/s).
+- ``static``: a fixed ``position``.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from fractions import Fraction
 from typing import Literal, Protocol, runtime_checkable
 
 import numpy as np
 from numpy.typing import NDArray
 
 FloatArray = NDArray[np.float64]
+Vec2 = tuple[float, float]
 
 
 @runtime_checkable
@@ -30,6 +44,11 @@ class Trajectory(Protocol):
     @property
     def kind(self) -> str:
         """The trajectory's kind, as in the scenario file (``"circle"``)."""
+        ...
+
+    @property
+    def period(self) -> float | None:
+        """Period [s] (0 for a static point), or None when the trajectory does not repeat."""
         ...
 
     def position(self, t: FloatArray) -> FloatArray:
@@ -45,6 +64,10 @@ class Trajectory(Protocol):
         ...
 
 
+def _times(t: FloatArray) -> FloatArray:
+    return np.atleast_1d(np.asarray(t, dtype=np.float64))
+
+
 @dataclass(frozen=True)
 class Circle:
     """A circle r*(t) = centre + radius·(cos θ(t), sin θ(t)), θ(t) = phase ± ω t.
@@ -58,7 +81,7 @@ class Circle:
             when the file leaves it out, so that r*(t0) = r(t0) as in the paper.
     """
 
-    centre: tuple[float, float]
+    centre: Vec2
     radius: float
     angular_speed: float
     direction: Literal["ccw", "cw"] = "ccw"
@@ -66,11 +89,15 @@ class Circle:
     kind: str = "circle"
 
     @property
+    def period(self) -> float:
+        return 2 * math.pi / self.angular_speed
+
+    @property
     def _sign(self) -> float:
         return 1.0 if self.direction == "ccw" else -1.0
 
     def _theta(self, t: FloatArray) -> FloatArray:
-        return self.phase + self._sign * self.angular_speed * np.asarray(t, dtype=float)
+        return self.phase + self._sign * self.angular_speed * _times(t)
 
     def position(self, t: FloatArray) -> FloatArray:
         theta = self._theta(t)
@@ -98,6 +125,166 @@ class Circle:
         }
 
 
-def phase_through(centre: tuple[float, float], point: tuple[float, float]) -> float:
+@dataclass(frozen=True)
+class Line:
+    """r*(t) = start + velocity·t: a straight line at constant velocity [m], [m/s]."""
+
+    start: Vec2
+    velocity_: Vec2
+    kind: str = "line"
+
+    @property
+    def period(self) -> None:
+        return None
+
+    def position(self, t: FloatArray) -> FloatArray:
+        return np.asarray(self.start) + _times(t)[:, None] * np.asarray(self.velocity_)
+
+    def velocity(self, t: FloatArray) -> FloatArray:
+        return np.tile(np.asarray(self.velocity_, dtype=float), (_times(t).size, 1))
+
+    def to_dict(self) -> dict[str, object]:
+        return {"kind": "line", "start": list(self.start), "velocity": list(self.velocity_)}
+
+
+@dataclass(frozen=True)
+class Static:
+    """A robot asked to stay at ``position`` [m]."""
+
+    point: Vec2
+    kind: str = "static"
+
+    @property
+    def period(self) -> float:
+        return 0.0
+
+    def position(self, t: FloatArray) -> FloatArray:
+        return np.tile(np.asarray(self.point, dtype=float), (_times(t).size, 1))
+
+    def velocity(self, t: FloatArray) -> FloatArray:
+        return np.zeros((_times(t).size, 2))
+
+    def to_dict(self) -> dict[str, object]:
+        return {"kind": "static", "position": list(self.point)}
+
+
+@dataclass(frozen=True)
+class Lissajous:
+    """r*(t) = centre + amplitude·sin(frequency·t + phase), per axis ([m], [rad/s], [rad])."""
+
+    centre: Vec2
+    amplitude: Vec2
+    frequency: Vec2
+    phase: Vec2 = (0.0, 0.0)
+    kind: str = "lissajous"
+
+    @property
+    def period(self) -> float | None:
+        """The common period when the two frequencies are commensurate (ratio p/q, q ≤ 64)."""
+        fx, fy = self.frequency
+        if fx == 0 or fy == 0:
+            return 2 * math.pi / max(abs(fx), abs(fy)) if max(abs(fx), abs(fy)) > 0 else 0.0
+        ratio = Fraction(abs(fx) / abs(fy)).limit_denominator(64)
+        if abs(float(ratio) - abs(fx) / abs(fy)) > 1e-12:
+            return None
+        return 2 * math.pi * ratio.numerator / abs(fx)  # fx/fy = p/q: T = 2π p/fx = 2π q/fy
+
+    def _arg(self, t: FloatArray) -> FloatArray:
+        return _times(t)[:, None] * np.asarray(self.frequency) + np.asarray(self.phase)
+
+    def position(self, t: FloatArray) -> FloatArray:
+        return np.asarray(self.centre) + np.asarray(self.amplitude) * np.sin(self._arg(t))
+
+    def velocity(self, t: FloatArray) -> FloatArray:
+        return np.asarray(self.amplitude) * np.asarray(self.frequency) * np.cos(self._arg(t))
+
+    def to_dict(self) -> dict[str, object]:
+        return {
+            "kind": "lissajous",
+            "centre": list(self.centre),
+            "amplitude": list(self.amplitude),
+            "frequency": list(self.frequency),
+            "phase": list(self.phase),
+        }
+
+
+@dataclass(frozen=True)
+class Waypoints:
+    """A polyline through ``points`` [m], at constant ``speed`` [m/s] or reached at ``times`` [s].
+
+    ``closed`` repeats the loop through the first point; an open one ends by ``end``: ``"stop"``
+    (wait at the last point) or ``"reverse"`` (back and forth). Velocity is piecewise constant,
+    position continuous. Exactly one of ``speed`` and ``times`` is set.
+    """
+
+    points: tuple[Vec2, ...]
+    speed: float | None = None
+    times: tuple[float, ...] | None = None
+    closed: bool = False
+    end: Literal["stop", "reverse"] = "stop"
+    kind: str = "waypoints"
+
+    def _knots(self) -> tuple[FloatArray, FloatArray]:
+        """Vertices (V, 2) and their arrival times (V,), the closing vertex included."""
+        pts = np.asarray(self.points, dtype=float)
+        if self.closed:
+            pts = np.vstack([pts, pts[:1]])
+        if self.times is not None:
+            return pts, np.asarray(self.times, dtype=float)
+        assert self.speed is not None
+        seg = np.linalg.norm(np.diff(pts, axis=0), axis=1)
+        return pts, np.concatenate([[0.0], np.cumsum(seg) / self.speed])
+
+    @property
+    def period(self) -> float | None:
+        _, knots = self._knots()
+        span = float(knots[-1] - knots[0])
+        if self.closed:
+            return span
+        return 2 * span if self.end == "reverse" else None
+
+    def _local_time(self, t: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """Time along the polyline and the sign of travel (+1 forward, −1 back, 0 waiting)."""
+        _, knots = self._knots()
+        t0, span = knots[0], knots[-1] - knots[0]
+        t = _times(t)
+        rel = t - t0
+        sign = np.where(rel >= 0, 1.0, 0.0)
+        if self.closed:
+            local = np.where(rel >= 0, np.mod(rel, span), 0.0)
+        elif self.end == "reverse":
+            phase = np.mod(np.maximum(rel, 0.0), 2 * span)
+            back = phase > span
+            local = np.where(back, 2 * span - phase, phase)
+            sign = np.where(rel >= 0, np.where(back, -1.0, 1.0), 0.0)
+        else:
+            local = np.clip(rel, 0.0, span)
+            sign = np.where((rel >= 0) & (rel < span), 1.0, 0.0)
+        return t0 + local, sign
+
+    def position(self, t: FloatArray) -> FloatArray:
+        pts, knots = self._knots()
+        local, _ = self._local_time(t)
+        return np.stack([np.interp(local, knots, pts[:, 0]), np.interp(local, knots, pts[:, 1])], axis=1)
+
+    def velocity(self, t: FloatArray) -> FloatArray:
+        pts, knots = self._knots()
+        local, sign = self._local_time(t)
+        seg_v = np.diff(pts, axis=0) / np.diff(knots)[:, None]
+        idx = np.clip(np.searchsorted(knots, local, side="right") - 1, 0, len(seg_v) - 1)
+        return sign[:, None] * seg_v[idx]
+
+    def to_dict(self) -> dict[str, object]:
+        out: dict[str, object] = {"kind": "waypoints", "points": [list(p) for p in self.points]}
+        if self.speed is not None:
+            out["speed"] = self.speed
+        if self.times is not None:
+            out["times"] = list(self.times)
+        out["closed"] = self.closed
+        out["end"] = self.end
+        return out
+
+
+def phase_through(centre: Vec2, point: Vec2) -> float:
     """The angle θ [rad] of ``point`` seen from ``centre`` (the phase of a circle through it)."""
     return math.atan2(point[1] - centre[1], point[0] - centre[0])

@@ -10,6 +10,9 @@ controller passes, the previous solution shifted by one step.
 COBYLA reports success on infeasible points, and with the zero-width box of δ⁻ = −s_max the hard
 problem is infeasible during most transits: we evaluate what it returns and flag VIOLATION, hitting
 a cap (TIME_CAP, EVAL_CAP) and overrunning the time cap by more than 10 % (OVERRUN).
+
+The wall-clock cap makes a run depend on the machine's speed and load (not repeatable bit for bit);
+``solver.cobyla_max_time = 0`` leaves only ``maxeval``, which is deterministic.
 """
 
 from __future__ import annotations
@@ -45,7 +48,8 @@ class CobylaBackend:
         opt.set_min_objective(self._objective)
         n_con = 2 * p.n_targets * n * 2
         opt.add_inequality_mconstraint(self._constraints, np.full(n_con, 1e-10))
-        opt.set_maxtime(settings.cobyla_max_time)
+        if settings.cobyla_max_time > 0:  # 0: evaluation cap only, deterministic
+            opt.set_maxtime(settings.cobyla_max_time)
         opt.set_maxeval(settings.cobyla_max_eval)
         opt.set_xtol_rel(settings.cobyla_xtol_rel)
         opt.set_xtol_abs(settings.cobyla_xtol_abs)
@@ -84,7 +88,7 @@ class CobylaBackend:
             status |= Status.EVAL_CAP
         elif code in _FAILURES:
             status |= Status.FAILED
-        if elapsed > 1.1 * self.max_time:
+        if self.max_time > 0 and elapsed > 1.1 * self.max_time:
             status |= Status.OVERRUN
         u = np.asarray(x, dtype=float).reshape(p.horizon, 2)
         evals = self.opt.get_numevals()

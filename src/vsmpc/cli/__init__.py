@@ -14,7 +14,7 @@ import sys
 from vsmpc.cli.common import Parser
 from vsmpc.errors import InputError
 
-COMMAND_MODULES = ("vsmpc.cli.run",)
+COMMAND_MODULES = ("vsmpc.cli.run", "vsmpc.cli.figures")
 
 DESCRIPTION = """\
 Active perception by model predictive control (Cazy, Wieber, Robuffo Giordano, Chaumette).

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -12,7 +13,7 @@ from vsmpc.errors import InputError
 from vsmpc.horizon import report
 
 
-def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
+def register(sub: argparse._SubParsersAction) -> None:
     run = sub.add_parser(
         "run",
         help="simulate the closed loop, print a summary, write a run folder",
@@ -24,6 +25,8 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
                      help="prediction horizon N, or 'auto' for eq. (27) (default: the scenario's)")
     run.add_argument("--solver", default="qp", choices=["qp", "cobyla"],
                      help="qp: exact convex QP (DAQP); cobyla: the paper's NLopt COBYLA")
+    run.add_argument("--controller", default="mpc", choices=["mpc", "round-robin", "greedy"],
+                     help="camera controller: the paper's MPC, or a baseline scheduler (see README)")
     run.add_argument("--seed", type=int, default=0, help="seed of numpy.random.default_rng for all noise")
     run.add_argument("--steps", type=int, default=None, help="number of steps K (default: the scenario's)")
     run.add_argument("--noise", type=Path, default=None,
@@ -31,6 +34,8 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg]
     run.add_argument("--out", type=Path, default=None, help="run folder (default: runs/<name>-N<N>-<solver>-s<seed>)")
     run.add_argument("--force", action="store_true", help="replace an existing --out folder")
     run.add_argument("--quiet", action="store_true", help="print nothing but errors")
+    run.add_argument("--no-figures", action="store_true", help="do not draw OUT/figure.png and OUT/top_view.png")
+    run.add_argument("--animate", action="store_true", help="also render OUT/animation.gif (see `vsmpc animate`)")
     run.set_defaults(func=cmd_run)
 
     hor = sub.add_parser(
@@ -51,7 +56,10 @@ def cmd_horizon(args: argparse.Namespace) -> int:
     print(f"{'target':<18}{'Nmin_j (25)-(26)':>18}{'p_max_j (23)':>16}")
     for name, nm, pm in zip(names, rep.n_min, rep.p_max, strict=True):
         print(f"{name:<18}{nm:>18.3f}{pm:>16.6g}")
-    print(f"d_max (31) = d_m (33) + d_r (32) = {rep.d_m:.4f} + {rep.d_r:.4f} = {rep.d_max:.4f} m")
+    legs = f"d_m: {rep.leg_m.describe()}" + (f"; d_r: {rep.leg_r.describe()}" if rep.leg_r else "; d_r: one robot")
+    print(f"d_max (31) = d_m (33) + d_r (32) = {rep.d_m:.4f} + {rep.d_r:.4f} = {rep.d_max:.4f} m  ({legs})")
+    if rep.d_max_closed_form is not None:
+        print(f"d_max by (31)-(33) in closed form (circles): {rep.d_max_closed_form:.4f} m")
     print(f"N from (27): d_max / (tau u_cmin) = {rep.d_max:.4f} / ({s.tau} * {rep.u_cmin}) = "
           f"{rep.n_ratio:.3f} -> N = {rep.n_auto}")
     n_min = min(rep.n_min)
@@ -72,31 +80,61 @@ def cmd_run(args: argparse.Namespace) -> int:
     steps = s.steps if args.steps is None else args.steps
     if steps < 1:
         raise InputError("--steps", steps, "must be >= 1")
-    out = args.out or Path("runs") / f"{s.name}-N{n}-{args.solver}-s{args.seed}"
+    label = args.solver if args.controller == "mpc" else args.controller
+    out = args.out or Path("runs") / f"{s.name}-N{n}-{label}-s{args.seed}"
     results.check_out_dir(out, args.force)
     noise = load_noise(args.noise, steps, s.n_robots) if args.noise else None
     rep = report(s)
-    if not rep.corrected_check and not args.quiet:
+    if not args.quiet and rep.n_auto > min(rep.n_min):
+        print(f"warning: the horizon rule fails for this scenario: (27) needs N >= {rep.n_auto} but the drift "
+              f"exceeds |delta-| after min Nmin_j = {min(rep.n_min):.2f} steps (28, corrected); no horizon "
+              "guarantees the corrections", file=sys.stderr)
+    elif not rep.corrected_check and not args.quiet:
         print(f"warning: N = {n} > min Nmin_j = {min(rep.n_min):.2f}: the horizon rule (28, corrected) fails; "
               "drift may exceed |delta-| before the camera arrives", file=sys.stderr)
 
     from tqdm import tqdm
 
-    with tqdm(total=steps, desc=f"{s.name} N={n} {args.solver}", unit="step", disable=None if not args.quiet else True,
+    with tqdm(total=steps, desc=f"{s.name} N={n} {label}", unit="step", disable=None if not args.quiet else True,
               leave=False, file=sys.stderr) as bar:
         log = simulate(s, horizon=n, solver=args.solver, seed=args.seed, steps=steps, noise=noise,
-                       progress=lambda _k: bar.update(1))
+                       controller=args.controller, progress=lambda _k: bar.update(1))
     if args.noise:
         log.meta["noise_file"] = str(args.noise)
-    folder = results.write_run(log, out, force=args.force)
+    figures = figure_writer(log, not args.no_figures, args.animate, args.quiet)
+    folder = results.write_run(log, out, force=args.force, also=figures)
     if not args.quiet:
         print_summary(log, results.metrics(log), folder)
+        drawn = [n for n, on in (("figure.png", not args.no_figures), ("top_view.png", not args.no_figures),
+                                 ("animation.gif", args.animate)) if on]
+        if drawn:
+            print(f"wrote {', '.join(f'{folder}/{n}' for n in drawn)}")
     return 0
+
+
+def figure_writer(log: Any, figures: bool, animation: bool, quiet: bool) -> Callable[[Path], None] | None:
+    """The ``also`` of :func:`vsmpc.results.write_run`: figures and animation into the temporary folder."""
+    if not (figures or animation):
+        return None
+
+    def write(folder: Path) -> None:
+        from vsmpc.plotting import RunView, write_figures
+
+        run = RunView.from_log(log)
+        if figures:
+            write_figures(run, folder)
+        if animation:
+            from vsmpc.animation import animate
+
+            animate(run, folder / "animation.gif", progress=not quiet)
+
+    return write
 
 
 def print_summary(log: Any, m: dict[str, Any], folder: Path) -> None:
     s = log.scenario
-    print(f"{s.name}: N = {log.horizon}, solver = {log.solver}, seed = {log.seed}, "
+    who = f"solver = {log.solver}" if log.controller == "mpc" else f"controller = {log.controller}"
+    print(f"{s.name}: N = {log.horizon}, {who}, seed = {log.seed}, "
           f"{log.arrays['t'].size} steps in {log.wall_time:.3f} s")
     print(f"success: {'yes' if m['success'] else 'no'}   strict (p_j <= p_max_j throughout): "
           f"{'yes' if m['strict'] else 'no'}")

@@ -1,0 +1,284 @@
+"""Reading scenario files: TOML tables to a validated :class:`~vsmpc.scenario.Scenario`.
+
+Every rejection is an :class:`~vsmpc.errors.InputError` naming the field with its path
+(``robots[1].trajectory.radius``) and the offending value: unknown keys, missing keys, wrong
+types, NaN/inf, out-of-range values, malformed trajectory entries.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+
+from vsmpc.errors import InputError
+from vsmpc.scenario import (
+    Camera,
+    Robot,
+    Scenario,
+    Sensor,
+    SolverSettings,
+    Tolerance,
+    Vec2,
+    validate,
+)
+from vsmpc.trajectories import Circle, Line, Lissajous, Static, Trajectory, Waypoints, phase_through
+
+
+class _Table:
+    """A TOML table read with its path, so that every error names the field."""
+
+    def __init__(self, data: Any, path: str) -> None:
+        if not isinstance(data, dict):
+            raise InputError(path or "<root>", data, "expected a table")
+        self.data = data
+        self.path = path
+        self.used: set[str] = set()
+
+    def _key(self, key: str) -> str:
+        return f"{self.path}.{key}" if self.path else key
+
+    def has(self, key: str) -> bool:
+        return key in self.data
+
+    def raw(self, key: str, default: Any = ...) -> Any:
+        self.used.add(key)
+        if key not in self.data:
+            if default is ...:
+                raise InputError(self._key(key), None, "missing required field")
+            return default
+        return self.data[key]
+
+    def number(self, key: str, default: Any = ..., *, positive: bool = False) -> float:
+        value = self.raw(key, default)
+        return _number(self._key(key), value, positive=positive)
+
+    def integer(self, key: str, default: Any = ..., *, minimum: int | None = None) -> int:
+        name, value = self._key(key), self.raw(key, default)
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise InputError(name, value, "expected an integer")
+        if minimum is not None and value < minimum:
+            raise InputError(name, value, f"must be >= {minimum}")
+        return value
+
+    def vec2(self, key: str, default: Any = ...) -> Vec2:
+        name, value = self._key(key), self.raw(key, default)
+        if not isinstance(value, (list, tuple)) or len(value) != 2:
+            raise InputError(name, value, "expected a pair [x, y]")
+        return (_number(f"{name}[0]", value[0]), _number(f"{name}[1]", value[1]))
+
+    def table(self, key: str) -> _Table:
+        return _Table(self.raw(key), self._key(key))
+
+    def finish(self) -> None:
+        unknown = sorted(set(self.data) - self.used)
+        if unknown:
+            raise InputError(self._key(unknown[0]), self.data[unknown[0]], "unknown key")
+
+
+def _number(name: str, value: Any, *, positive: bool = False) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise InputError(name, value, "expected a number")
+    value = float(value)
+    if not math.isfinite(value):
+        raise InputError(name, value, "must be finite")
+    if positive and value <= 0:
+        raise InputError(name, value, "must be > 0")
+    return value
+
+
+KINDS = ("circle", "line", "waypoints", "lissajous", "static")
+
+
+def _trajectory(t: _Table, start: Vec2 | None) -> Trajectory:
+    """A ``[robots.trajectory]`` table; ``start`` (the robot's initial position, if given) sets a
+    circle's phase when the table has none."""
+    kind = t.raw("kind")
+    traj: Trajectory
+    if kind == "circle":
+        centre = t.vec2("centre")
+        direction = t.raw("direction", "ccw")
+        if direction not in ("ccw", "cw"):
+            raise InputError(t._key("direction"), direction, "expected 'ccw' or 'cw'")
+        if t.has("phase"):
+            phase = t.number("phase")
+        else:
+            phase = phase_through(centre, start) if start is not None else 0.0
+        traj = Circle(
+            centre=centre,
+            radius=t.number("radius", positive=True),
+            angular_speed=t.number("angular_speed", positive=True),
+            direction=direction,
+            phase=phase,
+        )
+    elif kind == "line":
+        traj = Line(start=t.vec2("start"), velocity_=t.vec2("velocity"))
+    elif kind == "static":
+        traj = Static(point=t.vec2("position"))
+    elif kind == "lissajous":
+        traj = Lissajous(
+            centre=t.vec2("centre"),
+            amplitude=t.vec2("amplitude"),
+            frequency=t.vec2("frequency"),
+            phase=t.vec2("phase", [0.0, 0.0]),
+        )
+    elif kind == "waypoints":
+        traj = _waypoints(t)
+    else:
+        raise InputError(t._key("kind"), kind, f"unknown trajectory kind (known: {', '.join(KINDS)})")
+    t.finish()
+    return traj
+
+
+def _waypoints(t: _Table) -> Waypoints:
+    raw = t.raw("points")
+    name = t._key("points")
+    if not isinstance(raw, list) or len(raw) < 2:
+        raise InputError(name, raw, "expected a list of at least 2 points [[x, y], ...]")
+    points = []
+    for i, pt in enumerate(raw):
+        if not isinstance(pt, (list, tuple)) or len(pt) != 2:
+            raise InputError(f"{name}[{i}]", pt, "expected a pair [x, y]")
+        points.append((_number(f"{name}[{i}][0]", pt[0]), _number(f"{name}[{i}][1]", pt[1])))
+    for i in range(1, len(points)):
+        if points[i] == points[i - 1]:
+            raise InputError(f"{name}[{i}]", list(points[i]), "repeats the previous point")
+    closed = t.raw("closed", False)
+    if not isinstance(closed, bool):
+        raise InputError(t._key("closed"), closed, "expected true or false")
+    if closed and points[-1] == points[0]:
+        raise InputError(name, raw, "a closed polyline must not repeat its first point at the end")
+    end = t.raw("end", "stop")
+    if end not in ("stop", "reverse"):
+        raise InputError(t._key("end"), end, "expected 'stop' or 'reverse'")
+    if t.has("speed") == t.has("times"):
+        raise InputError(t._key("speed"), None, "give exactly one of 'speed' [m/s] and 'times' [s]")
+    if t.has("speed"):
+        return Waypoints(points=tuple(points), speed=t.number("speed", positive=True), closed=closed, end=end)
+    times_raw = t.raw("times")
+    tname = t._key("times")
+    want = len(points) + (1 if closed else 0)
+    if not isinstance(times_raw, list) or len(times_raw) != want:
+        what = "one per point, and the return" if closed else "one per point"
+        raise InputError(tname, times_raw, f"expected {want} times ({what})")
+    times = [_number(f"{tname}[{i}]", v) for i, v in enumerate(times_raw)]
+    for i in range(1, len(times)):
+        if times[i] <= times[i - 1]:
+            raise InputError(f"{tname}[{i}]", times[i], f"must be > {tname}[{i - 1}] = {times[i - 1]}")
+    return Waypoints(points=tuple(points), times=tuple(times), closed=closed, end=end)
+
+
+def from_dict(data: dict[str, Any], name: str = "scenario") -> Scenario:
+    """Build and validate a :class:`Scenario` from the tables of a TOML document."""
+    root = _Table(data, "")
+    sim = root.table("simulation")
+    horizon_raw = sim.raw("horizon", "auto")
+    horizon: int | Literal["auto"]
+    if horizon_raw == "auto":
+        horizon = "auto"
+    else:
+        horizon = sim.integer("horizon", minimum=1)
+    tau = sim.number("tau", positive=True)
+    steps = sim.integer("steps", minimum=1)
+    sim.finish()
+
+    cam = root.table("camera")
+    camera = Camera(
+        position=cam.vec2("position"),
+        velocity_min=cam.vec2("velocity_min"),
+        velocity_max=cam.vec2("velocity_max"),
+        sigma=cam.number("sigma", positive=True),
+    )
+    cam.finish()
+
+    lm = root.table("landmark")
+    landmark = lm.vec2("position")
+    lm.finish()
+
+    sen = root.table("sensor")
+    sensor = Sensor(
+        fov_min=sen.vec2("fov_min"),
+        fov_max=sen.vec2("fov_max"),
+        sigma=sen.number("sigma", positive=True),
+    )
+    sen.finish()
+
+    tol = root.table("tolerance")
+    tolerance = Tolerance(delta_plus=tol.number("delta_plus"), delta_minus=tol.number("delta_minus"))
+    tol.finish()
+
+    solver = SolverSettings()
+    if root.has("solver"):
+        sol = root.table("solver")
+        w = sol.raw("penalty_weight", "auto")
+        weight: float | Literal["auto"] = (
+            "auto" if w == "auto" else _number("solver.penalty_weight", w, positive=True)
+        )
+        solver = SolverSettings(
+            penalty_weight=weight,
+            cobyla_max_time=sol.number("cobyla_max_time", solver.cobyla_max_time),
+            cobyla_max_eval=sol.integer("cobyla_max_eval", solver.cobyla_max_eval, minimum=1),
+            cobyla_xtol_rel=sol.number("cobyla_xtol_rel", solver.cobyla_xtol_rel, positive=True),
+            cobyla_xtol_abs=sol.number("cobyla_xtol_abs", solver.cobyla_xtol_abs, positive=True),
+        )
+        sol.finish()
+
+    entries = root.raw("robots")
+    if not isinstance(entries, list):
+        raise InputError("robots", entries, "expected an array of tables [[robots]]")
+    robots = []
+    for i, entry in enumerate(entries):
+        rt = _Table(entry, f"robots[{i}]")
+        given = rt.vec2("position") if rt.has("position") else None
+        trajectory = _trajectory(rt.table("trajectory"), given)
+        start = trajectory.position(np.zeros(1))[0]
+        robots.append(
+            Robot(
+                position=given if given is not None else (float(start[0]), float(start[1])),
+                sigma=rt.number("sigma", positive=True),
+                gain=rt.number("gain", positive=True),
+                trajectory=trajectory,
+            )
+        )
+        rt.finish()
+    scenario_name = root.raw("name", name)
+    if not isinstance(scenario_name, str):
+        raise InputError("name", scenario_name, "expected a string")
+    root.finish()
+    return validate(
+        Scenario(
+            name=scenario_name,
+            tau=tau,
+            steps=steps,
+            horizon=horizon,
+            camera=camera,
+            landmark=landmark,
+            sensor=sensor,
+            tolerance=tolerance,
+            robots=tuple(robots),
+            solver=solver,
+        )
+    )
+
+
+def load(path: str | Path) -> Scenario:
+    """Load a scenario from a TOML file (or the name of a packaged one, e.g. ``paper``)."""
+    p = Path(path)
+    if not p.exists() and not p.suffix:
+        packaged = Path(__file__).parent / "scenarios" / f"{p.name}.toml"
+        if packaged.exists():
+            p = packaged
+    try:
+        text = p.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InputError("scenario", str(path), f"cannot read file: {exc.__class__.__name__}") from None
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise InputError(str(path), "", f"malformed TOML: {exc}") from None
+    return from_dict(data, name=p.stem)
+
+
