@@ -122,3 +122,26 @@ def test_help_is_useful(capsys):
     assert main(["run", "--help"]) == 0
     text = capsys.readouterr().out
     assert "--horizon" in text and "--solver" in text and "--seed" in text
+
+
+def test_controller_option(tmp_path, capsys):
+    out = tmp_path / "g"
+    assert main(["run", "--controller", "round-robin", "--steps", "50", "--out", str(out), "--no-figures"]) == 0
+    assert "controller = round-robin" in capsys.readouterr().out
+    assert json.loads((out / "summary.json").read_text())["controller"] == "round-robin"
+
+
+def test_horizon_rule_warnings(tmp_path, capsys):
+    assert main(["run", "--horizon", "40", "--steps", "5", "--out", str(tmp_path / "a"), "--no-figures"]) == 0
+    err = capsys.readouterr().err
+    assert "N = 40 > min Nmin_j = 34.19" in err
+    slow = tmp_path / "slow.toml"
+    slow.write_text(PAPER.replace("velocity_min = [-2.0, -2.0]", "velocity_min = [-0.5, -0.5]")
+                    .replace("velocity_max = [2.0, 2.0]", "velocity_max = [0.5, 0.5]")
+                    .replace("horizon = 22 ", 'horizon = "auto" '))
+    assert main(["run", str(slow), "--steps", "5", "--out", str(tmp_path / "b"), "--no-figures"]) == 0
+    err = capsys.readouterr().err
+    assert "the horizon rule fails for this scenario: (27) needs N >= 88" in err
+    assert json.loads((tmp_path / "b" / "summary.json").read_text())["horizon"] == 88  # auto picks (27) anyway
+    assert main(["horizon", str(slow)]) == 0
+    assert "FAILS" in capsys.readouterr().out

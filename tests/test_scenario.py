@@ -80,7 +80,7 @@ def _bad(mutate):
 def test_bad_fields_name_the_field_and_value(mutate, fragment):
     message = _bad(mutate)
     assert message.startswith(fragment + ":")
-    assert "got" in message
+    assert ("got" in message) != ("missing" in message)  # the value, unless there is none
 
 
 def test_malformed_toml_is_an_input_error(tmp_path):

@@ -15,7 +15,8 @@ class InputError(ValueError):
         self.field = field
         self.value = value
         self.problem = problem
-        super().__init__(f"{field}: {problem} (got {_short(value)})")
+        got = "" if value is None else f" (got {_short(value)})"
+        super().__init__(f"{field}: {problem}{got}")
 
 
 def _short(value: object, limit: int = 80) -> str:

@@ -75,6 +75,9 @@ class HorizonReport:
         horizon: the N the scenario uses (n_auto when "auto").
         printed_check: (28) as printed, N ≥ min Nmin_j.
         corrected_check: (28) corrected, N ≤ min Nmin_j.
+        span: the largest distance on one axis between two targets' positions [m]; above
+            s_max + δ⁺ the δ⁺ boxes (21) of the non-selected targets cannot all hold while the
+            camera looks at the selected one.
     """
 
     d_max: float
@@ -91,6 +94,7 @@ class HorizonReport:
     horizon: int
     printed_check: bool
     corrected_check: bool
+    span: float = 0.0
 
 
 def d_max_circles(s: Scenario) -> float | None:
@@ -164,6 +168,8 @@ def report(s: Scenario) -> HorizonReport:
     # the run length enters only for paths that do not repeat; use the scenario's horizon or a guess
     guess = s.horizon if isinstance(s.horizon, int) else 0
     d_max, leg_m, leg_r = d_max_numeric(s, guess)
+    pts = np.vstack([np.asarray(s.landmark, dtype=float)[None], *reachable_sets(s, guess)])
+    span = float(np.max(pts.max(axis=0) - pts.min(axis=0)))
     ratio = d_max / (s.tau * speed)
     n_auto = max(1, math.ceil(ratio - 1e-9))
     th = thresholds(s)
@@ -184,6 +190,7 @@ def report(s: Scenario) -> HorizonReport:
         horizon=horizon,
         printed_check=horizon >= smallest,
         corrected_check=horizon <= smallest,
+        span=span,
     )
 
 

@@ -84,14 +84,9 @@ def cmd_run(args: argparse.Namespace) -> int:
     out = args.out or Path("runs") / f"{s.name}-N{n}-{label}-s{args.seed}"
     results.check_out_dir(out, args.force)
     noise = load_noise(args.noise, steps, s.n_robots) if args.noise else None
-    rep = report(s)
-    if not args.quiet and rep.n_auto > min(rep.n_min):
-        print(f"warning: the horizon rule fails for this scenario: (27) needs N >= {rep.n_auto} but the drift "
-              f"exceeds |delta-| after min Nmin_j = {min(rep.n_min):.2f} steps (28, corrected); no horizon "
-              "guarantees the corrections", file=sys.stderr)
-    elif not rep.corrected_check and not args.quiet:
-        print(f"warning: N = {n} > min Nmin_j = {min(rep.n_min):.2f}: the horizon rule (28, corrected) fails; "
-              "drift may exceed |delta-| before the camera arrives", file=sys.stderr)
+    if not args.quiet:
+        for line in scenario_warnings(s, n):
+            print(f"warning: {line}", file=sys.stderr)
 
     from tqdm import tqdm
 
@@ -110,6 +105,25 @@ def cmd_run(args: argparse.Namespace) -> int:
         if drawn:
             print(f"wrote {', '.join(f'{folder}/{n}' for n in drawn)}")
     return 0
+
+
+def scenario_warnings(s: Any, n: int) -> list[str]:
+    """What a user should know before a run: the horizon rule (27)-(28) and conflicting δ⁺ boxes."""
+    rep = report(s)
+    out = []
+    n_min = min(rep.n_min)
+    if rep.n_auto > n_min:
+        out.append(f"the horizon rule fails for this scenario: (27) needs N >= {rep.n_auto}, but the drift exceeds "
+                   f"|delta-| after min Nmin_j = {n_min:.2f} steps (28, corrected); "
+                   "no horizon guarantees the corrections")
+    elif n > n_min:
+        out.append(f"N = {n} > min Nmin_j = {n_min:.2f}: the horizon rule (28, corrected) fails; "
+                   "drift may exceed |delta-| before the camera arrives")
+    reach = min(s.sensor.fov_max) + s.tolerance.delta_plus
+    if rep.span > reach:
+        out.append(f"targets are up to {rep.span:.2f} m apart on an axis, more than s_max + delta+ = {reach:.2f} m: "
+                   "the delta+ boxes (21) of the other targets conflict with the selected one; raise delta+")
+    return out
 
 
 def figure_writer(log: Any, figures: bool, animation: bool, quiet: bool) -> Callable[[Path], None] | None:
