@@ -31,7 +31,7 @@ def test_prediction_matrices_match_definition(n):
     assert np.allclose(c, np.ravel(expected))
 
 
-@pytest.mark.parametrize("n", [1, 7, 22, 60])
+@pytest.mark.parametrize("n", [1, 7, 22, 60, 150])  # 150: the O(N) recursion path
 def test_robot_prediction_equals_step_loop(n):
     s = paper_scenario()
     problem = MPCProblem(s, n)

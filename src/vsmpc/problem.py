@@ -20,12 +20,16 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
+from scipy.signal import lfilter
 
 from vsmpc import dynamics
 from vsmpc.scenario import Scenario
 from vsmpc.uncertainty import tolerances
 
 FloatArray = NDArray[np.float64]
+
+LFILTER_HORIZON = 128
+"""From this horizon on, robot predictions use an O(N) recursion instead of the N×N operator."""
 
 VIOLATION_TOL = 1e-9
 """Box violation [m] below which a plan counts as satisfying (21)."""
@@ -43,8 +47,10 @@ class StepData:
         lower, upper: bounds of the boxes (21) on c_n for every target [m], (N_r+1, N, 2).
         linear: linear term of the per-axis cost, −2 (m + Σ_i r_im,n), (N, 2).
         constant: the constant of J (both axes).
-        others_active: per axis, whether some non-selected (δ⁺) box can be active on the
-            camera's reachable set; when not, the backends drop those boxes exactly.
+        others_lower, others_upper: intersection of the non-selected targets' boxes [m], (N, 2)
+            each (±inf with a single target).
+        others_active: per axis, whether some non-selected (δ⁺) box can cut the camera's
+            reachable set; when not, the backends drop those boxes exactly.
     """
 
     k: int
@@ -55,16 +61,9 @@ class StepData:
     upper: FloatArray
     linear: FloatArray
     constant: float
+    others_lower: FloatArray
+    others_upper: FloatArray
     others_active: NDArray[np.bool_]
-
-    def others_bounds(self) -> tuple[FloatArray, FloatArray]:
-        """Intersection of the non-selected targets' boxes, (N, 2) each (±inf if none)."""
-        mask = np.ones(self.lower.shape[0], dtype=bool)
-        mask[self.selected] = False
-        if not mask.any():
-            shape = self.lower.shape[1:]
-            return np.full(shape, -np.inf), np.full(shape, np.inf)
-        return self.lower[mask].max(axis=0), self.upper[mask].min(axis=0)
 
 
 @dataclass(frozen=True)
@@ -125,6 +124,11 @@ class MPCProblem:
         """Per-axis Hessian of J in c, a multiple of the identity: 2 (N_r+1)."""
         self.weight = penalty_weight(s, n)
         self.steps_ahead = np.arange(1, n + 1, dtype=float)
+        self._reach_lo = s.tau * self.steps_ahead[:, None] * self.u_min
+        self._reach_hi = s.tau * self.steps_ahead[:, None] * self.u_max
+        self._lm_lo = self.landmark + self.fov_min
+        self._lm_hi = self.landmark + self.fov_max
+        self._lm_sq = n * float(np.dot(self.landmark, self.landmark))
         # Robot model prediction, one operator per distinct gain (robots grouped by gain).
         gains = np.array([r.gain for r in s.robots])
         self.gains = gains
@@ -133,11 +137,22 @@ class MPCProblem:
             idx = np.flatnonzero(gains == g)
             powers, op = dynamics.robot_prediction_operator(n, s.tau, float(g))
             self._groups.append((idx, powers, op))
+        self._one_gain = len(self._groups) == 1
 
     # ------------------------------------------------------------------ prediction
     def predict_robots(self, robots_model: FloatArray, desired_window: FloatArray) -> FloatArray:
         """r_im(t_{k+1..k+N}) under (8), (N, N_r, 2), from r_im(t_k) (N_r, 2) and r*(t_{k..k+N−1})."""
         n = self.horizon
+        if self._one_gain:
+            idx, powers, op = self._groups[0]
+            if n >= LFILTER_HORIZON:  # O(N) recursion; a large BLAS product stalls on shared cores
+                a = 1.0 - self.tau * float(self.gains[0])
+                flat, _ = lfilter([1.0 - a], [1.0, -a], desired_window.reshape(n, -1), axis=0,
+                                  zi=(a * robots_model).reshape(1, -1))
+                return np.asarray(flat, dtype=np.float64).reshape(n, self.n_robots, 2)
+            out = (op @ desired_window.reshape(n, -1)).reshape(n, self.n_robots, 2)
+            out += powers[:, None, None] * robots_model
+            return out
         out = np.empty((n, self.n_robots, 2))
         for idx, powers, op in self._groups:
             window = desired_window[:, idx, :].reshape(n, -1)
@@ -160,27 +175,29 @@ class MPCProblem:
     ) -> StepData:
         """The vectors of step k for the selected target (20), with tolerances (22)."""
         pred = self.predict_robots(robots_model, desired_window)
-        delta = tolerances(selected, self.n_targets, self.delta_minus, self.delta_plus)
         n = self.horizon
+        delta = tolerances(selected, self.n_targets, self.delta_minus, self.delta_plus)  # (22)
+        # boxes (21) as bounds on c_n: landmark m + s_min − δ_0 ≤ c_n ≤ m + s_max + δ_0,
+        # robot i r_im,n − s_max − δ_i ≤ c_n ≤ r_im,n − s_min + δ_i
         lower = np.empty((self.n_targets, n, 2))
         upper = np.empty((self.n_targets, n, 2))
-        lower[0] = self.landmark + self.fov_min - delta[0]
-        upper[0] = self.landmark + self.fov_max + delta[0]
+        lower[0] = self._lm_lo - delta[0]
+        upper[0] = self._lm_hi + delta[0]
         robots_t = pred.transpose(1, 0, 2)  # (N_r, N, 2)
-        d = delta[1:, None, None]
-        lower[1:] = robots_t - self.fov_max - d
-        upper[1:] = robots_t - self.fov_min + d
-        total = self.landmark + pred.sum(axis=1)  # (N, 2)
-        constant = float(n * np.dot(self.landmark, self.landmark) + np.sum(pred * pred))
+        np.subtract(robots_t, self.fov_max, out=lower[1:])
+        lower[1:] -= delta[1:, None, None]
+        np.subtract(robots_t, self.fov_min, out=upper[1:])
+        upper[1:] += delta[1:, None, None]
+        total = pred.sum(axis=1)
+        total += self.landmark
+        constant = self._lm_sq + float(np.vdot(pred, pred))
         # Non-selected boxes can be active only if they cut the camera's reachable set.
-        mask = np.ones(self.n_targets, dtype=bool)
-        mask[selected] = False
-        reach_lo = camera_model + self.tau * self.steps_ahead[:, None] * self.u_min
-        reach_hi = camera_model + self.tau * self.steps_ahead[:, None] * self.u_max
-        if mask.any():
-            lo_o, hi_o = lower[mask].max(axis=0), upper[mask].min(axis=0)
-            active = np.any((lo_o > reach_lo) | (hi_o < reach_hi), axis=0)
+        if self.n_targets > 1:
+            lo_o = np.delete(lower, selected, axis=0).max(axis=0)
+            hi_o = np.delete(upper, selected, axis=0).min(axis=0)
+            active = ((lo_o > camera_model + self._reach_lo) | (hi_o < camera_model + self._reach_hi)).any(axis=0)
         else:
+            lo_o, hi_o = np.full((n, 2), -np.inf), np.full((n, 2), np.inf)
             active = np.zeros(2, dtype=bool)
         return StepData(
             k=k,
@@ -191,8 +208,27 @@ class MPCProblem:
             upper=upper,
             linear=-2.0 * total,
             constant=constant,
+            others_lower=lo_o,
+            others_upper=hi_o,
             others_active=active,
         )
+
+    def fast_evaluate(self, data: StepData, c: FloatArray) -> tuple[float, float]:
+        """(J, L1 violation of (21)) of the camera positions ``c`` (N, 2) from the step's vectors.
+
+        J = Σ_axes ½ 2(N_r+1) |c|² + linear·c + constant, and the violation of the non-selected
+        boxes counted only on axes where they can be active (elsewhere they contain the reachable
+        set, so it is exactly 0 for a plan within the bounds (16)). Equal to :meth:`evaluate`
+        up to rounding (a test checks it).
+        """
+        obj = float(0.5 * self.hessian * np.vdot(c, c) + np.vdot(data.linear, c) + data.constant)
+        sel = data.selected
+        viol = float(np.maximum(data.lower[sel] - c, 0.0).sum() + np.maximum(c - data.upper[sel], 0.0).sum())
+        if data.others_active.any():
+            lo, hi = np.delete(data.lower, sel, axis=0), np.delete(data.upper, sel, axis=0)
+            ex = np.maximum(lo - c, 0.0) + np.maximum(c - hi, 0.0)
+            viol += float(ex[..., data.others_active].sum())
+        return obj, viol
 
     # ------------------------------------------------------------------ residuals
     def evaluate(self, data: StepData, u: FloatArray) -> Evaluation:

@@ -97,9 +97,11 @@ def finish(
     """Clip ``u`` to (16), evaluate it, and add the VIOLATION/FAILED flags it deserves."""
     if not np.all(np.isfinite(u)):
         return Solution(u, np.nan, np.nan, np.nan, solve_time, status | Status.FAILED, iterations, backend)
-    bound = float(max(np.max(problem.u_min - u, initial=0.0), np.max(u - problem.u_max, initial=0.0)))
-    u = np.clip(u, problem.u_min, problem.u_max)
-    ev = problem.evaluate(data, u)
-    if ev.violation > VIOLATION_TOL:
+    bound = float(max(np.max(problem.u_min - u), np.max(u - problem.u_max), 0.0))
+    if bound > 0:
+        u = np.clip(u, problem.u_min, problem.u_max)
+    c = problem.camera_positions(data.camera_model, u)
+    objective, violation = problem.fast_evaluate(data, c)
+    if violation > VIOLATION_TOL:
         status |= Status.VIOLATION
-    return Solution(u, ev.objective, ev.violation, bound, solve_time, int(status), iterations, backend)
+    return Solution(u, objective, violation, bound, solve_time, int(status), iterations, backend)

@@ -11,9 +11,12 @@ box (21), which is softened by an exact L1 penalty W Σ s_n:
 With W above every box multiplier, the soft problem has the hard problem's solution whenever the
 hard one is feasible, and otherwise minimises the total violation first (W from
 :func:`vsmpc.problem.penalty_weight`). The boxes of the non-selected targets (δ⁺, 2.08 m wide in
-the paper) are dropped exactly when they cannot cut the camera's reachable set, which is every step
-of the paper's scenario; otherwise their intersection is added as a second softened box (slack
-t_n, same W): an exact penalty too, whose violation measure is the worst of those boxes per step.
+the paper) are dropped exactly: the QP is first solved without them; if the plan satisfies them
+(always so when they cannot cut the camera's reachable set, and on every step of the paper's
+scenario in our runs) it is the optimum of the full problem too, since adding satisfied
+constraints to a relaxation keeps its optimum. Otherwise the axis is solved again with their
+intersection as a second softened box (slack t_n, same W): an exact penalty too, whose violation
+measure is the worst of those boxes per step.
 
 Why DAQP. We measured, on this problem at N = 22 (2 robots, zero-width selected box, 2-core
 machine): DAQP's ``daqp.solve`` 155 µs per axis with setup, DAQP's reusable ``daqp.Model``
@@ -37,6 +40,8 @@ from vsmpc.solution import Solution, Status, finish
 
 FloatArray = NDArray[np.float64]
 INF = np.inf
+BOX_TOL = 1e-9
+"""[m]: a relaxed plan within this of the non-selected boxes satisfies them."""
 
 
 class _AxisModel:
@@ -111,25 +116,23 @@ class QPBackend:
         p = self.problem
         start = time.perf_counter()
         sel_lo, sel_hi = data.lower[data.selected], data.upper[data.selected]
-        oth = data.others_bounds() if data.others_active.any() else None
         c = np.empty((p.horizon, 2))
         status, iterations = int(Status.OK), 0
         for axis in (0, 1):
-            others = bool(data.others_active[axis])
-            boxes = [(sel_lo[:, axis], sel_hi[:, axis])]
-            if others and oth is not None:
-                boxes.append((oth[0][:, axis], oth[1][:, axis]))
-            x, flag, its = self._models[(axis, others)].solve(
-                data.linear[:, axis],
-                float(data.camera_model[axis]),
-                p.tau * float(p.u_min[axis]),
-                p.tau * float(p.u_max[axis]),
-                boxes,
-            )
+            rate = (p.tau * float(p.u_min[axis]), p.tau * float(p.u_max[axis]))
+            c0 = float(data.camera_model[axis])
+            box = (sel_lo[:, axis], sel_hi[:, axis])
+            x, flag, its = self._models[(axis, False)].solve(data.linear[:, axis], c0, *rate, [box])
             iterations += its
+            if data.others_active[axis] and flag >= 0:
+                lo, hi = data.others_lower[:, axis], data.others_upper[:, axis]
+                if np.any(x < lo - BOX_TOL) or np.any(x > hi + BOX_TOL):
+                    # the relaxed optimum cuts a non-selected box: solve with it (else it is optimal)
+                    x, flag, its = self._models[(axis, True)].solve(data.linear[:, axis], c0, *rate, [box, (lo, hi)])
+                    iterations += its
             if flag < 0:
                 status |= Status.FAILED | (Status.EVAL_CAP if flag == -4 else Status.OK)
             c[:, axis] = x
         elapsed = time.perf_counter() - start
-        u = np.diff(np.vstack([data.camera_model, c]), axis=0) / p.tau
+        u = np.diff(c, axis=0, prepend=data.camera_model[None]) / p.tau
         return finish(p, data, u, solve_time=elapsed, status=status, iterations=iterations, backend=self.name)

@@ -1,0 +1,250 @@
+"""Shared helpers of the benchmarks: recorded closed-loop states, timing, statistics, tables, JSON.
+
+States are recorded from a real closed loop: :func:`record` runs :func:`vsmpc.simulation.simulate`
+with the ``qp`` backend (seed 0 unless told) through a controller that keeps, per step, the
+arguments of :meth:`MPCController.plan` (k, c_m, r_im, selected target, desired window) and the
+plan it returned. Every benchmark replays those states, so qp and cobyla see the same inputs.
+
+Timings use ``time.perf_counter_ns`` around one call; figures are medians and 99th percentiles
+over all (state, repetition) samples, taken side by side in one process run (the machine is
+shared: only ratios and comparisons within a run are meaningful).
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime as _dt
+import json
+import math
+import os
+import platform
+import sys
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from vsmpc.controller import MPCController, shift
+from vsmpc.scenario import Scenario, paper_scenario
+from vsmpc.simulation import simulate
+from vsmpc.solution import Solution
+from vsmpc.trajectories import Circle
+
+FloatArray = NDArray[np.float64]
+RESULTS = Path(__file__).resolve().parent / "results"
+SEED = 0
+
+
+# ---------------------------------------------------------------------------------------- states
+@dataclass(frozen=True)
+class State:
+    """The inputs of one MPC step of a recorded closed loop, and the plan the loop applied."""
+
+    k: int
+    camera_model: FloatArray
+    robots_model: FloatArray
+    selected: int
+    desired_window: FloatArray
+    plan: FloatArray
+
+
+class RecordingController(MPCController):
+    """An :class:`MPCController` that keeps the arguments and the plan of every step."""
+
+    def __init__(self, scenario: Scenario, horizon: int, solver: str = "qp") -> None:
+        super().__init__(scenario, horizon, solver)
+        self.states: list[State] = []
+
+    def plan(self, k: int, camera_model: FloatArray, robots_model: FloatArray, selected: int,
+             desired_window: FloatArray, *args: Any, **kwargs: Any) -> Solution:
+        sol = super().plan(k, camera_model, robots_model, selected, desired_window, *args, **kwargs)
+        self.states.append(
+            State(k, np.array(camera_model), np.array(robots_model), int(selected), np.array(desired_window),
+                  np.array(sol.u))
+        )
+        return sol
+
+
+class _Budget(Exception):
+    """Raised from the progress callback to end a recording early."""
+
+
+def record(
+    scenario: Scenario,
+    horizon: int,
+    seed: int = SEED,
+    steps: int | None = None,
+    budget: float | None = None,
+    min_states: int = 3,
+) -> list[State]:
+    """The states of a real ``qp`` closed loop of ``scenario`` at horizon N (one per step).
+
+    With ``budget`` [s] the loop is cut after the first step (at least ``min_states``) that ends past
+    the budget; the first steps are kept.
+    """
+    ctrl = RecordingController(scenario, horizon, "qp")
+    start = time.perf_counter()
+
+    def progress(k: int) -> None:
+        if budget is not None and k + 1 >= min_states and time.perf_counter() - start > budget:
+            raise _Budget
+
+    try:
+        simulate(scenario, horizon=horizon, solver="qp", seed=seed, steps=steps, controller=ctrl, progress=progress)
+    except _Budget:
+        pass
+    return ctrl.states
+
+
+def warm_of(states: Sequence[State], i: int) -> FloatArray | None:
+    """The warm start the closed loop gave step ``i``: the previous plan shifted by one step."""
+    return None if i == 0 else shift(states[i - 1].plan)
+
+
+def plan_state(ctrl: MPCController, states: Sequence[State], i: int) -> Solution:
+    """One controller step (update + solve + checks) on the recorded state ``i``, with its warm start."""
+    st = states[i]
+    ctrl.previous = None if i == 0 else states[i - 1].plan
+    return ctrl.plan(st.k, st.camera_model, st.robots_model, st.selected, st.desired_window)
+
+
+def subset(n_states: int, count: int) -> list[int]:
+    """``count`` evenly spaced state indices out of ``n_states`` (all of them if fewer)."""
+    if count >= n_states:
+        return list(range(n_states))
+    return sorted({round(float(x)) for x in np.linspace(0, n_states - 1, count)})
+
+
+# ---------------------------------------------------------------------------------------- scenarios
+def spread_scenario(n_robots: int, spacing: float = 0.6) -> Scenario:
+    """The paper's scenario with ``n_robots`` copies of its two circles, pair p shifted on a grid.
+
+    Robot 2p+q is the paper's robot q (same σ, gain, circle) shifted by ``spacing`` · (column, row)
+    of pair p on a square grid, so that the copies are distinct targets spread over the plane.
+    """
+    base = paper_scenario()
+    pairs = math.ceil(n_robots / 2)
+    cols = math.ceil(math.sqrt(pairs))
+    robots = []
+    for i in range(n_robots):
+        p, q = divmod(i, 2)
+        dx, dy = spacing * (p % cols), spacing * (p // cols)
+        r = base.robots[q]
+        traj = r.trajectory
+        assert isinstance(traj, Circle)
+        circle = Circle(
+            centre=(traj.centre[0] + dx, traj.centre[1] + dy),
+            radius=traj.radius,
+            angular_speed=traj.angular_speed,
+            direction=traj.direction,
+            phase=traj.phase,
+        )
+        robots.append(type(r)(position=(r.position[0] + dx, r.position[1] + dy), sigma=r.sigma, gain=r.gain,
+                              trajectory=circle))
+    return base.with_(name=f"paper-x{n_robots}", robots=tuple(robots))
+
+
+# ---------------------------------------------------------------------------------------- timing
+def timed(fn: Callable[..., Any], *args: Any) -> tuple[float, Any]:
+    """(seconds, result) of one call ``fn(*args)``."""
+    t0 = time.perf_counter_ns()
+    out = fn(*args)
+    return (time.perf_counter_ns() - t0) * 1e-9, out
+
+
+@dataclass
+class Stats:
+    """Median, p99, min and count of a sample of times [s]."""
+
+    median: float
+    p99: float
+    minimum: float
+    count: int
+    samples: list[float] = field(default_factory=list, repr=False)
+
+    @classmethod
+    def of(cls, samples: Sequence[float] | FloatArray) -> Stats:
+        a = np.asarray(samples, dtype=float)
+        return cls(float(np.median(a)), float(np.percentile(a, 99)), float(a.min()), int(a.size))
+
+    def to_dict(self) -> dict[str, float | int]:
+        return {"median_s": self.median, "p99_s": self.p99, "min_s": self.minimum, "count": self.count}
+
+
+def fit_exponent(x: Sequence[float], y: Sequence[float]) -> float:
+    """Slope of log y against log x (least squares): y ~ x^slope."""
+    lx, ly = np.log(np.asarray(x, dtype=float)), np.log(np.asarray(y, dtype=float))
+    return float(np.polyfit(lx, ly, 1)[0])
+
+
+def fmt_time(seconds: float) -> str:
+    """A time with a unit that keeps 3 significant digits (µs, ms or s)."""
+    if not math.isfinite(seconds):
+        return "-"
+    if seconds < 1e-3:
+        return f"{seconds * 1e6:.1f} µs"
+    if seconds < 1.0:
+        return f"{seconds * 1e3:.2f} ms"
+    return f"{seconds:.2f} s"
+
+
+def table(headers: Sequence[str], rows: Sequence[Sequence[Any]], title: str = "") -> str:
+    """A plain-text table, columns right-aligned except the first."""
+    cells = [[str(h) for h in headers]] + [[str(c) for c in row] for row in rows]
+    widths = [max(len(r[i]) for r in cells) for i in range(len(headers))]
+
+    def line(r: list[str]) -> str:
+        cols = (c.ljust(w) if i == 0 else c.rjust(w) for i, (c, w) in enumerate(zip(r, widths, strict=True)))
+        return "  ".join(cols).rstrip()
+
+    out = [title] if title else []
+    out += [line(cells[0]), "  ".join("-" * w for w in widths)]
+    out += [line(r) for r in cells[1:]]
+    return "\n".join(out)
+
+
+# ---------------------------------------------------------------------------------------- CLI, JSON
+def parser(description: str) -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(description=description)
+    p.add_argument("--quick", action="store_true", help="a fast smoke run (fewer states and repetitions)")
+    p.add_argument("--json", type=Path, default=None, help="also write the results to this JSON file")
+    return p
+
+
+def machine() -> dict[str, Any]:
+    """What the figures were measured on."""
+    try:
+        load = list(os.getloadavg())
+    except OSError:
+        load = []
+    return {
+        "python": sys.version.split()[0],
+        "numpy": np.__version__,
+        "platform": platform.platform(),
+        "cpu_count": os.cpu_count(),
+        "load_average_at_start": load,
+        "note": "2 cores, shared with other jobs: compare figures within one run only",
+    }
+
+
+def write_json(path: Path, payload: dict[str, Any]) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(payload, indent=2, default=_default) + "\n", encoding="utf-8")
+
+
+def _default(obj: Any) -> Any:
+    if isinstance(obj, np.generic):
+        return obj.item()
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    if isinstance(obj, Stats):
+        return obj.to_dict()
+    raise TypeError(f"not JSON serialisable: {type(obj)}")
+
+
+def now_utc() -> str:
+    return _dt.datetime.now(_dt.UTC).strftime("%Y-%m-%dT%H:%M:%SZ")
