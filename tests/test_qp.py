@@ -103,7 +103,6 @@ def test_fast_evaluate_equals_paper_formulation(states22):
 def test_non_selected_boxes_added_when_they_bind():
     """Two robots 4 m apart: with delta+ = 2 the far robot's box binds; the lazy QP must match Clarabel."""
     from helpers import hard_qp
-
     from vsmpc.dynamics import desired_table
     from vsmpc.problem import MPCProblem
     from vsmpc.scenario import Robot
