@@ -20,7 +20,6 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.signal import lfilter
 
 from vsmpc import dynamics
 from vsmpc.scenario import Scenario
@@ -146,6 +145,8 @@ class MPCProblem:
         if self._one_gain:
             idx, powers, op = self._groups[0]
             if n >= LFILTER_HORIZON:  # O(N) recursion; a large BLAS product stalls on shared cores
+                from scipy.signal import lfilter  # imported here: scipy.signal costs ~1 s to import
+
                 a = 1.0 - self.tau * float(self.gains[0])
                 flat, _ = lfilter([1.0 - a], [1.0, -a], desired_window.reshape(n, -1), axis=0,
                                   zi=(a * robots_model).reshape(1, -1))

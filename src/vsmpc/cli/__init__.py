@@ -15,7 +15,7 @@ import sys
 from vsmpc.cli.common import Parser
 from vsmpc.errors import InputError
 
-COMMAND_MODULES = ("vsmpc.cli.run", "vsmpc.cli.figures")
+COMMAND_MODULES = ("vsmpc.cli.run", "vsmpc.cli.figures", "vsmpc.cli.sweep")
 
 DESCRIPTION = """\
 Active perception by model predictive control (Cazy, Wieber, Robuffo Giordano, Chaumette).

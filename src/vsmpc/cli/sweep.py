@@ -1,0 +1,115 @@
+"""Subcommand ``vsmpc sweep``: Monte Carlo over seeds × parameters, resumable, on a pool or Dask."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+from typing import Any
+
+from vsmpc.cli.common import add_scenario_argument, load_scenario
+
+EPILOG = """\
+examples:
+  vsmpc sweep --seeds 0:500 --horizon 1,5,10,15,22,30 --out runs/sweep-horizon
+  vsmpc sweep --seeds 0:100 --horizon 22 --set robots.0.sigma=0.05,0.09,0.12 --out runs/sweep-sigma
+  vsmpc sweep --seeds 0:20 --horizon 1,22 --solver cobyla --timeout 120 --out runs/sweep-cobyla
+  vsmpc sweep --seeds 0:500 --horizon 22 --scheduler tcp://10.0.0.5:8786 --out runs/sweep-dask
+
+Interrupt it at any time (Ctrl-C, kill -9): the same command resumes it, skipping finished runs.
+DIR holds sweep.json (settings), results.jsonl (one row per run), summary.csv, rates.png.
+"""
+
+
+def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg,unused-ignore]
+    p = sub.add_parser(
+        "sweep",
+        help="Monte Carlo sweep over seeds x parameters: rates with 95%% Wilson intervals",
+        description="Run every cell (product of the parameter values) with every seed; the same seed gives "
+                    "the same noise in every cell. Each finished run is appended to DIR/results.jsonl; "
+                    "running the same command again resumes. Prints and writes a summary per cell.",
+        epilog=EPILOG,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    add_scenario_argument(p)
+    p.add_argument("--seeds", required=True, metavar="SEEDS",
+                   help="seeds: START:STOP (STOP excluded), a list 0,3,7, or both (0:100,200:300)")
+    p.add_argument("--horizon", default=None, metavar="N[,N...]",
+                   help="horizons to sweep, integers >= 1 or 'auto' (default: the scenario's)")
+    p.add_argument("--solver", default="qp", metavar="S[,S...]", help="solvers to sweep: qp, cobyla (default: qp)")
+    p.add_argument("--set", action="append", default=[], metavar="FIELD=V1[,V2...]", dest="sets",
+                   help="sweep a scenario field, dotted as in the TOML file with list indices "
+                        "(robots.0.sigma=0.05,0.09; camera.sigma=0.07; sensor.fov_max.0=0.1); repeatable")
+    p.add_argument("--steps", type=int, default=None, help="steps K per run (default: the scenario's)")
+    eng = p.add_mutually_exclusive_group()
+    eng.add_argument("--workers", type=int, default=None,
+                     help="local worker processes (default: the number of cores)")
+    eng.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                     help="run on an existing Dask cluster, e.g. tcp://HOST:8786 (needs vsmpc[dask])")
+    p.add_argument("--timeout", type=float, default=None, metavar="SECONDS",
+                   help="local pool: a run taking longer becomes an error row and its worker is restarted "
+                        "(default: no limit; NLopt's COBYLA can hang inside one call)")
+    p.add_argument("--out", type=Path, required=True, metavar="DIR", help="sweep folder (created, or resumed)")
+    p.add_argument("--retry-errors", action="store_true", help="run again the runs recorded as errors")
+    p.add_argument("--quiet", action="store_true", help="no progress bar and no table")
+    p.set_defaults(func=cmd_sweep)
+
+
+def build_sweep(args: argparse.Namespace) -> Any:
+    from vsmpc.sweep import Sweep, parse_horizons, parse_seeds, parse_set, parse_solvers
+
+    s = load_scenario(args.scenario)
+    seeds = parse_seeds(args.seeds)
+    horizons = parse_horizons(args.horizon) if args.horizon is not None else ()
+    solvers = parse_solvers(args.solver)
+    sets = tuple(parse_set(text, s) for text in args.sets)
+    return Sweep(scenario=s, seeds=seeds, horizons=horizons, solvers=solvers, sets=sets, steps=args.steps)
+
+
+def cmd_sweep(args: argparse.Namespace) -> int:
+    from tqdm import tqdm
+
+    from vsmpc.errors import InputError
+    from vsmpc.stats import format_table
+    from vsmpc.sweep import SweepAborted, run_sweep
+
+    if args.workers is not None and args.workers < 1:
+        raise InputError("--workers", args.workers, "must be >= 1")
+    sweep = build_sweep(args)
+    bar: Any = None
+    errors = 0
+
+    def progress(done: int, total: int, row: dict[str, Any] | None) -> None:
+        nonlocal bar, errors
+        if bar is None:
+            bar = tqdm(total=total, initial=done, unit="run", desc="sweep", file=sys.stderr,
+                       disable=True if args.quiet else None, smoothing=0.05)
+            if done and not args.quiet:
+                print(f"resuming {args.out}: {done} of {total} runs already done", file=sys.stderr)
+            return
+        if row is not None and row["status"] == "error":
+            errors += 1
+            bar.set_postfix(errors=errors, refresh=False)
+        bar.update(1)
+
+    try:
+        outcome = run_sweep(sweep, args.out, workers=args.workers, scheduler=args.scheduler, progress=progress,
+                            retry_errors=args.retry_errors, timeout=args.timeout)
+    except SweepAborted as exc:
+        print(f"vsmpc: sweep stopped: {exc}; finished runs are saved in {args.out}/results.jsonl, "
+              "run the same command to resume", file=sys.stderr)
+        return 1
+    finally:
+        if bar is not None:
+            bar.close()
+    params = [name for name, _ in sweep.axes]
+    n_err = sum(r["errors"] for r in outcome.table)
+    if not args.quiet:
+        print(format_table(outcome.table, params, sweep.scenario.n_robots + 1))
+        print(f"{outcome.ran} runs now, {outcome.skipped} already done; wrote {args.out}/summary.csv, "
+              f"{args.out}/rates.png")
+    if n_err:
+        first = next(r for r in outcome.rows if r["status"] == "error")
+        print(f"warning: {n_err} runs raised (recorded as error rows); first: seed {first['seed']} "
+              f"{first['cell']}: {first['error']}", file=sys.stderr)
+    return 0
