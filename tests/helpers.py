@@ -55,3 +55,21 @@ def hard_qp(problem: MPCProblem, data: StepData) -> np.ndarray | None:
             return None
         c[:, axis] = result.x
     return np.diff(np.vstack([data.camera_model, c]), axis=0) / problem.tau
+
+
+def serve_hanging(conn, scenario, horizon):
+    """A COBYLA child that hangs (as NLopt's trstlp can) on every step k with k % 3 == 2."""
+    import time as _time
+
+    from vsmpc.backends.cobyla import _Cobyla
+    from vsmpc.problem import MPCProblem as _Problem
+
+    cobyla = _Cobyla(_Problem(scenario, horizon))
+    conn.send("ready")
+    while True:
+        request = conn.recv()
+        if request is None:
+            return
+        if request[0].k % 3 == 2:
+            _time.sleep(3600)
+        conn.send(cobyla.run(*request))

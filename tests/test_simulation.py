@@ -175,3 +175,21 @@ def test_cobyla_without_time_cap_is_deterministic():
         if key != "solve_time":
             assert np.array_equal(a[key], b[key]), key
     assert not np.any(a["solver_status"] & Status.TIME_CAP)
+
+
+def test_cobyla_hang_is_killed_and_the_run_goes_on():
+    """NLopt's COBYLA can loop for ever (issue #370): the watchdog kills the call, the step falls back."""
+    from helpers import serve_hanging
+    from vsmpc.backends.cobyla import CobylaBackend
+
+    s = paper_scenario()
+    s = s.with_(solver=s.solver.__class__(cobyla_watchdog=0.5))
+    ctrl = MPCController(s, 5, "cobyla")
+    ctrl.backend = CobylaBackend(ctrl.problem, serve_target=serve_hanging)
+    log = simulate(s, horizon=5, seed=0, steps=9, controller=ctrl)
+    status = log["solver_status"]
+    hung = np.arange(9) % 3 == 2
+    assert np.all((status[hung] & Status.FALLBACK) != 0) and np.all((status[hung] & Status.FAILED) != 0)
+    assert not np.any(status[~hung] & Status.FAILED)
+    assert ctrl.backend.hangs == 3
+    assert np.all(np.abs(log["u_camera"]) <= 2.0)

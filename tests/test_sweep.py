@@ -379,3 +379,16 @@ def test_summary_parquet_when_pyarrow_is_installed(reference: dict[str, Any], tm
     got = pq.read_table(tmp_path / "s.parquet")
     assert got.num_rows == 2 and got.column("horizon").to_pylist() == ["auto", "5"]
     assert got.column("success_rate").to_pylist() == [r["success_rate"] for r in table]
+
+
+def test_controller_axis(tmp_path, capsys):
+    out = tmp_path / "ctl"
+    argv = ["sweep", "--seeds", "0:2", "--controller", "mpc,greedy", "--steps", "30", "--workers", "1",
+            "--out", str(out), "--quiet"]
+    assert main(argv) == 0
+    rows = load_rows(out)
+    assert sorted({r["cell"]["controller"] for r in rows}) == ["greedy", "mpc"]
+    assert all(r["status"] == "ok" for r in rows)
+    assert "controller" in (out / "summary.csv").read_text().splitlines()[0]
+    assert main([*argv[:4], "mpc,spiral", *argv[5:]]) == 2
+    assert "--controller: unknown controller" in capsys.readouterr().err

@@ -96,6 +96,10 @@ class SolverSettings:
         cobyla_max_eval: NLopt ``maxeval`` per call (NLopt's COBYLA can overrun ``maxtime``).
         cobyla_xtol_rel: NLopt ``xtol_rel``.
         cobyla_xtol_abs: NLopt ``xtol_abs`` on every velocity [m/s].
+        cobyla_watchdog: a COBYLA call with no answer after this long [s] is a hang (NLopt can
+            loop for ever, issue #370): it runs in a child process that is then killed, and the
+            step falls back. 0 runs COBYLA in this process, with no guard. Raise it with
+            ``cobyla_max_time = 0``, whose calls may take seconds.
     """
 
     penalty_weight: float | Literal["auto"] = "auto"
@@ -103,6 +107,7 @@ class SolverSettings:
     cobyla_max_eval: int = 2000
     cobyla_xtol_rel: float = 1e-6
     cobyla_xtol_abs: float = 1e-6
+    cobyla_watchdog: float = 1.0
 
 
 @dataclass(frozen=True)
@@ -161,6 +166,7 @@ class Scenario:
                 "cobyla_max_eval": self.solver.cobyla_max_eval,
                 "cobyla_xtol_rel": self.solver.cobyla_xtol_rel,
                 "cobyla_xtol_abs": self.solver.cobyla_xtol_abs,
+                "cobyla_watchdog": self.solver.cobyla_watchdog,
             },
             "robots": [
                 {
@@ -208,6 +214,8 @@ def validate(s: Scenario) -> Scenario:
         )
     if s.tolerance.delta_minus == 0 and s.tolerance.delta_plus == 0:
         raise InputError("tolerance.delta_minus", 0.0, "delta_minus and delta_plus cannot both be 0")
+    if s.solver.cobyla_watchdog < 0:
+        raise InputError("solver.cobyla_watchdog", s.solver.cobyla_watchdog, "must be >= 0 (0: no watchdog)")
     if s.solver.cobyla_max_time < 0:
         raise InputError("solver.cobyla_max_time", s.solver.cobyla_max_time, "must be >= 0 (0: no time cap)")
     if isinstance(s.horizon, int) and not (1 <= s.horizon <= MAX_HORIZON):

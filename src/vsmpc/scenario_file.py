@@ -223,6 +223,7 @@ def from_dict(data: dict[str, Any], name: str = "scenario") -> Scenario:
             cobyla_max_eval=sol.integer("cobyla_max_eval", solver.cobyla_max_eval, minimum=1),
             cobyla_xtol_rel=sol.number("cobyla_xtol_rel", solver.cobyla_xtol_rel, positive=True),
             cobyla_xtol_abs=sol.number("cobyla_xtol_abs", solver.cobyla_xtol_abs, positive=True),
+            cobyla_watchdog=sol.number("cobyla_watchdog", solver.cobyla_watchdog),
         )
         sol.finish()
 

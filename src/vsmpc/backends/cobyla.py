@@ -17,30 +17,36 @@ The wall-clock cap makes a run depend on the machine's speed and load (not repea
 
 from __future__ import annotations
 
+import multiprocessing
 import time
+import weakref
+from collections.abc import Callable
+from multiprocessing.connection import Connection
+from multiprocessing.process import BaseProcess
 
 import nlopt
 import numpy as np
 from numpy.typing import NDArray
 
 from vsmpc.problem import MPCProblem, StepData
+from vsmpc.scenario import Scenario
 from vsmpc.solution import Solution, Status, finish
 
 FloatArray = NDArray[np.float64]
 
+STARTUP_TIMEOUT = 120.0
+"""[s] for the child process to import vsmpc and build its optimiser (slow on a loaded machine)."""
+
 _FAILURES = {nlopt.FAILURE, nlopt.INVALID_ARGS, nlopt.OUT_OF_MEMORY, nlopt.ROUNDOFF_LIMITED, nlopt.FORCED_STOP}
 
 
-class CobylaBackend:
-    """NLopt COBYLA with hard boxes; settings from ``scenario.solver``."""
-
-    name = "cobyla"
+class _Cobyla:
+    """The NLopt optimiser of one problem, run where it is built (this process or the child)."""
 
     def __init__(self, problem: MPCProblem) -> None:
         self.problem = p = problem
         settings = p.scenario.solver
         n = p.horizon
-        self.max_time = settings.cobyla_max_time
         self.opt = opt = nlopt.opt(nlopt.LN_COBYLA, 2 * n)
         opt.set_exceptions_enabled(False)
         opt.set_lower_bounds(np.tile(p.u_min, n))
@@ -72,15 +78,138 @@ class CobylaBackend:
         result[:half] = (self._data.lower - c).ravel()
         result[half:] = (c - self._data.upper).ravel()
 
-    def solve(self, data: StepData, warm: FloatArray | None = None) -> Solution:
-        p = self.problem
+    def run(self, data: StepData, x0: FloatArray) -> tuple[FloatArray, int, int, float]:
+        """(x, NLopt result code, evaluations, wall time [s]) of one call from ``x0``."""
         self._data = data
-        x0 = np.zeros((p.horizon, 2)) if warm is None else np.asarray(warm, dtype=float)
-        x0 = np.clip(x0, p.u_min, p.u_max).ravel()
         start = time.perf_counter()
         x = self.opt.optimize(x0)
         elapsed = time.perf_counter() - start
-        code = self.opt.last_optimize_result()
+        return np.asarray(x, dtype=float), int(self.opt.last_optimize_result()), int(self.opt.get_numevals()), elapsed
+
+
+def die_with_parent() -> None:
+    """Ask Linux to kill this process when its parent dies (a hung child would spin for ever)."""
+    try:
+        import ctypes
+        import signal
+
+        ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
+    except (OSError, AttributeError):  # not Linux: the parent's watchdog and exit still stop it
+        pass
+
+
+def serve(conn: Connection, scenario: Scenario, horizon: int) -> None:
+    """The child process: answer (data, x0) requests with :meth:`_Cobyla.run` until None."""
+    die_with_parent()
+    cobyla = _Cobyla(MPCProblem(scenario, horizon))
+    conn.send("ready")
+    while True:
+        try:
+            request = conn.recv()
+        except EOFError:
+            return
+        if request is None:
+            return
+        conn.send(cobyla.run(*request))
+
+
+class _Child:
+    """A child process running :func:`serve`, killed and restarted when a call hangs."""
+
+    def __init__(self, scenario: Scenario, horizon: int, target: Callable[..., None]) -> None:
+        self.args = (scenario, horizon)
+        self.target = target
+        self.proc: BaseProcess | None = None
+        self.conn: Connection | None = None
+
+    def _start(self) -> None:
+        ctx = multiprocessing.get_context("spawn")
+        parent, child = ctx.Pipe()
+        self.proc = ctx.Process(target=self.target, args=(child, *self.args), daemon=True, name="vsmpc-cobyla")
+        self.proc.start()
+        child.close()
+        self.conn = parent
+        if not (parent.poll(STARTUP_TIMEOUT) and parent.recv() == "ready"):
+            self.close(kill=True)
+            raise RuntimeError("the COBYLA child process did not start")
+
+    def call(self, data: StepData, x0: FloatArray, timeout: float) -> tuple[FloatArray, int, int, float] | None:
+        """The child's answer, or None if it gave none within ``timeout`` [s] (it is then killed)."""
+        if self.proc is None or not self.proc.is_alive():
+            self._start()  # before the clock of this call starts
+        assert self.conn is not None and self.proc is not None
+        try:
+            self.conn.send((data, x0))
+            if self.conn.poll(timeout):
+                answer: tuple[FloatArray, int, int, float] = self.conn.recv()
+                return answer
+        except (EOFError, OSError):
+            pass
+        self.close(kill=True)
+        return None
+
+    def close(self, kill: bool = False) -> None:
+        if self.proc is None:
+            return
+        try:
+            if not kill and self.conn is not None:
+                self.conn.send(None)
+                self.proc.join(1.0)
+        except (OSError, EOFError):
+            pass
+        if self.proc.is_alive():
+            self.proc.kill()
+            self.proc.join(1.0)
+        if self.conn is not None:
+            self.conn.close()
+        self.proc, self.conn = None, None
+
+
+class CobylaBackend:
+    """NLopt COBYLA with hard boxes; settings from ``scenario.solver``.
+
+    NLopt's COBYLA can loop for ever inside its ``trstlp`` subroutine, which checks neither
+    ``maxtime`` nor ``maxeval`` (NLopt issue #370; we hit it at N = 22 in about half of the runs of
+    a sweep). So by default each call runs in a child process: a call with no answer after
+    ``solver.cobyla_watchdog`` seconds is a hang, the child is killed (and restarted for the next
+    step) and the step is FAILED, falling back to the previous plan. ``cobyla_watchdog = 0`` runs
+    in this process, as does a daemonic process (e.g. a sweep worker, whose own ``--timeout``
+    guards the run), which may not have children.
+    """
+
+    name = "cobyla"
+
+    def __init__(self, problem: MPCProblem, serve_target: Callable[..., None] = serve) -> None:
+        self.problem = problem
+        settings = problem.scenario.solver
+        self.max_time = settings.cobyla_max_time
+        self.watchdog = settings.cobyla_watchdog
+        if self.watchdog > 0 and multiprocessing.current_process().daemon:
+            self.watchdog = 0.0
+        self._local = _Cobyla(problem) if self.watchdog == 0 else None
+        self._child = _Child(problem.scenario, problem.horizon, serve_target) if self.watchdog > 0 else None
+        if self._child is not None:
+            self._child._start()  # now, so that the first step's watchdog does not count the start-up
+            weakref.finalize(self, self._child.close)
+        self.hangs = 0
+        """Calls killed by the watchdog."""
+
+    def solve(self, data: StepData, warm: FloatArray | None = None) -> Solution:
+        p = self.problem
+        x0 = np.zeros((p.horizon, 2)) if warm is None else np.asarray(warm, dtype=float)
+        x0 = np.clip(x0, p.u_min, p.u_max).ravel()
+        start = time.perf_counter()
+        if self._local is not None:
+            answer: tuple[FloatArray, int, int, float] | None = self._local.run(data, x0)
+        else:
+            assert self._child is not None
+            answer = self._child.call(data, x0, self.watchdog)
+        if answer is None:  # hung: killed by the watchdog
+            self.hangs += 1
+            elapsed = time.perf_counter() - start
+            return Solution(x0.reshape(p.horizon, 2), np.nan, np.nan, np.nan, elapsed,
+                            int(Status.FAILED | Status.OVERRUN), 0, self.name)
+        x, code, evals, elapsed = answer
         status = int(Status.OK)
         if code == nlopt.MAXTIME_REACHED:
             status |= Status.TIME_CAP
@@ -90,6 +219,5 @@ class CobylaBackend:
             status |= Status.FAILED
         if self.max_time > 0 and elapsed > 1.1 * self.max_time:
             status |= Status.OVERRUN
-        u = np.asarray(x, dtype=float).reshape(p.horizon, 2)
-        evals = self.opt.get_numevals()
+        u = x.reshape(p.horizon, 2)
         return finish(p, data, u, solve_time=elapsed, status=status, iterations=evals, backend=self.name)

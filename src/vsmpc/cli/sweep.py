@@ -37,6 +37,8 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg,
     p.add_argument("--horizon", default=None, metavar="N[,N...]",
                    help="horizons to sweep, integers >= 1 or 'auto' (default: the scenario's)")
     p.add_argument("--solver", default="qp", metavar="S[,S...]", help="solvers to sweep: qp, cobyla (default: qp)")
+    p.add_argument("--controller", default="mpc", metavar="C[,C...]",
+                   help="camera controllers to compare: mpc, round-robin, greedy (default: mpc)")
     p.add_argument("--set", action="append", default=[], metavar="FIELD=V1[,V2...]", dest="sets",
                    help="sweep a scenario field, dotted as in the TOML file with list indices "
                         "(robots.0.sigma=0.05,0.09; camera.sigma=0.07; sensor.fov_max.0=0.1); repeatable")
@@ -56,14 +58,16 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg,
 
 
 def build_sweep(args: argparse.Namespace) -> Any:
-    from vsmpc.sweep import Sweep, parse_horizons, parse_seeds, parse_set, parse_solvers
+    from vsmpc.sweep import Sweep, parse_controllers, parse_horizons, parse_seeds, parse_set, parse_solvers
 
     s = load_scenario(args.scenario)
     seeds = parse_seeds(args.seeds)
     horizons = parse_horizons(args.horizon) if args.horizon is not None else ()
     solvers = parse_solvers(args.solver)
     sets = tuple(parse_set(text, s) for text in args.sets)
-    return Sweep(scenario=s, seeds=seeds, horizons=horizons, solvers=solvers, sets=sets, steps=args.steps)
+    controllers = parse_controllers(args.controller)
+    return Sweep(scenario=s, seeds=seeds, horizons=horizons, solvers=solvers, sets=sets, steps=args.steps,
+                 controllers=controllers)
 
 
 def cmd_sweep(args: argparse.Namespace) -> int:

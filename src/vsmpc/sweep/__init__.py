@@ -1,0 +1,211 @@
+"""Monte Carlo sweeps: cells (products of parameter values) × seeds, run on a pool or a Dask cluster.
+
+A **cell** is one combination of parameter values (``horizon``, ``solver``, and any scenario fields
+given with ``--set``); a **run** is a cell with a seed. Every cell runs every seed, and the same seed
+gives the same noise in every cell (NOTES "common random numbers"), so cells are paired.
+
+The sweep folder ``DIR`` holds:
+
+- ``sweep.json``: the settings (base scenario, parameters and their values, seeds, steps). Running
+  again into ``DIR`` resumes the sweep if the settings are the same and refuses (InputError, exit 2)
+  if they differ. The engine and the number of workers are not settings: they do not change results.
+- ``results.jsonl``: one JSON object per finished run, appended by the main process as the run
+  finishes, flushed and fsynced. On resume, rows already there are skipped (key: cell and seed), a
+  half-written last line (a kill during the write) is discarded, and no row is ever written twice.
+  A row is ``{"cell", "seed", "horizon", "solver", "status": "ok"|"error", "error", "metrics", "timing"}``;
+  ``metrics`` are :func:`vsmpc.results.metrics` without the wall-clock entries, which are in
+  ``timing``. For a deterministic solver (``qp``) ``metrics`` are bit-identical whatever the engine
+  or the number of workers. COBYLA stops at a wall-clock cap (40 ms a call), so its runs depend on
+  the machine's speed and load, and are not reproducible even on one engine, unless the cap is
+  off (``--set solver.cobyla_max_time=0``: evaluation cap only).
+- ``summary.csv`` (and ``summary.parquet`` if pyarrow is installed) and ``rates.png``: see
+  :mod:`vsmpc.stats`, rewritten at the end of every invocation from all rows.
+
+A run that raises becomes an error row (its exception and message) and the sweep goes on; so does
+a run that exceeds the optional time limit (its worker is killed) and a run whose worker process
+died twice (:class:`LocalPool`). Error rows are done and are not retried on resume
+(``retry_errors`` drops them first). On Dask, a run that kills its workers repeatedly is an error
+row (``KilledWorker``); a lost cluster stops the sweep with :class:`SweepAborted`, keeping every
+row already written, and the same command resumes it.
+"""
+
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterator, Sequence
+from dataclasses import dataclass, field
+from functools import partial
+from pathlib import Path
+from typing import Any
+
+from vsmpc.errors import InputError
+from vsmpc.sweep.engines import DaskEngine, LocalPool, RunFunction, WorkerDied, error_row, run_metrics, run_row
+from vsmpc.sweep.spec import (
+    FORMAT,
+    RESULTS_FILE,
+    SETTINGS_FILE,
+    SOLVERS,
+    TIMING_KEYS,
+    Sweep,
+    SweepAborted,
+    Task,
+    apply_set,
+    cell_key,
+    parse_controllers,
+    parse_horizons,
+    parse_seeds,
+    parse_set,
+    parse_solvers,
+)
+from vsmpc.sweep.store import _Appender, _locked, _rewrite, _row_key, load_rows, prepare
+
+__all__ = [
+    "FORMAT",
+    "RESULTS_FILE",
+    "SETTINGS_FILE",
+    "SOLVERS",
+    "TIMING_KEYS",
+    "DaskEngine",
+    "LocalPool",
+    "Outcome",
+    "RunFunction",
+    "Sweep",
+    "SweepAborted",
+    "Task",
+    "WorkerDied",
+    "apply_set",
+    "cell_key",
+    "error_row",
+    "load_rows",
+    "parse_controllers",
+    "parse_horizons",
+    "parse_seeds",
+    "parse_set",
+    "parse_solvers",
+    "prepare",
+    "run_metrics",
+    "run_row",
+    "run_sweep",
+    "summary_table",
+    "write_summary",
+]
+
+
+@dataclass
+class Outcome:
+    """What :func:`run_sweep` did: the rows (in task order), how many it ran now, the summary table."""
+
+    rows: list[dict[str, Any]]
+    ran: int
+    skipped: int
+    table: list[dict[str, Any]] = field(default_factory=list)
+
+
+def run_sweep(
+    sweep: Sweep,
+    out: str | Path,
+    *,
+    workers: int | None = None,
+    scheduler: Any = None,
+    run: RunFunction = run_metrics,
+    progress: Callable[[int, int, dict[str, Any] | None], None] | None = None,
+    retry_errors: bool = False,
+    summarise: bool = True,
+    timeout: float | None = None,
+) -> Outcome:
+    """Run (or resume) ``sweep`` into ``out``; returns every row and the summary.
+
+    ``run`` is the function a worker calls for each task (the injection point of tests; it must be
+    picklable, i.e. defined at module level). ``progress(done, total, row)`` is called once with
+    ``row=None`` before the first run and after each run. ``scheduler`` (an address or a
+    ``distributed`` cluster object) selects Dask; otherwise a local pool of ``workers`` processes
+    (default ``os.cpu_count()``), where a run longer than ``timeout`` seconds becomes an error row.
+    """
+    out = Path(out)
+    tasks = sweep.tasks()  # validates every cell before anything is written
+    if scheduler is not None and timeout is not None:
+        raise InputError("--timeout", timeout, "works with the local pool only (Dask cannot stop a running task)")
+    engine: LocalPool | DaskEngine = (DaskEngine(scheduler) if scheduler is not None
+                                      else LocalPool(workers, timeout))
+    try:
+        prepare(out, sweep)
+        with _locked(out):
+            return _run_locked(sweep, out, tasks, engine, run, progress, retry_errors, summarise)
+    finally:
+        engine.close()
+
+
+def _run_locked(
+    sweep: Sweep,
+    out: Path,
+    tasks: list[Task],
+    engine: LocalPool | DaskEngine,
+    run: RunFunction,
+    progress: Callable[[int, int, dict[str, Any] | None], None] | None,
+    retry_errors: bool,
+    summarise: bool,
+) -> Outcome:
+    rows = load_rows(out)
+    if retry_errors and any(r["status"] == "error" for r in rows):
+        rows = [r for r in rows if r["status"] != "error"]
+        _rewrite(out, rows)
+    done = {_row_key(r) for r in rows}
+    todo = [t for t in tasks if t.key not in done]
+    total = len(tasks)
+    if progress is not None:
+        progress(total - len(todo), total, None)
+    fn = partial(run_row, run=run)
+    rows_iter: Iterator[dict[str, Any]] = engine.rows(fn, todo) if todo else iter(())
+    appender = _Appender(out / RESULTS_FILE)
+    ran = 0
+    try:
+        for row in rows_iter:
+            key = _row_key(row)
+            if key in done:  # cannot happen with the engines above; never write a row twice
+                continue
+            appender.append(row)
+            done.add(key)
+            rows.append(row)
+            ran += 1
+            if progress is not None:
+                progress(total - len(todo) + ran, total, row)
+    finally:
+        appender.close()
+        close = getattr(rows_iter, "close", None)
+        if close is not None:
+            close()
+    order = {t.key: i for i, t in enumerate(tasks)}
+    rows.sort(key=lambda r: order.get(_row_key(r), len(order)))
+    outcome = Outcome(rows=rows, ran=ran, skipped=total - len(todo))
+    if summarise:
+        outcome.table = write_summary(sweep, out, rows)
+    return outcome
+
+
+
+def summary_table(sweep: Sweep, rows: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
+    """One summary row per cell (cells in sweep order, each cell's rows in seed order)."""
+    from vsmpc.stats import summarise_cell
+
+    by_cell: dict[str, list[dict[str, Any]]] = {}
+    seed_index = {s: i for i, s in enumerate(sweep.seeds)}
+    for r in rows:
+        by_cell.setdefault(cell_key(r["cell"]), []).append(r)
+    table = []
+    for cell in sweep.cells():
+        cell_rows = sorted(by_cell.get(cell_key(cell), []), key=lambda r: seed_index.get(r["seed"], -1))
+        table.append(summarise_cell(cell, cell_rows, sweep.scenario.n_robots + 1))
+    return table
+
+
+def write_summary(sweep: Sweep, out: Path, rows: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Write ``summary.csv``, ``summary.parquet`` (if pyarrow) and ``rates.png``; return the table."""
+    from vsmpc import stats
+
+    table = summary_table(sweep, rows)
+    stats.write_csv(table, out / "summary.csv")
+    stats.write_parquet(table, out / "summary.parquet")
+    n = len(sweep.seeds)
+    title = f"{sweep.scenario.name}: {n} seed{'s' if n != 1 else ''} per cell, 95 % Wilson intervals"
+    stats.write_rates_png(table, sweep.axes, title, out / "rates.png")
+    return table

@@ -1,0 +1,140 @@
+"""The sweep folder on disk: settings, the append-only results file, its lock and repair."""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import os
+import tempfile
+import time
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+from vsmpc.errors import InputError
+from vsmpc.sweep.spec import FORMAT, RESULTS_FILE, SETTINGS_FILE, Sweep, cell_key
+
+
+def _fsync_dir(path: Path) -> None:
+    with contextlib.suppress(OSError):
+        fd = os.open(path, os.O_RDONLY)
+        try:
+            os.fsync(fd)
+        finally:
+            os.close(fd)
+
+
+def _first_difference(old: dict[str, Any], new: dict[str, Any]) -> str:
+    for k in sorted(set(old) | set(new)):
+        if old.get(k) != new.get(k):
+            return k
+    return "?"
+
+
+def prepare(out: Path, sweep: Sweep) -> None:
+    """Create ``out`` with ``sweep.json``, or check that its settings are ``sweep``'s."""
+    settings = sweep.settings()
+    if out.exists() and not out.is_dir():
+        raise InputError("--out", str(out), "exists and is not a folder")
+    path = out / SETTINGS_FILE
+    if path.exists():
+        try:
+            old = json.loads(path.read_text(encoding="utf-8"))["settings"]
+        except (OSError, ValueError, KeyError, TypeError) as exc:
+            raise InputError("--out", str(out), f"cannot read {SETTINGS_FILE}: {type(exc).__name__}") from None
+        if old != settings:
+            raise InputError(
+                "--out", str(out),
+                f"holds a sweep with different settings ({_first_difference(old, settings)} differ); "
+                "run the same command to resume it, or use another folder",
+            )
+        return
+    if out.exists() and any(not f.name.startswith(".") for f in out.iterdir()):  # our temporary files are hidden
+        raise InputError("--out", str(out), f"folder is not empty and has no {SETTINGS_FILE}: not a sweep folder")
+    out.mkdir(parents=True, exist_ok=True)
+    from vsmpc.results import versions
+
+    doc = {"format": FORMAT, "settings": settings, "created": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+           "versions": versions()}
+    fd, tmp = tempfile.mkstemp(prefix=f".{SETTINGS_FILE}.", dir=out)
+    with os.fdopen(fd, "w", encoding="utf-8") as f:
+        f.write(json.dumps(doc, indent=1) + "\n")
+        f.flush()
+        os.fsync(f.fileno())
+    os.replace(tmp, path)
+    _fsync_dir(out)
+
+
+def _row_key(row: dict[str, Any]) -> tuple[str, int]:
+    return cell_key(row["cell"]), int(row["seed"])
+
+
+def load_rows(out: Path, *, repair: bool = True) -> list[dict[str, Any]]:
+    """The rows of ``results.jsonl`` (first of each key); a half-written last line is cut off."""
+    path = out / RESULTS_FILE
+    if not path.exists():
+        return []
+    data = path.read_bytes()
+    cut = data.rfind(b"\n") + 1
+    if cut < len(data) and repair:  # a kill during a write: discard the partial line
+        os.truncate(path, cut)
+    rows, keys = [], set()
+    for lineno, line in enumerate(data[:cut].splitlines(), 1):
+        if not line.strip():
+            continue
+        try:
+            row = json.loads(line)
+            key = _row_key(row)
+        except (ValueError, KeyError, TypeError):
+            raise InputError(f"{path}", f"line {lineno}", "corrupt row (not the last line: not a "
+                             "partial write); move the folder aside and start again") from None
+        if key not in keys:
+            keys.add(key)
+            rows.append(row)
+    return rows
+
+
+class _Appender:
+    """Appends rows durably: one line each, flushed and fsynced before the next."""
+
+    def __init__(self, path: Path) -> None:
+        self.f = open(path, "ab")  # closed by close()
+
+    def append(self, row: dict[str, Any]) -> None:
+        self.f.write(json.dumps(row, separators=(",", ":")).encode() + b"\n")
+        self.f.flush()
+        os.fsync(self.f.fileno())
+
+    def close(self) -> None:
+        self.f.close()
+
+
+@contextlib.contextmanager
+def _locked(out: Path) -> Iterator[None]:
+    """One sweep at a time writes to a folder (advisory lock on ``DIR/.lock``)."""
+    try:
+        import fcntl
+    except ImportError:  # not POSIX: no lock
+        yield
+        return
+    with open(out / ".lock", "a") as f:
+        try:
+            fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            raise InputError("--out", str(out), "another sweep is writing to this folder") from None
+        try:
+            yield
+        finally:
+            fcntl.flock(f, fcntl.LOCK_UN)
+
+
+
+def _rewrite(out: Path, rows: list[dict[str, Any]]) -> None:
+    fd, tmp = tempfile.mkstemp(prefix=f".{RESULTS_FILE}.", dir=out)
+    with os.fdopen(fd, "wb") as f:
+        for row in rows:
+            f.write(json.dumps(row, separators=(",", ":")).encode() + b"\n")
+        f.flush()
+        os.fsync(f.fileno())
+    os.replace(tmp, out / RESULTS_FILE)
+    _fsync_dir(out)
