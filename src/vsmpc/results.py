@@ -29,6 +29,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from vsmpc.atomic import umask
 from vsmpc.errors import InputError
 from vsmpc.horizon import report
 from vsmpc.simulation import RunLog
@@ -135,9 +136,7 @@ def write_run(
     check_out_dir(out, force)
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
-    umask = os.umask(0)
-    os.umask(umask)
-    tmp.chmod(0o777 & ~umask)  # mkdtemp makes it 0700; a run folder gets the usual permissions
+    tmp.chmod(0o777 & ~umask())  # mkdtemp makes it 0700; a run folder gets the usual permissions
     try:
         np.savez_compressed(tmp / "run.npz", allow_pickle=False, **log.arrays)
         doc = summary(log) | (extra or {})

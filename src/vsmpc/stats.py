@@ -26,13 +26,13 @@ from __future__ import annotations
 import csv
 import io
 import math
-import os
-import tempfile
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from vsmpc.atomic import write_bytes, write_with
 
 Z95 = 1.959963984540054
 """The 97.5 % quantile of the standard normal distribution (a two-sided 95 % interval)."""
@@ -98,19 +98,6 @@ def summarise_cell(cell: dict[str, Any], rows: Sequence[dict[str, Any]], n_targe
     return out
 
 
-def _atomic_write(path: Path, data: bytes) -> None:
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-
-
 def _csv_value(v: Any) -> Any:
     if isinstance(v, float):
         return "" if math.isnan(v) else repr(v)
@@ -125,7 +112,7 @@ def write_csv(table: Sequence[dict[str, Any]], path: Path) -> None:
         w.writeheader()
         for row in table:
             w.writerow({k: _csv_value(v) for k, v in row.items()})
-    _atomic_write(path, buf.getvalue().encode())
+    write_bytes(path, buf.getvalue().encode())
 
 
 def write_parquet(table: Sequence[dict[str, Any]], path: Path) -> bool:
@@ -140,14 +127,7 @@ def write_parquet(table: Sequence[dict[str, Any]], path: Path) -> bool:
     for k, vals in cols.items():
         if len({type(v) for v in vals}) > 1:
             cols[k] = [str(v) for v in vals]
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
-    os.close(fd)
-    try:
-        pq.write_table(pa.table(cols), tmp)
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
+    write_with(path, lambda tmp: pq.write_table(pa.table(cols), tmp))
     return True
 
 
@@ -244,4 +224,4 @@ def write_rates_png(table: Sequence[dict[str, Any]], axes: Sequence[tuple[str, S
     FigureCanvasAgg(fig)
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=110)
-    _atomic_write(path, buf.getvalue())
+    write_bytes(path, buf.getvalue())

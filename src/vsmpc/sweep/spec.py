@@ -83,25 +83,25 @@ def parse_horizons(text: str) -> tuple[int | str, ...]:
     return tuple(out)
 
 
-def parse_solvers(text: str) -> tuple[str, ...]:
-    out = _tokens("--solver", text)
-    for s in out:
-        if s not in SOLVERS:
-            raise InputError("--solver", s, f"unknown solver (known: {', '.join(SOLVERS)})")
-    _no_duplicates("--solver", out)
+def _choices(option: str, text: str, known: Sequence[str], what: str) -> tuple[str, ...]:
+    out = _tokens(option, text)
+    for value in out:
+        if value not in known:
+            raise InputError(option, value, f"unknown {what} (known: {', '.join(known)})")
+    _no_duplicates(option, out)
     return tuple(out)
+
+
+def parse_solvers(text: str) -> tuple[str, ...]:
+    """``--solver qp,cobyla``: the MPC backends to compare."""
+    return _choices("--solver", text, SOLVERS, "solver")
 
 
 def parse_controllers(text: str) -> tuple[str, ...]:
     """``--controller mpc,round-robin,greedy``: the camera controllers to compare."""
     from vsmpc.controller import CONTROLLERS
 
-    out = _tokens("--controller", text)
-    for c in out:
-        if c not in CONTROLLERS:
-            raise InputError("--controller", c, f"unknown controller (known: {', '.join(CONTROLLERS)})")
-    _no_duplicates("--controller", out)
-    return tuple(out)
+    return _choices("--controller", text, CONTROLLERS, "controller")
 
 
 def _scalar(text: str) -> Any:

@@ -5,23 +5,14 @@ from __future__ import annotations
 import contextlib
 import json
 import os
-import tempfile
 import time
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
+from vsmpc.atomic import fsync_dir, write_bytes
 from vsmpc.errors import InputError
 from vsmpc.sweep.spec import FORMAT, RESULTS_FILE, SETTINGS_FILE, Sweep, cell_key
-
-
-def _fsync_dir(path: Path) -> None:
-    with contextlib.suppress(OSError):
-        fd = os.open(path, os.O_RDONLY)
-        try:
-            os.fsync(fd)
-        finally:
-            os.close(fd)
 
 
 def _first_difference(old: dict[str, Any], new: dict[str, Any]) -> str:
@@ -56,13 +47,8 @@ def prepare(out: Path, sweep: Sweep) -> None:
 
     doc = {"format": FORMAT, "settings": settings, "created": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
            "versions": versions()}
-    fd, tmp = tempfile.mkstemp(prefix=f".{SETTINGS_FILE}.", dir=out)
-    with os.fdopen(fd, "w", encoding="utf-8") as f:
-        f.write(json.dumps(doc, indent=1) + "\n")
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, path)
-    _fsync_dir(out)
+    write_bytes(path, (json.dumps(doc, indent=1) + "\n").encode())
+    fsync_dir(out)
 
 
 def _row_key(row: dict[str, Any]) -> tuple[str, int]:
@@ -130,11 +116,5 @@ def _locked(out: Path) -> Iterator[None]:
 
 
 def _rewrite(out: Path, rows: list[dict[str, Any]]) -> None:
-    fd, tmp = tempfile.mkstemp(prefix=f".{RESULTS_FILE}.", dir=out)
-    with os.fdopen(fd, "wb") as f:
-        for row in rows:
-            f.write(json.dumps(row, separators=(",", ":")).encode() + b"\n")
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, out / RESULTS_FILE)
-    _fsync_dir(out)
+    write_bytes(out / RESULTS_FILE, b"".join(json.dumps(row, separators=(",", ":")).encode() + b"\n" for row in rows))
+    fsync_dir(out)
