@@ -16,9 +16,7 @@ All positions are in metres, times in seconds.
 
 from __future__ import annotations
 
-import json
-from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -31,7 +29,9 @@ from matplotlib.patches import Rectangle
 from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
 from numpy.typing import NDArray
 
-from vsmpc.errors import InputError
+from vsmpc.run_view import REQUIRED, RunView
+
+__all__ = ["REQUIRED", "RunView", "compare_figure", "paper_figure", "top_view_figure", "write_figures"]
 
 FOV_COLOR = "orange"
 DESIRED_COLOR = "green"
@@ -45,12 +45,6 @@ PANEL_SIZE = (10.0, 2.3)
 TOP_VIEW_SIZE = (8.0, 6.5)
 COMPARE_SIZE = (12.0, 7.0)
 
-REQUIRED = (
-    "t", "camera", "camera_model", "landmark", "robots", "robots_model", "robots_desired", "robots_nominal",
-    "uncertainty", "threshold", "selected", "seen",
-)  # fmt: skip
-
-
 def target_color(j: int) -> str:
     """Colour of target j (0 the landmark, black; 1 robot 1, magenta; 2 robot 2, cyan; as the paper)."""
     return _TARGET_COLORS[j % len(_TARGET_COLORS)]
@@ -63,75 +57,6 @@ def robot_color(i: int) -> str:
 
 def target_name(j: int) -> str:
     return "landmark" if j == 0 else f"robot {j}"
-
-
-@dataclass(frozen=True)
-class RunView:
-    """What the figures need of a run: the ``run.npz`` arrays and a few scenario settings.
-
-    Attributes:
-        arrays: the arrays of ``run.npz`` (README, "The run log").
-        fov_min, fov_max: s_min, s_max of the field of view, camera frame [m].
-        delta_plus, delta_minus: δ⁺ and δ⁻ of (22) [m].
-        title: a short label (``paper N=22 qp seed 0``).
-    """
-
-    arrays: Mapping[str, NDArray[Any]]
-    fov_min: tuple[float, float]
-    fov_max: tuple[float, float]
-    delta_plus: float
-    delta_minus: float
-    title: str = ""
-
-    @property
-    def n_robots(self) -> int:
-        return int(self.arrays["robots"].shape[1])
-
-    @property
-    def steps(self) -> int:
-        return int(self.arrays["t"].size)
-
-    def delta(self, j: int) -> NDArray[np.float64]:
-        """δ_j(t_k) of (22), shape (K,): δ⁻ while target j is selected, δ⁺ otherwise [m]."""
-        return np.where(self.arrays["selected"] == j, self.delta_minus, self.delta_plus).astype(float)
-
-    @classmethod
-    def from_log(cls, log: Any) -> RunView:
-        """From a :class:`~vsmpc.simulation.RunLog` (its scenario and arrays)."""
-        s = log.scenario
-        who = getattr(log, "controller", "mpc")
-        title = f"{s.name}  N = {log.horizon}  {log.solver if who == 'mpc' else who}  seed {log.seed}"
-        return cls(log.arrays, tuple(s.sensor.fov_min), tuple(s.sensor.fov_max),
-                   s.tolerance.delta_plus, s.tolerance.delta_minus, title)
-
-    @classmethod
-    def from_folder(cls, folder: str | Path) -> RunView:
-        """From a run folder (``run.npz`` + ``summary.json``); :class:`InputError` if missing or corrupt."""
-        from vsmpc.results import read_run
-        from vsmpc.scenario import from_dict
-
-        folder = Path(folder)
-        if not folder.is_dir():
-            raise InputError("RUN_DIR", str(folder), "not a folder")
-        arrays = read_run(folder)
-        missing = [k for k in REQUIRED if k not in arrays]
-        if missing:
-            raise InputError("RUN_DIR", str(folder), f"run.npz lacks arrays {', '.join(missing)}")
-        try:
-            doc = json.loads((folder / "summary.json").read_text(encoding="utf-8"))
-            s = from_dict(doc["scenario"], name=str(doc["scenario"].get("name", "scenario")))
-        except InputError:
-            raise
-        except Exception as exc:
-            raise InputError("RUN_DIR", str(folder), f"cannot read summary.json: {exc.__class__.__name__}") from None
-        k, nr = arrays["t"].size, arrays["robots"].shape[1] if arrays["robots"].ndim == 3 else -1
-        if k < 1 or nr != s.n_robots or arrays["uncertainty"].shape != (k, nr + 1):
-            raise InputError("RUN_DIR", str(folder), "run.npz arrays do not match the scenario")
-        who = doc.get("controller", "mpc")
-        who = doc.get("solver") if who == "mpc" else who
-        title = f"{s.name}  N = {doc.get('horizon')}  {who}  seed {doc.get('seed')}"
-        return cls(arrays, s.sensor.fov_min, s.sensor.fov_max,
-                   s.tolerance.delta_plus, s.tolerance.delta_minus, title)
 
 
 # ----------------------------------------------------------------------------------------

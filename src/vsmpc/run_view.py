@@ -1,0 +1,94 @@
+"""A run as the figures and the animation read it: the ``run.npz`` arrays and a few settings.
+
+Built from a :class:`~vsmpc.simulation.RunLog` in memory, or read back from a run folder with
+every problem (missing folder, corrupt or truncated ``run.npz``, missing arrays, a
+``summary.json`` that does not match) reported as an :class:`~vsmpc.errors.InputError`.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from vsmpc.errors import InputError
+
+REQUIRED = (
+    "t", "camera", "camera_model", "landmark", "robots", "robots_model", "robots_desired", "robots_nominal",
+    "uncertainty", "threshold", "selected", "seen",
+)  # fmt: skip
+
+
+
+@dataclass(frozen=True)
+class RunView:
+    """What the figures need of a run: the ``run.npz`` arrays and a few scenario settings.
+
+    Attributes:
+        arrays: the arrays of ``run.npz`` (README, "The run log").
+        fov_min, fov_max: s_min, s_max of the field of view, camera frame [m].
+        delta_plus, delta_minus: δ⁺ and δ⁻ of (22) [m].
+        title: a short label (``paper N=22 qp seed 0``).
+    """
+
+    arrays: Mapping[str, NDArray[Any]]
+    fov_min: tuple[float, float]
+    fov_max: tuple[float, float]
+    delta_plus: float
+    delta_minus: float
+    title: str = ""
+
+    @property
+    def n_robots(self) -> int:
+        return int(self.arrays["robots"].shape[1])
+
+    @property
+    def steps(self) -> int:
+        return int(self.arrays["t"].size)
+
+    def delta(self, j: int) -> NDArray[np.float64]:
+        """δ_j(t_k) of (22), shape (K,): δ⁻ while target j is selected, δ⁺ otherwise [m]."""
+        return np.where(self.arrays["selected"] == j, self.delta_minus, self.delta_plus).astype(float)
+
+    @classmethod
+    def from_log(cls, log: Any) -> RunView:
+        """From a :class:`~vsmpc.simulation.RunLog` (its scenario and arrays)."""
+        s = log.scenario
+        who = getattr(log, "controller", "mpc")
+        title = f"{s.name}  N = {log.horizon}  {log.solver if who == 'mpc' else who}  seed {log.seed}"
+        return cls(log.arrays, tuple(s.sensor.fov_min), tuple(s.sensor.fov_max),
+                   s.tolerance.delta_plus, s.tolerance.delta_minus, title)
+
+    @classmethod
+    def from_folder(cls, folder: str | Path) -> RunView:
+        """From a run folder (``run.npz`` + ``summary.json``); :class:`InputError` if missing or corrupt."""
+        from vsmpc.results import read_run
+        from vsmpc.scenario import from_dict
+
+        folder = Path(folder)
+        if not folder.is_dir():
+            raise InputError("RUN_DIR", str(folder), "not a folder")
+        arrays = read_run(folder)
+        missing = [k for k in REQUIRED if k not in arrays]
+        if missing:
+            raise InputError("RUN_DIR", str(folder), f"run.npz lacks arrays {', '.join(missing)}")
+        try:
+            doc = json.loads((folder / "summary.json").read_text(encoding="utf-8"))
+            s = from_dict(doc["scenario"], name=str(doc["scenario"].get("name", "scenario")))
+        except InputError:
+            raise
+        except Exception as exc:
+            raise InputError("RUN_DIR", str(folder), f"cannot read summary.json: {exc.__class__.__name__}") from None
+        k, nr = arrays["t"].size, arrays["robots"].shape[1] if arrays["robots"].ndim == 3 else -1
+        if k < 1 or nr != s.n_robots or arrays["uncertainty"].shape != (k, nr + 1):
+            raise InputError("RUN_DIR", str(folder), "run.npz arrays do not match the scenario")
+        who = doc.get("controller", "mpc")
+        who = doc.get("solver") if who == "mpc" else who
+        title = f"{s.name}  N = {doc.get('horizon')}  {who}  seed {doc.get('seed')}"
+        return cls(arrays, s.sensor.fov_min, s.sensor.fov_max,
+                   s.tolerance.delta_plus, s.tolerance.delta_minus, title)
