@@ -1,7 +1,7 @@
 """Property-based tests: random valid scenarios always complete and keep the loop's invariants.
 
-The default profile runs 200 examples; ``HYPOTHESIS_PROFILE=large`` (used by the slow test below
-in CI as well) runs 1000.
+200 examples in the main test (``VSMPC_PROPERTY_EXAMPLES`` to change it) and 1000 more in a test
+marked slow, which ``make test`` runs too.
 """
 
 from __future__ import annotations
@@ -19,11 +19,7 @@ from vsmpc.simulation import draw_noise, simulate
 from vsmpc.solution import Status
 from vsmpc.trajectories import Circle
 
-settings.register_profile("default", max_examples=200, deadline=None,
-                          suppress_health_check=[HealthCheck.too_slow])
-settings.register_profile("large", max_examples=1000, deadline=None,
-                          suppress_health_check=[HealthCheck.too_slow])
-settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "default"))
+EXAMPLES = int(os.environ.get("VSMPC_PROPERTY_EXAMPLES", "200"))
 
 coord = st.floats(0.0, 1.5)
 sigma = st.floats(0.005, 0.15)
@@ -91,6 +87,7 @@ def check_invariants(s: Scenario, seed: int) -> None:
         assert np.array_equal(log[key], again[key]), key
 
 
+@settings(max_examples=EXAMPLES, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(s=scenarios(), seed=st.integers(0, 2**32 - 1))
 def test_random_scenarios_keep_invariants(s, seed):
     check_invariants(s, seed)
@@ -98,7 +95,7 @@ def test_random_scenarios_keep_invariants(s, seed):
 
 @pytest.mark.slow
 def test_random_scenarios_large_profile():
-    """1000 more examples (the 'large' profile), run in CI too."""
+    """1000 more examples, run in CI too."""
 
     @settings(max_examples=1000, deadline=None, suppress_health_check=[HealthCheck.too_slow])
     @given(s=scenarios(), seed=st.integers(0, 2**32 - 1))
