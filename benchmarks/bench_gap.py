@@ -110,11 +110,7 @@ def report(res: dict[str, Any]) -> str:
 
 
 def main() -> None:
-    args = common.parser(__doc__.splitlines()[0]).parse_args()
-    res = run(args.quick)
-    print(report(res))
-    if args.json:
-        common.write_json(args.json, {"machine": common.machine(), "bench_gap": res})
+    common.main("bench_gap", __doc__ or "bench_gap", run, report)
 
 
 if __name__ == "__main__":

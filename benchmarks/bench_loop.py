@@ -55,11 +55,7 @@ def report(res: dict[str, Any]) -> str:
 
 
 def main() -> None:
-    args = common.parser(__doc__.splitlines()[0]).parse_args()
-    res = run(args.quick)
-    print(report(res))
-    if args.json:
-        common.write_json(args.json, {"machine": common.machine(), "bench_loop": res})
+    common.main("bench_loop", __doc__ or "bench_loop", run, report)
 
 
 if __name__ == "__main__":

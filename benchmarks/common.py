@@ -215,6 +215,15 @@ def parser(description: str) -> argparse.ArgumentParser:
     return p
 
 
+def main(name: str, doc: str, run: Callable[[bool], Any], report: Callable[[Any], str]) -> None:
+    """The command line of one benchmark script: ``--quick``, ``--json FILE``; prints its tables."""
+    args = parser(doc.splitlines()[0]).parse_args()
+    res = run(args.quick)
+    print(report(res))
+    if args.json:
+        write_json(args.json, {"machine": machine(), name: res})
+
+
 def machine() -> dict[str, Any]:
     """What the figures were measured on."""
     try:
