@@ -344,7 +344,8 @@ def test_cli_sweep_resume_and_refuse_other_settings(tmp_path: Path, capsys: pyte
     header = (out / "summary.csv").read_text().splitlines()[0].split(",")
     for col in ("horizon", "solver", "robots.0.sigma", "runs", "success_rate", "success_lo", "success_hi",
                 "strict_rate", "strict_lo", "strict_hi", "track_median_m", "track_p95_m", "track_max_m",
-                "visits_robot1", "corrections_landmark", "solve_median_us", "solve_p99_us", "errors"):
+                "visits_robot1", "corrections_landmark", "solve_median_us", "solve_p99_us", "errors",
+                "camera_path_median_m"):
         assert col in header
     assert len((out / "summary.csv").read_text().splitlines()) == 1 + 4
     before = (out / RESULTS_FILE).read_bytes()

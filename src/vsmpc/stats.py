@@ -13,6 +13,7 @@ Columns of ``summary.csv`` (one row per cell, cells in sweep order):
 - ``track_median_m``, ``track_p95_m``, ``track_max_m``: over runs, of the run's largest distance
   of any robot from its nominal closed loop [m];
 - ``ratio_median``, ``ratio_max``: over runs, of the run's largest p_j/p_max_j;
+- ``camera_path_median_m``: median over runs of the camera's path length [m];
 - ``visits_<target>``: mean number of separate corrections (visits) of each target per run;
   ``corrections_<target>``: mean number of steps at which it was corrected (seen) per run;
 - ``solve_median_us``: median over runs of each run's median MPC solve time; ``solve_p99_us``:
@@ -81,6 +82,8 @@ def summarise_cell(cell: dict[str, Any], rows: Sequence[dict[str, Any]], n_targe
     out["track_max_m"] = max(track) if track else math.nan
     ratio = [max(r["metrics"]["max_uncertainty_ratio"]) for r in ok]
     out["ratio_median"], out["ratio_max"] = _pct(ratio, 50), (max(ratio) if ratio else math.nan)
+    path = [r["metrics"]["camera_distance"] for r in ok if "camera_distance" in r["metrics"]]
+    out["camera_path_median_m"] = _pct(path, 50)
     names = target_names(n_targets)
     for j, name in enumerate(names):
         out[f"visits_{name}"] = float(np.mean([r["metrics"]["visits"][j] for r in ok])) if n else math.nan
