@@ -49,8 +49,9 @@ def measure(n_robots: int, horizon: int, passes: int, record_budget: float, time
     upd = []
     others = 0
     for st in states:
-        t, data = common.timed(ctrl.problem.update, st.k, st.camera_model, st.robots_model, st.selected,
-                               st.desired_window)
+        o = st.obs
+        t, data = common.timed(ctrl.problem.update, o.k, o.camera_model, o.robots_model, o.selected,
+                               o.desired_window)
         upd.append(t)
         others += bool(data.others_active.any())
     return {

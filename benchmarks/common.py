@@ -28,7 +28,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from vsmpc.controller import MPCController, shift
+from vsmpc.controller import MPCController, Observation, shift
 from vsmpc.scenario import Scenario, paper_scenario
 from vsmpc.simulation import simulate
 from vsmpc.solution import Solution
@@ -42,13 +42,9 @@ SEED = 0
 # ---------------------------------------------------------------------------------------- states
 @dataclass(frozen=True)
 class State:
-    """The inputs of one MPC step of a recorded closed loop, and the plan the loop applied."""
+    """The inputs of one MPC step of a recorded closed loop (copied), and the plan the loop applied."""
 
-    k: int
-    camera_model: FloatArray
-    robots_model: FloatArray
-    selected: int
-    desired_window: FloatArray
+    obs: Observation
     plan: FloatArray
 
 
@@ -59,13 +55,11 @@ class RecordingController(MPCController):
         super().__init__(scenario, horizon, solver)
         self.states: list[State] = []
 
-    def plan(self, k: int, camera_model: FloatArray, robots_model: FloatArray, selected: int,
-             desired_window: FloatArray, *args: Any, **kwargs: Any) -> Solution:
-        sol = super().plan(k, camera_model, robots_model, selected, desired_window, *args, **kwargs)
-        self.states.append(
-            State(k, np.array(camera_model), np.array(robots_model), int(selected), np.array(desired_window),
-                  np.array(sol.u))
-        )
+    def plan(self, obs: Observation) -> Solution:
+        sol = super().plan(obs)
+        copy = Observation(obs.k, np.array(obs.camera_model), np.array(obs.robots_model), int(obs.selected),
+                           np.array(obs.desired_window))
+        self.states.append(State(copy, np.array(sol.u)))
         return sol
 
 
@@ -109,7 +103,7 @@ def plan_state(ctrl: MPCController, states: Sequence[State], i: int) -> Solution
     """One controller step (update + solve + checks) on the recorded state ``i``, with its warm start."""
     st = states[i]
     ctrl.previous = None if i == 0 else states[i - 1].plan
-    return ctrl.plan(st.k, st.camera_model, st.robots_model, st.selected, st.desired_window)
+    return ctrl.plan(st.obs)
 
 
 def subset(n_states: int, count: int) -> list[int]:

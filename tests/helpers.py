@@ -73,3 +73,32 @@ def serve_hanging(conn, scenario, horizon):
         if request[0].k % 3 == 2:
             _time.sleep(3600)
         conn.send(cobyla.run(*request))
+
+
+class FaultyBackend:
+    """Wraps a backend and injects the fault ``schedule(call)`` names on that call (1-based):
+    ``"raise"``, ``"nan"`` (NaN velocities), ``"failed"`` (FAILED status), ``"overrun"``
+    (OVERRUN | TIME_CAP status), or None for the inner backend's answer."""
+
+    name = "faulty"
+
+    def __init__(self, inner, schedule):
+        self.inner, self.schedule, self.calls = inner, schedule, 0
+
+    def solve(self, data, warm=None):
+        from dataclasses import replace
+
+        from vsmpc.solution import Status
+
+        self.calls += 1
+        fault = self.schedule(self.calls)
+        if fault == "raise":
+            raise FloatingPointError("injected")
+        sol = self.inner.solve(data, warm)
+        if fault == "nan":
+            return replace(sol, u=np.full_like(sol.u, np.nan))
+        if fault == "failed":
+            return replace(sol, status=int(Status.FAILED))
+        if fault == "overrun":
+            return replace(sol, status=int(Status.OVERRUN | Status.TIME_CAP))
+        return sol

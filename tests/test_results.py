@@ -11,7 +11,6 @@ from vsmpc.controller import MPCController
 from vsmpc.results import metrics, read_run, visits, write_run
 from vsmpc.scenario import paper_scenario
 from vsmpc.simulation import simulate
-from vsmpc.solution import Status
 
 
 def test_visits_counts_runs_of_consecutive_steps():
@@ -40,35 +39,14 @@ def test_run_folder_permissions_follow_umask(tmp_path):
     assert out.stat().st_mode & 0o755 == 0o755
 
 
-class _Faults:
-    """Raises, returns NaN, reports failure and overruns its cap, in turn."""
-
-    name = "faults"
-
-    def __init__(self, inner):
-        self.inner, self.calls = inner, 0
-
-    def solve(self, data, warm=None):
-        self.calls += 1
-        sol = self.inner.solve(data, warm)
-        kind = self.calls % 10
-        if kind == 1:
-            raise FloatingPointError("injected")
-        if kind == 2:
-            return sol.__class__(**{**sol.__dict__, "u": sol.u * np.nan})
-        if kind == 3:
-            return sol.__class__(**{**sol.__dict__, "status": int(Status.FAILED)})
-        if kind == 4:
-            return sol.__class__(**{**sol.__dict__, "status": int(Status.OVERRUN | Status.TIME_CAP)})
-        return sol
-
-
 def test_summary_counts_faults_by_kind(tmp_path):
+    from helpers import FaultyBackend
     from vsmpc.backends.qp import QPBackend
 
     s = paper_scenario()
     ctrl = MPCController(s, 22)
-    ctrl.backend = _Faults(QPBackend(ctrl.problem))
+    kinds = {1: "raise", 2: "nan", 3: "failed", 4: "overrun"}  # in turn, on calls 1-4 of every 10
+    ctrl.backend = FaultyBackend(QPBackend(ctrl.problem), lambda c: kinds.get(c % 10))
     log = simulate(s, steps=100, controller=ctrl)
     counts = metrics(log)["status_counts"]
     assert counts["FALLBACK"] == 30 and counts["FAILED"] == 30  # kinds 1, 2, 3 on 10 calls each

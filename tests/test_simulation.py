@@ -121,30 +121,15 @@ def test_paper_outcome_n1_is_not_strict():
     assert max(m["max_uncertainty_ratio"]) > 1.0
 
 
-class _Faulty:
-    """A backend that raises on some calls and returns NaN on others."""
-
-    name = "faulty"
-
-    def __init__(self, inner):
-        self.inner, self.calls = inner, 0
-
-    def solve(self, data, warm=None):
-        self.calls += 1
-        if self.calls % 7 == 0:
-            raise RuntimeError("injected")
-        sol = self.inner.solve(data, warm)
-        if self.calls % 5 == 0:
-            return sol.__class__(**{**sol.__dict__, "u": np.full_like(sol.u, np.nan)})
-        return sol
-
-
 def test_faulty_backend_never_stops_the_run():
+    from helpers import FaultyBackend
     from vsmpc.backends.qp import QPBackend
 
     s = paper_scenario()
     ctrl = MPCController(s, 22)
-    ctrl.backend = _Faulty(QPBackend(ctrl.problem))
+    # raise on every 7th call, NaN on every 5th (raising wins on calls 35 and 70)
+    ctrl.backend = FaultyBackend(QPBackend(ctrl.problem),
+                                 lambda c: "raise" if c % 7 == 0 else "nan" if c % 5 == 0 else None)
     log = simulate(s, steps=70, controller=ctrl)
     status = log["solver_status"]
     faults = np.count_nonzero(status & Status.FALLBACK)

@@ -29,6 +29,7 @@ from matplotlib.patches import Rectangle
 from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
 from numpy.typing import NDArray
 
+from vsmpc.results import visit_start_mask
 from vsmpc.run_view import REQUIRED, RunView
 
 __all__ = ["REQUIRED", "RunView", "compare_figure", "paper_figure", "top_view_figure", "write_figures"]
@@ -221,8 +222,7 @@ def paper_figure(run: RunView) -> Figure:
 
 def visit_starts(seen: NDArray[np.bool_]) -> NDArray[np.int64]:
     """Steps k where a visit of a target starts (seen at k, not at k − 1), for one column of ``seen``."""
-    s = np.asarray(seen, dtype=bool)
-    return np.flatnonzero(s & ~np.concatenate([[False], s[:-1]]))
+    return np.flatnonzero(visit_start_mask(seen))
 
 
 def fov_square(run: RunView, c: NDArray[np.float64], **kw: Any) -> Rectangle:

@@ -72,13 +72,11 @@ class Evaluation:
     Attributes:
         objective: J of (14) [m²].
         violation: L1 violation of all boxes (21), summed over targets, steps and axes [m].
-        selected_violation: the part of ``violation`` due to the selected target's box [m].
         bound_violation: largest violation of the velocity bounds (16) [m/s].
     """
 
     objective: float
     violation: float
-    selected_violation: float
     bound_violation: float
 
 
@@ -243,6 +241,5 @@ class MPCProblem:
         return Evaluation(
             objective=objective,
             violation=float(excess.sum()),
-            selected_violation=float(excess[data.selected].sum()),
             bound_violation=bound,
         )

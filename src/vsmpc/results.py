@@ -41,11 +41,17 @@ DIVERGENCE_RATIO = 3.0
 """A run whose p_j/p_max_j reaches this ratio has lost target j."""
 
 
+def visit_start_mask(seen: NDArray[np.bool_]) -> NDArray[np.bool_]:
+    """True where a visit starts: seen at step k and not at k − 1 (any shape, steps on axis 0)."""
+    s = np.asarray(seen, dtype=bool)
+    prev = np.zeros_like(s)
+    prev[1:] = s[:-1]
+    return s & ~prev
+
+
 def visits(seen: NDArray[np.bool_]) -> NDArray[np.int64]:
     """Number of maximal runs of consecutive True per column of ``seen`` (K, J)."""
-    s = seen.astype(np.int8)
-    starts = (s[0] == 1).astype(np.int64) + np.sum((s[1:] == 1) & (s[:-1] == 0), axis=0)
-    return np.asarray(starts, dtype=np.int64)
+    return np.asarray(visit_start_mask(seen).sum(axis=0), dtype=np.int64)
 
 
 def metrics(log: RunLog) -> dict[str, Any]:

@@ -18,6 +18,7 @@ import time
 import numpy as np
 from numpy.typing import NDArray
 
+from vsmpc.controller import Observation
 from vsmpc.scenario import Scenario
 from vsmpc.solution import Solution, Status
 
@@ -49,22 +50,13 @@ class _FullSpeed:
     def choose(self, seen: NDArray[np.bool_], ratio: FloatArray) -> int:
         raise NotImplementedError
 
-    def plan(
-        self,
-        k: int,
-        camera_model: FloatArray,
-        robots_model: FloatArray,
-        selected: int,
-        desired_window: FloatArray,
-        seen: NDArray[np.bool_] | None = None,
-        ratio: FloatArray | None = None,
-    ) -> Solution:
+    def plan(self, obs: Observation) -> Solution:
         start = time.perf_counter()
-        seen = np.zeros(self.n_targets, dtype=bool) if seen is None else seen
-        ratio = np.zeros(self.n_targets) if ratio is None else ratio
+        seen = np.zeros(self.n_targets, dtype=bool) if obs.seen is None else obs.seen
+        ratio = np.zeros(self.n_targets) if obs.ratio is None else obs.ratio
         self.target = self.choose(seen, ratio)
-        goal = self.goal(self.target, robots_model, desired_window[0])
-        u = np.clip((goal - camera_model) / self.tau, self.u_min, self.u_max)[None]
+        goal = self.goal(self.target, obs.robots_model, obs.desired_window[0])
+        u = np.clip((goal - obs.camera_model) / self.tau, self.u_min, self.u_max)[None]
         return Solution(u, np.nan, np.nan, 0.0, time.perf_counter() - start, int(Status.OK), 0, self.name,
                         target=self.target)
 

@@ -22,7 +22,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from vsmpc import dynamics
-from vsmpc.controller import Controller, MPCController, make_controller
+from vsmpc.controller import Controller, MPCController, Observation, make_controller
 from vsmpc.errors import InputError
 from vsmpc.horizon import resolve
 from vsmpc.scenario import Scenario
@@ -170,7 +170,7 @@ def simulate(
         p_pred = predict(p, seen, n, tau, sig, sigma_s)
         j = select(p_pred, th.p_max)
         # 4.–5. tolerances (22) and MPC (13)–(21)
-        sol = ctrl.plan(k, cm, rm, j, desired[k : k + n], seen, p / th.p_max)
+        sol = ctrl.plan(Observation(k, cm, rm, j, desired[k : k + n], seen, p / th.p_max))
         if sol.target >= 0:  # a baseline flies to a target of its own choosing
             j = sol.target
         uc = sol.u[0]

@@ -36,12 +36,6 @@ class Status(IntFlag):
     """The applied velocity came from the fallback plan, not from this solve."""
 
 
-def status_names(value: int) -> list[str]:
-    """The names of the flags set in ``value`` (``["OK"]`` for 0)."""
-    flags = [f.name for f in Status if f.value and value & f.value and f.name]
-    return flags or ["OK"]
-
-
 @dataclass(frozen=True)
 class Solution:
     """A backend's answer for one step.
