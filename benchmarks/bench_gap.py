@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 
 import common
-from vsmpc.controller import MPCController
+from vsmpc.controllers import MPCController
 from vsmpc.problem import VIOLATION_TOL
 from vsmpc.scenario import paper_scenario
 

@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 
 import common
-from vsmpc.controller import MPCController
+from vsmpc.controllers import MPCController
 from vsmpc.solution import Status
 
 ROBOTS = (1, 2, 5, 10, 20, 50)

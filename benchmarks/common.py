@@ -28,7 +28,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from vsmpc.controller import MPCController, Observation, shift
+from vsmpc.controllers import MPCController, Observation, shift
 from vsmpc.scenario import Scenario, paper_scenario
 from vsmpc.simulation import simulate
 from vsmpc.solution import Solution

@@ -57,14 +57,14 @@ def hard_qp(problem: MPCProblem, data: StepData) -> np.ndarray | None:
     return np.diff(np.vstack([data.camera_model, c]), axis=0) / problem.tau
 
 
-def serve_hanging(conn, scenario, horizon):
+def serve_hanging(conn, scenario, horizon, settings):
     """A COBYLA child that hangs (as NLopt's trstlp can) on every step k with k % 3 == 2."""
     import time as _time
 
     from vsmpc.backends.cobyla import _Cobyla
     from vsmpc.problem import MPCProblem as _Problem
 
-    cobyla = _Cobyla(_Problem(scenario, horizon))
+    cobyla = _Cobyla(_Problem(scenario, horizon), settings)
     conn.send("ready")
     while True:
         request = conn.recv()

@@ -31,7 +31,7 @@ from vsmpc.plotting import (
     visit_starts,
     write_figures,
 )
-from vsmpc.scenario import from_dict
+from vsmpc.scenario_file import from_dict, to_dict
 
 STEPS = 60
 
@@ -44,7 +44,7 @@ def run() -> RunView:
 @pytest.fixture(scope="module")
 def run3() -> RunView:
     """Three robots: the paper's two and a copy of robot 1 (one more panel)."""
-    d = paper_scenario().to_dict()
+    d = to_dict(paper_scenario())
     d["robots"].append(copy.deepcopy(d["robots"][0]))
     return RunView.from_log(simulate(from_dict(d, name="three"), steps=30, seed=0))
 

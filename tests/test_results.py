@@ -7,7 +7,7 @@ import json
 import numpy as np
 import pytest
 
-from vsmpc.controller import MPCController
+from vsmpc.controllers import MPCController
 from vsmpc.results import metrics, read_run, visits, write_run
 from vsmpc.scenario import paper_scenario
 from vsmpc.simulation import simulate

@@ -10,7 +10,8 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from vsmpc.errors import InputError
-from vsmpc.scenario import from_dict, load, paper_scenario
+from vsmpc.scenario import paper_scenario
+from vsmpc.scenario_file import from_dict, load, to_dict
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -22,7 +23,7 @@ def test_packaged_paper_toml_equals_embedded_default():
 
 def test_to_dict_round_trip():
     s = paper_scenario()
-    assert from_dict(s.to_dict()) == s
+    assert from_dict(to_dict(s)) == s
 
 
 def test_paper_values():
@@ -41,7 +42,7 @@ def test_paper_values():
 
 
 def test_phase_derived_from_initial_position_when_absent():
-    d = paper_scenario().to_dict()
+    d = to_dict(paper_scenario())
     for r in d["robots"]:
         del r["trajectory"]["phase"]
     s = from_dict(d)
@@ -49,7 +50,7 @@ def test_phase_derived_from_initial_position_when_absent():
 
 
 def _bad(mutate):
-    d = paper_scenario().to_dict()
+    d = to_dict(paper_scenario())
     mutate(d)
     with pytest.raises(InputError) as info:
         from_dict(d)
@@ -94,7 +95,7 @@ def test_malformed_toml_is_an_input_error(tmp_path):
 
 @given(sigma=st.floats(allow_nan=True, allow_infinity=True))
 def test_any_robot_sigma_is_accepted_or_rejected_cleanly(sigma):
-    d = paper_scenario().to_dict()
+    d = to_dict(paper_scenario())
     d["robots"][0]["sigma"] = sigma
     if math.isfinite(sigma) and sigma > 0:
         assert from_dict(d).robots[0].sigma == sigma

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from vsmpc.controller import MPCController
+from vsmpc.controllers import MPCController
 from vsmpc.errors import InputError
 from vsmpc.results import metrics
 from vsmpc.scenario import paper_scenario
@@ -165,12 +165,13 @@ def test_cobyla_without_time_cap_is_deterministic():
 def test_cobyla_hang_is_killed_and_the_run_goes_on():
     """NLopt's COBYLA can loop for ever (issue #370): the watchdog kills the call, the step falls back."""
     from helpers import serve_hanging
-    from vsmpc.backends.cobyla import CobylaBackend
+    from vsmpc.backends.cobyla import CobylaBackend, CobylaSettings
 
     s = paper_scenario()
     s = s.with_(solver=s.solver.__class__(cobyla_watchdog=0.5))
     ctrl = MPCController(s, 5, "cobyla")
-    ctrl.backend = CobylaBackend(ctrl.problem, serve_target=serve_hanging)
+    settings = CobylaSettings.from_solver_settings(s.solver)
+    ctrl.backend = CobylaBackend(ctrl.problem, settings, serve_target=serve_hanging)
     log = simulate(s, horizon=5, seed=0, steps=9, controller=ctrl)
     status = log["solver_status"]
     hung = np.arange(9) % 3 == 2

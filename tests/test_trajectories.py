@@ -8,7 +8,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from vsmpc.errors import InputError
-from vsmpc.scenario import from_dict, paper_scenario
+from vsmpc.scenario import paper_scenario
+from vsmpc.scenario_file import from_dict, to_dict
 from vsmpc.trajectories import Circle, Line, Lissajous, Static, Waypoints
 
 KINDS = {
@@ -104,12 +105,12 @@ def _robot(traj):
 
 
 def test_all_kinds_load_from_tables():
-    d = paper_scenario().to_dict()
+    d = to_dict(paper_scenario())
     d["robots"] = [_robot(t.to_dict()) for t in KINDS.values()]
     s = from_dict(d)
     assert [r.trajectory for r in s.robots] == list(KINDS.values())
     assert s.robots[1].position == (0.1, -0.2)  # defaults to r*(0)
-    assert from_dict(s.to_dict()) == s
+    assert from_dict(to_dict(s)) == s
 
 
 BAD = [
@@ -138,7 +139,7 @@ BAD = [
 
 @pytest.mark.parametrize(("table", "fragment"), BAD)
 def test_malformed_trajectory_entries(table, fragment):
-    d = paper_scenario().to_dict()
+    d = to_dict(paper_scenario())
     d["robots"] = [_robot(table)]
     with pytest.raises(InputError) as info:
         from_dict(d)

@@ -12,6 +12,8 @@ class InputError(ValueError):
     """Bad user input: ``field`` is the path of the field (``robots[1].sigma``), ``value`` what was given."""
 
     def __init__(self, field: str, value: object, problem: str) -> None:
+        """``field`` names what the user gave (a scenario field, a library argument such as
+        ``horizon``; the command line reports library arguments as its options, ``--horizon``)."""
         self.field = field
         self.value = value
         self.problem = problem

@@ -24,6 +24,7 @@ from numpy.typing import NDArray
 from vsmpc import dynamics
 from vsmpc.scenario import Scenario
 from vsmpc.uncertainty import tolerances
+from vsmpc.vehicles import CameraModel, SingleIntegrator
 
 FloatArray = NDArray[np.float64]
 
@@ -103,16 +104,18 @@ def penalty_weight(s: Scenario, horizon: int) -> float:
 class MPCProblem:
     """The MPC of one scenario at one horizon N: constant matrices, per-step vectors."""
 
-    def __init__(self, scenario: Scenario, horizon: int) -> None:
+    def __init__(self, scenario: Scenario, horizon: int, camera: CameraModel | None = None) -> None:
         s = scenario
         self.scenario = s
+        self.camera: CameraModel = camera if camera is not None else SingleIntegrator.from_scenario(s)
+        """The camera's vehicle model: its bounds (16) and its positions over the horizon (4)."""
         self.horizon = n = int(horizon)
         self.tau = s.tau
         self.n_robots = s.n_robots
         self.n_targets = s.n_robots + 1
         self.landmark = np.array(s.landmark, dtype=float)
-        self.u_min = np.array(s.camera.velocity_min, dtype=float)
-        self.u_max = np.array(s.camera.velocity_max, dtype=float)
+        self.u_min = self.camera.velocity_min
+        self.u_max = self.camera.velocity_max
         self.fov_min = np.array(s.sensor.fov_min, dtype=float)
         self.fov_max = np.array(s.sensor.fov_max, dtype=float)
         self.delta_minus = s.tolerance.delta_minus
@@ -161,7 +164,7 @@ class MPCProblem:
 
     def camera_positions(self, camera_model: FloatArray, u: FloatArray) -> FloatArray:
         """c_m(t_{k+1..k+N}) = A c_m(t_k) + B u, eqs (4), (7); ``u`` (N, 2) → (N, 2)."""
-        return camera_model + self.tau * np.cumsum(u, axis=0)
+        return self.camera.positions(camera_model, u)
 
     # ------------------------------------------------------------------ step vectors
     def update(

@@ -32,8 +32,8 @@ from numpy.typing import NDArray
 from vsmpc.atomic import umask
 from vsmpc.errors import InputError
 from vsmpc.horizon import report
-from vsmpc.simulation import RunLog
-from vsmpc.solution import Status
+from vsmpc.runlog import RunLog, Status
+from vsmpc.scenario_file import to_dict
 
 SUCCESS_DISTANCE = 0.1
 """Largest distance [m] from the nominal closed loop for a successful run."""
@@ -97,7 +97,7 @@ def versions() -> dict[str, str]:
 def summary(log: RunLog) -> dict[str, Any]:
     rep = report(log.scenario.with_(horizon=log.horizon))
     return {
-        "scenario": log.scenario.to_dict(),
+        "scenario": to_dict(log.scenario),
         "seed": log.seed,
         "horizon": log.horizon,
         "solver": log.solver,

@@ -1,6 +1,6 @@
 """A run as the figures and the animation read it: the ``run.npz`` arrays and a few settings.
 
-Built from a :class:`~vsmpc.simulation.RunLog` in memory, or read back from a run folder with
+Built from a :class:`~vsmpc.runlog.RunLog` in memory, or read back from a run folder with
 every problem (missing folder, corrupt or truncated ``run.npz``, missing arrays, a
 ``summary.json`` that does not match) reported as an :class:`~vsmpc.errors.InputError`.
 """
@@ -57,7 +57,7 @@ class RunView:
 
     @classmethod
     def from_log(cls, log: Any) -> RunView:
-        """From a :class:`~vsmpc.simulation.RunLog` (its scenario and arrays)."""
+        """From a :class:`~vsmpc.runlog.RunLog` (its scenario and arrays)."""
         s = log.scenario
         who = getattr(log, "controller", "mpc")
         title = f"{s.name}  N = {log.horizon}  {log.solver if who == 'mpc' else who}  seed {log.seed}"
@@ -68,7 +68,7 @@ class RunView:
     def from_folder(cls, folder: str | Path) -> RunView:
         """From a run folder (``run.npz`` + ``summary.json``); :class:`InputError` if missing or corrupt."""
         from vsmpc.results import read_run
-        from vsmpc.scenario import from_dict
+        from vsmpc.scenario_file import from_dict
 
         folder = Path(folder)
         if not folder.is_dir():

@@ -1,4 +1,4 @@
-"""Scenario settings: typed, validated, immutable; loaded from TOML; the paper's as default.
+"""Scenario settings: typed, validated, immutable; the paper's as default.
 
 All positions are world-frame [m], velocities [m/s], times [s]. The paper's scenario
 (Sect. IV-A) is :func:`paper_scenario`; ``scenarios/paper.toml`` holds the same values and a
@@ -6,16 +6,17 @@ test checks that the two are equal.
 
 A scenario file has the tables ``[simulation]``, ``[camera]``, ``[landmark]``, ``[sensor]``,
 ``[tolerance]``, optional ``[solver]``, and one ``[[robots]]`` entry per robot with a
-``[robots.trajectory]`` table; see ``scenarios/paper.toml`` for every key with its unit.
-Unknown keys, missing keys, wrong types, NaN/inf and out-of-range values are rejected with an
-:class:`~vsmpc.errors.InputError` naming the field path (``robots[1].sigma``) and the value.
+``[robots.trajectory]`` table; see ``scenarios/paper.toml`` for every key with its unit. The
+file format, both directions, is :mod:`vsmpc.scenario_file`. Every :class:`Scenario` is validated
+when it is built, in code as from a file: wrong types, NaN/inf and out-of-range values are
+rejected with an :class:`~vsmpc.errors.InputError` naming the field path (``robots[1].sigma``)
+and the value.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, replace
-from pathlib import Path
 from typing import Any, Literal
 
 from vsmpc.errors import InputError
@@ -131,53 +132,16 @@ class Scenario:
     robots: tuple[Robot, ...]
     solver: SolverSettings = field(default_factory=SolverSettings)
 
+    def __post_init__(self) -> None:
+        validate(self)
+
     @property
     def n_robots(self) -> int:
         return len(self.robots)
 
     def with_(self, **changes: Any) -> Scenario:
-        """A copy with some top-level fields changed, validated again."""
-        return validate(replace(self, **changes))
-
-    def to_dict(self) -> dict[str, Any]:
-        """The scenario as the tables of a TOML file (``from_dict(s.to_dict()) == s``)."""
-        return {
-            "name": self.name,
-            "simulation": {"tau": self.tau, "steps": self.steps, "horizon": self.horizon},
-            "camera": {
-                "position": list(self.camera.position),
-                "velocity_min": list(self.camera.velocity_min),
-                "velocity_max": list(self.camera.velocity_max),
-                "sigma": self.camera.sigma,
-            },
-            "landmark": {"position": list(self.landmark)},
-            "sensor": {
-                "fov_min": list(self.sensor.fov_min),
-                "fov_max": list(self.sensor.fov_max),
-                "sigma": self.sensor.sigma,
-            },
-            "tolerance": {
-                "delta_plus": self.tolerance.delta_plus,
-                "delta_minus": self.tolerance.delta_minus,
-            },
-            "solver": {
-                "penalty_weight": self.solver.penalty_weight,
-                "cobyla_max_time": self.solver.cobyla_max_time,
-                "cobyla_max_eval": self.solver.cobyla_max_eval,
-                "cobyla_xtol_rel": self.solver.cobyla_xtol_rel,
-                "cobyla_xtol_abs": self.solver.cobyla_xtol_abs,
-                "cobyla_watchdog": self.solver.cobyla_watchdog,
-            },
-            "robots": [
-                {
-                    "position": list(r.position),
-                    "sigma": r.sigma,
-                    "gain": r.gain,
-                    "trajectory": r.trajectory.to_dict(),
-                }
-                for r in self.robots
-            ],
-        }
+        """A copy with some top-level fields changed (validated, as every scenario)."""
+        return replace(self, **changes)
 
 
 MAX_HORIZON = 10_000
@@ -185,8 +149,99 @@ MAX_ROBOTS = 50
 MAX_STEPS = 10_000_000
 
 
+def check_number(field: str, value: Any, *, positive: bool = False) -> float:
+    """A real number, finite (and > 0 if ``positive``), as ``float``; else InputError naming ``field``.
+
+    The one rule for every number of a scenario, shared by the TOML reader and :func:`validate`.
+    """
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise InputError(field, value, "expected a number")
+    value = float(value)
+    if not math.isfinite(value):
+        raise InputError(field, value, "must be finite")
+    if positive and value <= 0:
+        raise InputError(field, value, "must be > 0")
+    return value
+
+
+def check_integer(field: str, value: Any, *, minimum: int | None = None) -> int:
+    """An integer (not a bool), at least ``minimum``; else InputError naming ``field``."""
+    if isinstance(value, bool) or not isinstance(value, int):
+        raise InputError(field, value, "expected an integer")
+    if minimum is not None and value < minimum:
+        raise InputError(field, value, f"must be >= {minimum}")
+    return value
+
+
+def _check_pair(field: str, value: Any) -> None:
+    if not isinstance(value, tuple) or len(value) != 2:
+        raise InputError(field, value, "expected a pair (x, y)")
+    for axis in (0, 1):
+        check_number(f"{field}[{axis}]", value[axis])
+
+
+_POSITIVE_TRAJECTORY_KEYS = ("radius", "angular_speed", "speed")
+
+
+def _check_trajectory(field: str, traj: Any) -> None:
+    """Every number of a trajectory's table finite, and its sizes and speeds > 0."""
+    if not isinstance(traj, Trajectory):
+        raise InputError(field, traj, "expected a trajectory (circle, line, waypoints, lissajous, static)")
+
+    def walk(path: str, value: Any, key: str) -> None:
+        if isinstance(value, (list, tuple)):
+            for i, v in enumerate(value):
+                walk(f"{path}[{i}]", v, key)
+        elif isinstance(value, (int, float)) and not isinstance(value, bool):
+            check_number(path, value, positive=key in _POSITIVE_TRAJECTORY_KEYS)
+
+    for key, value in traj.to_dict().items():
+        walk(f"{field}.{key}", value, key)
+
+
+def _check_fields(s: Scenario) -> None:
+    """Types and ranges of every field, with the path a scenario file would give it."""
+    if not isinstance(s.name, str):
+        raise InputError("name", s.name, "expected a string")
+    check_number("simulation.tau", s.tau, positive=True)
+    check_integer("simulation.steps", s.steps, minimum=1)
+    if s.horizon != "auto":
+        check_integer("simulation.horizon", s.horizon, minimum=1)
+    _check_pair("camera.position", s.camera.position)
+    _check_pair("camera.velocity_min", s.camera.velocity_min)
+    _check_pair("camera.velocity_max", s.camera.velocity_max)
+    check_number("camera.sigma", s.camera.sigma, positive=True)
+    _check_pair("landmark.position", s.landmark)
+    _check_pair("sensor.fov_min", s.sensor.fov_min)
+    _check_pair("sensor.fov_max", s.sensor.fov_max)
+    check_number("sensor.sigma", s.sensor.sigma, positive=True)
+    check_number("tolerance.delta_plus", s.tolerance.delta_plus)
+    check_number("tolerance.delta_minus", s.tolerance.delta_minus)
+    sv = s.solver
+    if sv.penalty_weight != "auto":
+        check_number("solver.penalty_weight", sv.penalty_weight, positive=True)
+    check_number("solver.cobyla_max_time", sv.cobyla_max_time)
+    check_integer("solver.cobyla_max_eval", sv.cobyla_max_eval, minimum=1)
+    check_number("solver.cobyla_xtol_rel", sv.cobyla_xtol_rel, positive=True)
+    check_number("solver.cobyla_xtol_abs", sv.cobyla_xtol_abs, positive=True)
+    check_number("solver.cobyla_watchdog", sv.cobyla_watchdog)
+    if not isinstance(s.robots, tuple):
+        raise InputError("robots", s.robots, "expected a tuple of Robot")
+    for i, r in enumerate(s.robots):
+        _check_trajectory(f"robots[{i}].trajectory", r.trajectory)
+        _check_pair(f"robots[{i}].position", r.position)
+        check_number(f"robots[{i}].sigma", r.sigma, positive=True)
+        check_number(f"robots[{i}].gain", r.gain, positive=True)
+
+
 def validate(s: Scenario) -> Scenario:
-    """Check the relations between fields; return ``s`` unchanged or raise InputError."""
+    """Check every field and the relations between fields; return ``s`` unchanged or raise InputError.
+
+    Runs on every :class:`Scenario` built (``__post_init__``), in code or from a file, so a
+    scenario object is valid by construction. Errors name the field as a scenario file would
+    (``robots[1].sigma``).
+    """
+    _check_fields(s)
     if len(s.robots) == 0:
         raise InputError("robots", [], "at least one robot is needed")
     if len(s.robots) > MAX_ROBOTS:
@@ -221,20 +276,6 @@ def validate(s: Scenario) -> Scenario:
     if isinstance(s.horizon, int) and not (1 <= s.horizon <= MAX_HORIZON):
         raise InputError("simulation.horizon", s.horizon, f"must be between 1 and {MAX_HORIZON}")
     return s
-
-
-def from_dict(data: dict[str, Any], name: str = "scenario") -> Scenario:
-    """Build and validate a :class:`Scenario` from the tables of a TOML document."""
-    from vsmpc.scenario_file import from_dict as parse
-
-    return parse(data, name)
-
-
-def load(path: str | Path) -> Scenario:
-    """Load a scenario from a TOML file (or the name of a packaged one, e.g. ``paper``)."""
-    from vsmpc.scenario_file import load as read
-
-    return read(path)
 
 
 def paper_scenario() -> Scenario:

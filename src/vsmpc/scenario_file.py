@@ -1,4 +1,5 @@
-"""Reading scenario files: TOML tables to a validated :class:`~vsmpc.scenario.Scenario`.
+"""The scenario file format, both directions: TOML tables to a validated
+:class:`~vsmpc.scenario.Scenario` (:func:`from_dict`, :func:`load`) and back (:func:`to_dict`).
 
 Every rejection is an :class:`~vsmpc.errors.InputError` naming the field with its path
 (``robots[1].trajectory.radius``) and the offending value: unknown keys, missing keys, wrong
@@ -7,7 +8,6 @@ types, NaN/inf, out-of-range values, malformed trajectory entries.
 
 from __future__ import annotations
 
-import math
 import tomllib
 from pathlib import Path
 from typing import Any, Literal
@@ -23,7 +23,8 @@ from vsmpc.scenario import (
     SolverSettings,
     Tolerance,
     Vec2,
-    validate,
+    check_integer,
+    check_number,
 )
 from vsmpc.trajectories import Circle, Line, Lissajous, Static, Trajectory, Waypoints, phase_through
 
@@ -57,12 +58,7 @@ class _Table:
         return _number(self._key(key), value, positive=positive)
 
     def integer(self, key: str, default: Any = ..., *, minimum: int | None = None) -> int:
-        name, value = self._key(key), self.raw(key, default)
-        if isinstance(value, bool) or not isinstance(value, int):
-            raise InputError(name, value, "expected an integer")
-        if minimum is not None and value < minimum:
-            raise InputError(name, value, f"must be >= {minimum}")
-        return value
+        return check_integer(self._key(key), self.raw(key, default), minimum=minimum)
 
     def vec2(self, key: str, default: Any = ...) -> Vec2:
         name, value = self._key(key), self.raw(key, default)
@@ -79,15 +75,7 @@ class _Table:
             raise InputError(self._key(unknown[0]), self.data[unknown[0]], "unknown key")
 
 
-def _number(name: str, value: Any, *, positive: bool = False) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise InputError(name, value, "expected a number")
-    value = float(value)
-    if not math.isfinite(value):
-        raise InputError(name, value, "must be finite")
-    if positive and value <= 0:
-        raise InputError(name, value, "must be > 0")
-    return value
+_number = check_number
 
 
 KINDS = ("circle", "line", "waypoints", "lissajous", "static")
@@ -249,8 +237,7 @@ def from_dict(data: dict[str, Any], name: str = "scenario") -> Scenario:
     if not isinstance(scenario_name, str):
         raise InputError("name", scenario_name, "expected a string")
     root.finish()
-    return validate(
-        Scenario(
+    return Scenario(  # validated on construction
             name=scenario_name,
             tau=tau,
             steps=steps,
@@ -261,7 +248,6 @@ def from_dict(data: dict[str, Any], name: str = "scenario") -> Scenario:
             tolerance=tolerance,
             robots=tuple(robots),
             solver=solver,
-        )
     )
 
 
@@ -283,3 +269,32 @@ def load(path: str | Path) -> Scenario:
     return from_dict(data, name=p.stem)
 
 
+
+
+def to_dict(s: Scenario) -> dict[str, Any]:
+    """The scenario as the tables of a TOML file (``from_dict(to_dict(s)) == s``)."""
+    return {
+        "name": s.name,
+        "simulation": {"tau": s.tau, "steps": s.steps, "horizon": s.horizon},
+        "camera": {
+            "position": list(s.camera.position),
+            "velocity_min": list(s.camera.velocity_min),
+            "velocity_max": list(s.camera.velocity_max),
+            "sigma": s.camera.sigma,
+        },
+        "landmark": {"position": list(s.landmark)},
+        "sensor": {"fov_min": list(s.sensor.fov_min), "fov_max": list(s.sensor.fov_max), "sigma": s.sensor.sigma},
+        "tolerance": {"delta_plus": s.tolerance.delta_plus, "delta_minus": s.tolerance.delta_minus},
+        "solver": {
+            "penalty_weight": s.solver.penalty_weight,
+            "cobyla_max_time": s.solver.cobyla_max_time,
+            "cobyla_max_eval": s.solver.cobyla_max_eval,
+            "cobyla_xtol_rel": s.solver.cobyla_xtol_rel,
+            "cobyla_xtol_abs": s.solver.cobyla_xtol_abs,
+            "cobyla_watchdog": s.solver.cobyla_watchdog,
+        },
+        "robots": [
+            {"position": list(r.position), "sigma": r.sigma, "gain": r.gain, "trajectory": r.trajectory.to_dict()}
+            for r in s.robots
+        ],
+    }

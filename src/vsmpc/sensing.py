@@ -1,9 +1,10 @@
-"""Camera measurements and model corrections, eqs (9)–(12).
+"""Camera measurements, eqs (9)–(11), and the field of view that decides which targets are seen (12).
 
 s_c = c − m (9) is the camera seen from the landmark, s_i = r_i − c (10) a robot in the camera
-frame; measurements carry additive noise n_s (11) and correct a model only when the *noisy*
-measurement is inside the field of view s_min ≤ s̄ ≤ s_max on both axes (12), as NOTES reads it.
-The landmark is measured first, and the robots' corrections use the camera model just corrected.
+frame; measurements carry additive noise n_s (11). A target is *in view* when its *noisy*
+measurement lies inside the field of view, s_min ≤ s̄ ≤ s_max on both axes, as (12) writes it
+(docs/interpretation.md §2). What a measurement corrects is the estimator's business
+(:mod:`vsmpc.estimators`).
 """
 
 from __future__ import annotations
@@ -12,6 +13,8 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
+
+from vsmpc.scenario import Scenario
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
@@ -22,34 +25,43 @@ def in_view(s: FloatArray, fov_min: FloatArray, fov_max: FloatArray) -> BoolArra
     return np.all((s >= fov_min) & (s <= fov_max), axis=-1)
 
 
-@dataclass
-class Correction:
-    """What one measurement step did: ``seen`` (N_r+1,) with index 0 the landmark."""
+@dataclass(frozen=True, slots=True)
+class Measurement:
+    """The camera's measurements at one step, index 0 the landmark, i robot i.
 
-    camera_model: FloatArray
-    robots_model: FloatArray
+    Attributes:
+        values: s̄_c = c − m + n_s (row 0) and s̄_i = r_i − c + n_s (rows 1 … N_r) [m], (N_r+1, 2),
+            eq. (11); a value exists for every target, seen or not (only seen ones may be used).
+        seen: whether each noisy value is inside the field of view, (N_r+1,), eq. (12).
+    """
+
+    values: FloatArray
     seen: BoolArray
 
 
-def measure_and_correct(
-    camera: FloatArray,
-    camera_model: FloatArray,
-    robots: FloatArray,
-    robots_model: FloatArray,
-    landmark: FloatArray,
-    noise: FloatArray,
-    fov_min: FloatArray,
-    fov_max: FloatArray,
-) -> Correction:
-    """Eqs (9)–(12), landmark first. ``noise`` (N_r+1, 2) is n_s already scaled by σ_s.
+@dataclass(frozen=True, eq=False)
+class SquareCamera:
+    """The paper's sensor: a field of view [s_min, s_max] in metres, noise σ_s per axis.
 
-    Returns the corrected models (new arrays) and which targets were seen.
+    Attributes:
+        fov_min, fov_max: s_min, s_max in the camera frame [m], (2,).
+        sigma: σ_s [m].
+        landmark: m, world frame [m], (2,).
     """
-    s_c = camera - landmark + noise[0]
-    seen = np.empty(noise.shape[0], dtype=bool)
-    seen[0] = bool(np.all((s_c >= fov_min) & (s_c <= fov_max)))
-    cm = s_c + landmark if seen[0] else camera_model.copy()
-    s_r = robots - camera + noise[1:]
-    seen[1:] = in_view(s_r, fov_min, fov_max)
-    rm = np.where(seen[1:, None], s_r + cm, robots_model)
-    return Correction(camera_model=cm, robots_model=rm, seen=seen)
+
+    fov_min: FloatArray
+    fov_max: FloatArray
+    sigma: float
+    landmark: FloatArray
+
+    @classmethod
+    def from_scenario(cls, s: Scenario) -> SquareCamera:
+        return cls(np.array(s.sensor.fov_min), np.array(s.sensor.fov_max), s.sensor.sigma,
+                   np.array(s.landmark, dtype=float))
+
+    def measure(self, camera: FloatArray, robots: FloatArray, noise: FloatArray) -> Measurement:
+        """Eqs (9)–(12) from the real positions; ``noise`` (N_r+1, 2) is n_s already scaled by σ_s."""
+        values = np.empty_like(noise)
+        values[0] = camera - self.landmark + noise[0]
+        values[1:] = robots - camera + noise[1:]
+        return Measurement(values, in_view(values, self.fov_min, self.fov_max))

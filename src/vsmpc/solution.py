@@ -1,39 +1,25 @@
-"""The result every backend returns, and the backend interface (as qpsolvers does)."""
+"""The result every backend returns, and the backend interface (as qpsolvers does).
+
+A backend is built once per problem (its settings are its own, given at construction) and
+called every step with that step's :class:`~vsmpc.problem.StepData`; it returns a
+:class:`Solution` with its timings, status flags (:class:`~vsmpc.runlog.Status`) and a way to
+recompute its own residuals on the paper's formulation (:meth:`Solution.residuals`).
+"""
 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from enum import IntFlag
 from typing import Protocol
 
 import numpy as np
 from numpy.typing import NDArray
 
 from vsmpc.problem import VIOLATION_TOL, Evaluation, MPCProblem, StepData
+from vsmpc.runlog import Status
+
+__all__ = ["Backend", "Solution", "Status", "finish"]
 
 FloatArray = NDArray[np.float64]
-
-
-class Status(IntFlag):
-    """Flags of a solve, stored per step as ``solver_status`` in the run log.
-
-    0 means solved with every box (21) satisfied. Flags add up, e.g. a COBYLA call that hit its
-    time cap and returned an infeasible point is ``VIOLATION | TIME_CAP`` = 3.
-    """
-
-    OK = 0
-    VIOLATION = 1
-    """The plan violates the boxes (21) (the exact penalty's minimal violation, or COBYLA's)."""
-    TIME_CAP = 2
-    """The solver stopped at its time cap (NLopt ``MAXTIME_REACHED``)."""
-    EVAL_CAP = 4
-    """The solver stopped at its evaluation/iteration cap."""
-    OVERRUN = 8
-    """The call took more than 10 % longer than its time cap."""
-    FAILED = 16
-    """The solver raised, returned NaN, or reported failure."""
-    FALLBACK = 32
-    """The applied velocity came from the fallback plan, not from this solve."""
 
 
 @dataclass(frozen=True)
@@ -49,8 +35,6 @@ class Solution:
         status: :class:`Status` flags.
         iterations: solver iterations (DAQP) or evaluations (COBYLA).
         backend: the backend's name.
-        target: the target the controller flies to, when it chooses its own (baselines); −1 when
-            it follows the selection (20) it was given (the MPC).
     """
 
     u: FloatArray
@@ -61,7 +45,6 @@ class Solution:
     status: int
     iterations: int
     backend: str
-    target: int = -1
 
     def residuals(self, problem: MPCProblem, data: StepData) -> Evaluation:
         """Recompute objective and violations from ``u`` on the paper's formulation."""
@@ -69,9 +52,16 @@ class Solution:
 
 
 class Backend(Protocol):
-    """A solver of :class:`~vsmpc.problem.MPCProblem`: built once, called every step."""
+    """A solver of :class:`~vsmpc.problem.MPCProblem`: built once, called every step.
+
+    Attributes:
+        name: the backend's registry name.
+        exact: True when the backend solves the problem to optimality (the conformance tests then
+            hold its objective to the exact QP's; an inexact one must only never beat it).
+    """
 
     name: str
+    exact: bool
 
     def solve(self, data: StepData, warm: FloatArray | None = None) -> Solution:
         """Solve the step; ``warm`` is a plan (N, 2) to start from, if the solver can use one."""

@@ -1,31 +1,45 @@
-"""Solver backends of the MPC problem: each takes the same problem and returns a Solution."""
+"""Solver backends of the MPC problem: each takes the same problem and returns a Solution.
+
+:data:`BACKENDS` maps a name to a factory ``(problem, solver settings) -> Backend``. The factory
+picks the backend's own settings out of the scenario's ``[solver]`` table
+(:class:`~vsmpc.scenario.SolverSettings`) and hands them to the backend, which never reads the
+scenario itself. A new backend is one new module and one ``BACKENDS.register`` line here; the
+conformance test (``tests/test_backends.py``) runs every registered backend on the same problems
+with the exact QP's answer as the reference.
+"""
 
 from __future__ import annotations
 
 from collections.abc import Callable
 
-from vsmpc.errors import InputError
 from vsmpc.problem import MPCProblem
+from vsmpc.registry import Registry
+from vsmpc.scenario import Scenario, SolverSettings
 from vsmpc.solution import Backend
 
+BackendFactory = Callable[[MPCProblem, SolverSettings], Backend]
 
-def _qp(problem: MPCProblem) -> Backend:
+
+def _qp(problem: MPCProblem, settings: SolverSettings) -> Backend:
     from vsmpc.backends.qp import QPBackend
 
     return QPBackend(problem)
 
 
-def _cobyla(problem: MPCProblem) -> Backend:
-    from vsmpc.backends.cobyla import CobylaBackend
+def _cobyla(problem: MPCProblem, settings: SolverSettings) -> Backend:
+    from vsmpc.backends.cobyla import CobylaBackend, CobylaSettings
 
-    return CobylaBackend(problem)
-
-
-BACKENDS: dict[str, Callable[[MPCProblem], Backend]] = {"qp": _qp, "cobyla": _cobyla}
+    return CobylaBackend(problem, CobylaSettings.from_solver_settings(settings))
 
 
-def make_backend(name: str, problem: MPCProblem) -> Backend:
-    """The backend called ``name`` (``qp`` or ``cobyla``) for ``problem``."""
-    if name not in BACKENDS:
-        raise InputError("--solver", name, f"unknown solver (known: {', '.join(BACKENDS)})")
-    return BACKENDS[name](problem)
+BACKENDS: Registry[BackendFactory] = Registry("solver", "solver")
+"""MPC backends by name (imported on first use: NLopt and DAQP load only when asked for)."""
+BACKENDS.register("qp", _qp)
+BACKENDS.register("cobyla", _cobyla)
+
+
+def make_backend(name: str, problem: MPCProblem, scenario: Scenario | None = None) -> Backend:
+    """The backend called ``name`` (``qp`` or ``cobyla``) for ``problem``, with the settings of
+    ``scenario.solver`` (default: the problem's scenario)."""
+    factory = BACKENDS.get(name)
+    return factory(problem, (scenario or problem.scenario).solver)

@@ -21,6 +21,7 @@ import multiprocessing
 import time
 import weakref
 from collections.abc import Callable
+from dataclasses import dataclass
 from multiprocessing.connection import Connection
 from multiprocessing.process import BaseProcess
 
@@ -29,7 +30,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from vsmpc.problem import MPCProblem, StepData
-from vsmpc.scenario import Scenario
+from vsmpc.scenario import Scenario, SolverSettings
 from vsmpc.solution import Solution, Status, finish
 
 FloatArray = NDArray[np.float64]
@@ -40,12 +41,34 @@ STARTUP_TIMEOUT = 120.0
 _FAILURES = {nlopt.FAILURE, nlopt.INVALID_ARGS, nlopt.OUT_OF_MEMORY, nlopt.ROUNDOFF_LIMITED, nlopt.FORCED_STOP}
 
 
+@dataclass(frozen=True)
+class CobylaSettings:
+    """The COBYLA backend's settings (the ``cobyla_*`` keys of the scenario's ``[solver]`` table).
+
+    Attributes:
+        max_time: NLopt ``maxtime`` per call [s] (the paper's 40 ms); 0: no time cap (deterministic).
+        max_eval: NLopt ``maxeval`` per call.
+        xtol_rel: NLopt ``xtol_rel``.
+        xtol_abs: NLopt ``xtol_abs`` on every velocity [m/s].
+        watchdog: a call with no answer after this long [s] is a hang; 0 runs in this process.
+    """
+
+    max_time: float = 0.04
+    max_eval: int = 2000
+    xtol_rel: float = 1e-6
+    xtol_abs: float = 1e-6
+    watchdog: float = 1.0
+
+    @classmethod
+    def from_solver_settings(cls, s: SolverSettings) -> CobylaSettings:
+        return cls(s.cobyla_max_time, s.cobyla_max_eval, s.cobyla_xtol_rel, s.cobyla_xtol_abs, s.cobyla_watchdog)
+
+
 class _Cobyla:
     """The NLopt optimiser of one problem, run where it is built (this process or the child)."""
 
-    def __init__(self, problem: MPCProblem) -> None:
+    def __init__(self, problem: MPCProblem, settings: CobylaSettings) -> None:
         self.problem = p = problem
-        settings = p.scenario.solver
         n = p.horizon
         self.opt = opt = nlopt.opt(nlopt.LN_COBYLA, 2 * n)
         opt.set_exceptions_enabled(False)
@@ -54,11 +77,11 @@ class _Cobyla:
         opt.set_min_objective(self._objective)
         n_con = 2 * p.n_targets * n * 2
         opt.add_inequality_mconstraint(self._constraints, np.full(n_con, 1e-10))
-        if settings.cobyla_max_time > 0:  # 0: evaluation cap only, deterministic
-            opt.set_maxtime(settings.cobyla_max_time)
-        opt.set_maxeval(settings.cobyla_max_eval)
-        opt.set_xtol_rel(settings.cobyla_xtol_rel)
-        opt.set_xtol_abs(settings.cobyla_xtol_abs)
+        if settings.max_time > 0:  # 0: evaluation cap only, deterministic
+            opt.set_maxtime(settings.max_time)
+        opt.set_maxeval(settings.max_eval)
+        opt.set_xtol_rel(settings.xtol_rel)
+        opt.set_xtol_abs(settings.xtol_abs)
         self._data: StepData | None = None
 
     def _positions(self, x: FloatArray) -> FloatArray:
@@ -98,10 +121,10 @@ def die_with_parent() -> None:
         pass
 
 
-def serve(conn: Connection, scenario: Scenario, horizon: int) -> None:
+def serve(conn: Connection, scenario: Scenario, horizon: int, settings: CobylaSettings) -> None:
     """The child process: answer (data, x0) requests with :meth:`_Cobyla.run` until None."""
     die_with_parent()
-    cobyla = _Cobyla(MPCProblem(scenario, horizon))
+    cobyla = _Cobyla(MPCProblem(scenario, horizon), settings)
     conn.send("ready")
     while True:
         try:
@@ -116,8 +139,9 @@ def serve(conn: Connection, scenario: Scenario, horizon: int) -> None:
 class _Child:
     """A child process running :func:`serve`, killed and restarted when a call hangs."""
 
-    def __init__(self, scenario: Scenario, horizon: int, target: Callable[..., None]) -> None:
-        self.args = (scenario, horizon)
+    def __init__(self, scenario: Scenario, horizon: int, settings: CobylaSettings,
+                 target: Callable[..., None]) -> None:
+        self.args = (scenario, horizon, settings)
         self.target = target
         self.proc: BaseProcess | None = None
         self.conn: Connection | None = None
@@ -166,28 +190,35 @@ class _Child:
 
 
 class CobylaBackend:
-    """NLopt COBYLA with hard boxes; settings from ``scenario.solver``.
+    """NLopt COBYLA with hard boxes and its own :class:`CobylaSettings`.
 
     NLopt's COBYLA can loop for ever inside its ``trstlp`` subroutine, which checks neither
     ``maxtime`` nor ``maxeval`` (NLopt issue #370; we hit it at N = 22 in about half of the runs of
     a sweep). So by default each call runs in a child process: a call with no answer after
-    ``solver.cobyla_watchdog`` seconds is a hang, the child is killed (and restarted for the next
-    step) and the step is FAILED, falling back to the previous plan. ``cobyla_watchdog = 0`` runs
+    ``settings.watchdog`` seconds is a hang, the child is killed (and restarted for the next
+    step) and the step is FAILED, falling back to the previous plan. ``watchdog = 0`` runs
     in this process, as does a daemonic process (e.g. a sweep worker, whose own ``--timeout``
     guards the run), which may not have children.
     """
 
     name = "cobyla"
+    exact = False
 
-    def __init__(self, problem: MPCProblem, serve_target: Callable[..., None] = serve) -> None:
+    def __init__(
+        self,
+        problem: MPCProblem,
+        settings: CobylaSettings | None = None,
+        serve_target: Callable[..., None] = serve,
+    ) -> None:
         self.problem = problem
-        settings = problem.scenario.solver
-        self.max_time = settings.cobyla_max_time
-        self.watchdog = settings.cobyla_watchdog
+        self.settings = settings = settings if settings is not None else CobylaSettings()
+        self.max_time = settings.max_time
+        self.watchdog = settings.watchdog
         if self.watchdog > 0 and multiprocessing.current_process().daemon:
             self.watchdog = 0.0
-        self._local = _Cobyla(problem) if self.watchdog == 0 else None
-        self._child = _Child(problem.scenario, problem.horizon, serve_target) if self.watchdog > 0 else None
+        self._local = _Cobyla(problem, settings) if self.watchdog == 0 else None
+        self._child = (_Child(problem.scenario, problem.horizon, settings, serve_target)
+                       if self.watchdog > 0 else None)
         if self._child is not None:
             self._child._start()  # now, so that the first step's watchdog does not count the start-up
             weakref.finalize(self, self._child.close)

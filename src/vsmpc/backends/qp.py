@@ -107,6 +107,7 @@ class QPBackend:
     """Exact convex-QP backend (DAQP). ``solve`` ignores ``warm``: DAQP warm-starts itself."""
 
     name = "qp"
+    exact = True
 
     def __init__(self, problem: MPCProblem) -> None:
         self.problem = problem

@@ -17,6 +17,17 @@ from vsmpc.errors import InputError
 
 COMMAND_MODULES = ("vsmpc.cli.run", "vsmpc.cli.figures", "vsmpc.cli.sweep")
 
+FLAGS = {name: f"--{name}" for name in ("horizon", "steps", "solver", "controller", "noise", "seed")}
+"""Library arguments whose errors the command line reports under its own option names."""
+
+
+def as_option(exc: InputError) -> InputError:
+    """``exc`` with a library argument's field (``noise[camera]``) named as the option (``--noise[camera]``)."""
+    root = exc.field.split("[", 1)[0]
+    if root not in FLAGS:
+        return exc
+    return InputError(FLAGS[root] + exc.field[len(root):], exc.value, exc.problem)
+
 DESCRIPTION = """\
 Active perception by model predictive control (Cazy, Wieber, Robuffo Giordano, Chaumette).
 
@@ -60,7 +71,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         return int(args.func(args))
     except InputError as exc:
-        print(f"vsmpc: error: {exc}", file=sys.stderr)
+        print(f"vsmpc: error: {as_option(exc)}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("vsmpc: interrupted", file=sys.stderr)

@@ -6,7 +6,8 @@ import argparse
 from typing import Any
 
 from vsmpc.errors import InputError
-from vsmpc.scenario import Scenario, load, paper_scenario
+from vsmpc.scenario import Scenario, paper_scenario
+from vsmpc.scenario_file import load
 
 
 class Parser(argparse.ArgumentParser):

@@ -10,12 +10,12 @@ from dataclasses import dataclass
 from typing import Any
 
 from vsmpc.errors import InputError
-from vsmpc.scenario import Scenario, from_dict
+from vsmpc.scenario import Scenario
+from vsmpc.scenario_file import from_dict, to_dict
 
 SETTINGS_FILE = "sweep.json"
 RESULTS_FILE = "results.jsonl"
 FORMAT = 1
-SOLVERS = ("qp", "cobyla")
 TIMING_KEYS = ("wall_time", "solve_time_median", "solve_time_p99", "solve_time_max")
 """Entries of :func:`vsmpc.results.metrics` measured with a clock; rows keep them apart in ``timing``."""
 
@@ -94,14 +94,16 @@ def _choices(option: str, text: str, known: Sequence[str], what: str) -> tuple[s
 
 def parse_solvers(text: str) -> tuple[str, ...]:
     """``--solver qp,cobyla``: the MPC backends to compare."""
-    return _choices("--solver", text, SOLVERS, "solver")
+    from vsmpc.backends import BACKENDS
+
+    return _choices("--solver", text, BACKENDS.names(), "solver")
 
 
 def parse_controllers(text: str) -> tuple[str, ...]:
     """``--controller mpc,round-robin,greedy``: the camera controllers to compare."""
-    from vsmpc.controller import CONTROLLERS
+    from vsmpc.controllers import CONTROLLERS
 
-    return _choices("--controller", text, CONTROLLERS, "controller")
+    return _choices("--controller", text, CONTROLLERS.names(), "controller")
 
 
 def _scalar(text: str) -> Any:
@@ -142,7 +144,7 @@ def _locate(data: Any, parts: Sequence[str], field: str) -> tuple[Any, str | int
 
 def apply_set(scenario: Scenario, field_path: str, value: Any) -> Scenario:
     """The scenario with one field of its TOML tables (``robots.0.sigma``) changed, validated again."""
-    data = scenario.to_dict()
+    data = to_dict(scenario)
     node, key = _locate(data, field_path.split("."), field_path)
     node[key] = value
     try:
@@ -232,7 +234,7 @@ class Sweep:
     def settings(self) -> dict[str, Any]:
         """What ``sweep.json`` records and a resume must match (JSON-normalised)."""
         raw = {
-            "scenario": self.scenario.to_dict(),
+            "scenario": to_dict(self.scenario),
             "parameters": [[n, list(v)] for n, v in self.axes],
             "seeds": list(self.seeds),
             "steps": self.steps,

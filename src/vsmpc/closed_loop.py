@@ -1,0 +1,258 @@
+"""The steppable closed loop: world, estimator and controller, each stepped once per step.
+
+One step k (docs/interpretation.md §1):
+
+1. the world measures (9)–(11) and the estimator corrects the models in view (12), (17); the log
+   records the state here, after correction, and :attr:`ClosedLoop.observation` shows it;
+2. the estimator predicts the uncertainties N steps ahead (19);
+3. the controller's selection policy picks a target ((20) for the paper's MPC), unless the step
+   overrides it;
+4. the controller plans the camera velocities for it (the MPC (13)–(16), (21) with tolerances
+   (22)), unless the step overrides the velocity; the first velocity is applied;
+5. the robots' law (8) computes their inputs from the corrected models;
+6. the world moves the real states with noise (1), the estimator its models (3) and
+   uncertainties (18).
+
+Usage::
+
+    loop = ClosedLoop(paper_scenario(), horizon=22, solver="qp", seed=0)
+    while not loop.done:
+        loop.step()
+    log = loop.log()   # equal, array by array, to simulate(...) with the same arguments
+
+``reset(seed=...)`` starts a new run with the noise of another seed (as Gymnasium's ``reset``);
+``step(target=j)`` flies to target j this step instead of the policy's choice, and
+``step(velocity=u)`` applies the camera velocity u (clipped to (16)) without asking the controller.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from vsmpc import dynamics
+from vsmpc.controllers import Controller, Observation, SelectionPolicy, make_controller
+from vsmpc.errors import InputError
+from vsmpc.estimators import Estimator, make_estimator
+from vsmpc.horizon import resolve
+from vsmpc.noise import Noise, draw_noise
+from vsmpc.runlog import RunLog
+from vsmpc.scenario import Scenario
+from vsmpc.sensing import SquareCamera
+from vsmpc.solution import Solution
+from vsmpc.vehicles import camera_model, robot_model
+from vsmpc.world import World
+
+FloatArray = NDArray[np.float64]
+
+_SOLVE_ARRAYS = ("solve_time", "solver_status", "objective", "violation", "iterations")
+
+NO_TARGET = -1
+"""``selected`` of a step whose velocity was given by the user with no target."""
+
+
+@dataclass(frozen=True, slots=True)
+class StepRecord:
+    """What one :meth:`ClosedLoop.step` did.
+
+    Attributes:
+        k: the step's index.
+        target: the target flown to (``NO_TARGET`` for a velocity override without a target).
+        u_camera: the applied camera velocity [m/s], (2,).
+        solution: the controller's plan (None when the velocity was overridden).
+    """
+
+    k: int
+    target: int
+    u_camera: FloatArray
+    solution: Solution | None
+
+
+class ClosedLoop:
+    """The paper's closed loop, one step at a time.
+
+    Args:
+        scenario: the scenario (validated).
+        horizon: prediction horizon N (default: the scenario's, ``"auto"`` by (27)).
+        solver: the MPC backend (``qp``, ``cobyla``), for the ``mpc`` controller.
+        seed: seed of the run's noise (common random numbers).
+        steps: number of steps K (default: the scenario's).
+        noise: standard normal draws to use instead of those of ``seed``.
+        controller: a controller name (``mpc``, ``round-robin``, ``greedy``) or object.
+        selection: a selection policy name or object replacing the controller's own.
+        estimator: an estimator name (``paper``) or object.
+    """
+
+    def __init__(
+        self,
+        scenario: Scenario,
+        *,
+        horizon: int | None = None,
+        solver: str = "qp",
+        seed: int | None = 0,
+        steps: int | None = None,
+        noise: Noise | None = None,
+        controller: Controller | str | None = None,
+        selection: SelectionPolicy | str | None = None,
+        estimator: Estimator | str = "paper",
+    ) -> None:
+        s = scenario
+        n = resolve(s) if horizon is None else horizon
+        if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
+            raise InputError("horizon", n, "must be an integer >= 1")
+        k_steps = s.steps if steps is None else steps
+        if isinstance(k_steps, bool) or not isinstance(k_steps, (int, np.integer)) or k_steps < 1:
+            raise InputError("steps", k_steps, "must be an integer >= 1")
+        self.scenario = s
+        self.horizon = int(n)
+        self.steps = int(k_steps)
+        self.camera_vehicle = camera_model(s)
+        self.robot_vehicles = robot_model(s)
+        self.world = World(s, self.camera_vehicle, self.robot_vehicles, SquareCamera.from_scenario(s))
+        self.estimator: Estimator = (make_estimator(estimator, s, self.camera_vehicle, self.robot_vehicles)
+                                     if isinstance(estimator, str) else estimator)
+        if controller is None or isinstance(controller, str):
+            self.controller: Controller = make_controller(controller or "mpc", s, self.horizon, solver, selection)
+        else:
+            self.controller = controller
+        self.desired = dynamics.desired_table(tuple(r.trajectory for r in s.robots), s.tau, self.steps + self.horizon)
+        """r_i*(t_k) for k = 0 … K+N−1 [m], (K+N, N_r, 2): sampled once, shared by the MPC and the robots."""
+        self.seed = seed
+        self.noise = noise
+        self.reset(seed=seed, noise=noise)
+
+    # ------------------------------------------------------------------ state
+    @property
+    def done(self) -> bool:
+        """True once all K steps have run."""
+        return self.k >= self.steps
+
+    @property
+    def observation(self) -> Observation:
+        """The state of step k after its correction (what the controller is given)."""
+        if self._obs is None:
+            raise RuntimeError("the run is over: call reset() to start another")
+        return self._obs
+
+    def reset(self, *, seed: int | None = None, noise: Noise | None = None) -> Observation:
+        """Start a run again from t_0: with ``noise``, with the draws of ``seed``, or (neither) with
+        the same noise as the last run. Returns the first observation."""
+        if noise is not None:
+            self.noise = noise
+        elif seed is not None or self.noise is None:
+            self.seed = 0 if seed is None else seed
+            self.noise = draw_noise(self.seed, self.steps, self.scenario.n_robots)
+        self.world.reset(self.noise)
+        self.estimator.reset()
+        self.controller.reset()
+        self.k = 0
+        self._log = _empty_log(self.steps, self.scenario.n_robots)
+        self._wall = 0.0
+        start = time.perf_counter()
+        self._observe()
+        self._wall += time.perf_counter() - start
+        return self.observation
+
+    def _observe(self) -> None:
+        """Measure and correct at t_k, record the state, predict (19): the observation of step k."""
+        k, est, log = self.k, self.estimator, self._log
+        seen = est.correct(self.world.measure(k))
+        log["camera"][k], log["camera_model"][k] = self.world.camera, est.camera_model
+        log["robots"][k], log["robots_model"][k] = self.world.robots, est.robots_model
+        log["uncertainty"][k], log["seen"][k] = est.uncertainty, seen
+        predicted = est.predict(self.horizon)
+        self._obs = Observation(k, est.camera_model, est.robots_model, est.uncertainty, predicted,
+                                est.thresholds, seen, self.desired[k : k + self.horizon])
+
+    # ------------------------------------------------------------------ one step
+    def step(self, *, target: int | None = None, velocity: Any = None) -> StepRecord:
+        """Run step k and observe step k+1.
+
+        Args:
+            target: fly to this target (0 the landmark, i robot i) instead of the policy's choice.
+            velocity: apply this camera velocity [m/s] (clipped to (16)) instead of the controller's
+                plan; ``selected`` is then ``target``, or ``NO_TARGET`` without one.
+        """
+        if self.done:
+            raise RuntimeError("the run is over: call reset() to start another")
+        start = time.perf_counter()
+        obs, k, log = self.observation, self.k, self._log
+        if target is not None:
+            target = self._check_target(target)
+        sol: Solution | None = None
+        if velocity is None:
+            j = self.controller.select(obs) if target is None else target
+            sol = self.controller.plan(obs, j)
+            uc = sol.u[0]
+            solved = (sol.solve_time, sol.status, sol.objective, sol.violation, sol.iterations)
+        else:
+            j = NO_TARGET if target is None else target
+            uc = self._check_velocity(velocity)
+            solved = (0.0, 0, np.nan, np.nan, 0)
+        for name, value in zip(_SOLVE_ARRAYS, solved, strict=True):
+            log[name][k] = value
+        ui = self.robot_vehicles.control(self.desired[k], obs.robots_model)  # law (8)
+        self.world.advance(k, uc, ui)
+        self.estimator.propagate(uc, ui)
+        log["uncertainty_predicted"][k], log["selected"][k], log["u_camera"][k] = obs.uncertainty_predicted, j, uc
+        self.k += 1
+        if self.done:
+            self._obs = None
+        else:
+            self._observe()
+        self._wall += time.perf_counter() - start
+        return StepRecord(k, j, log["u_camera"][k].copy(), sol)
+
+    def _check_target(self, target: int) -> int:
+        n = self.scenario.n_robots + 1
+        if isinstance(target, bool) or not isinstance(target, (int, np.integer)) or not 0 <= target < n:
+            raise InputError("target", target, f"must be an integer from 0 (landmark) to {n - 1}")
+        return int(target)
+
+    def _check_velocity(self, velocity: Any) -> FloatArray:
+        u = np.asarray(velocity, dtype=float)
+        if u.shape != (2,) or not np.all(np.isfinite(u)):
+            raise InputError("velocity", velocity, "expected a finite pair [u_x, u_y] in m/s")
+        return np.clip(u, self.camera_vehicle.velocity_min, self.camera_vehicle.velocity_max)
+
+    # ------------------------------------------------------------------ the log
+    def log(self) -> RunLog:
+        """The run log of the steps done so far (all K once :attr:`done`)."""
+        k, s = self.k, self.scenario
+        desired = self.desired[:k]
+        arrays: dict[str, NDArray[Any]] = {
+            "t": s.tau * np.arange(k),
+            "landmark": np.array(s.landmark, dtype=float),
+            "robots_desired": desired.copy(),
+            "robots_nominal": self.robot_vehicles.nominal(desired),
+            "threshold": self.estimator.thresholds.copy(),
+            "n_min": self.estimator.n_min.copy(),
+            **{name: a[:k].copy() for name, a in self._log.items()},
+        }
+        c = self.controller
+        return RunLog(scenario=s, horizon=self.horizon, solver=c.solver, seed=self.seed, arrays=arrays,
+                      wall_time=self._wall, controller=c.name)
+
+
+def _empty_log(steps: int, n_robots: int) -> dict[str, NDArray[Any]]:
+    k, nr = steps, n_robots
+    return {
+        "camera": np.empty((k, 2)),
+        "camera_model": np.empty((k, 2)),
+        "robots": np.empty((k, nr, 2)),
+        "robots_model": np.empty((k, nr, 2)),
+        "u_camera": np.empty((k, 2)),
+        "uncertainty": np.empty((k, nr + 1)),
+        "uncertainty_predicted": np.empty((k, nr + 1)),
+        "selected": np.empty(k, dtype=np.int64),
+        "seen": np.empty((k, nr + 1), dtype=bool),
+        "solve_time": np.empty(k),
+        "solver_status": np.empty(k, dtype=np.int64),
+        "objective": np.empty(k),
+        "violation": np.empty(k),
+        "iterations": np.empty(k, dtype=np.int64),
+    }

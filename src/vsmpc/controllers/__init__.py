@@ -1,0 +1,73 @@
+"""Camera controllers and selection policies, with one registry each.
+
+- :data:`CONTROLLERS`: ``mpc`` (the paper's MPC, :mod:`vsmpc.controllers.mpc`), ``round-robin``
+  and ``greedy`` (full-speed baselines, :mod:`vsmpc.controllers.full_speed`). A factory takes
+  ``(scenario, horizon, solver, selection)``; ``selection`` is None for the controller's own.
+- :data:`SELECTIONS`: ``paper`` (rule (20)), ``round-robin``, ``greedy``
+  (:mod:`vsmpc.controllers.selection`). A factory takes the scenario.
+
+The shared types (:class:`Observation`, :class:`Controller`, :class:`SelectionPolicy`) are in the
+leaf :mod:`vsmpc.controllers.base`. A new controller or policy is one new module and one
+``register`` line here.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+from vsmpc.controllers.base import Controller, Observation, SelectionPolicy, shift
+from vsmpc.controllers.full_speed import FullSpeedController
+from vsmpc.controllers.mpc import MPCController
+from vsmpc.controllers.selection import GreedySelection, PaperSelection, RoundRobinSelection
+from vsmpc.registry import Registry
+from vsmpc.scenario import Scenario
+
+SelectionFactory = Callable[[Scenario], SelectionPolicy]
+ControllerFactory = Callable[[Scenario, int, str, "SelectionPolicy | None"], Controller]
+
+SELECTIONS: Registry[SelectionFactory] = Registry("selection policy", "selection")
+"""Selection policies by name: a factory from the scenario."""
+SELECTIONS.register("paper", lambda s: PaperSelection())
+SELECTIONS.register("round-robin", lambda s: RoundRobinSelection())
+SELECTIONS.register("greedy", lambda s: GreedySelection())
+
+CONTROLLERS: Registry[ControllerFactory] = Registry("controller", "controller")
+"""Camera controllers by name: a factory ``(scenario, horizon, solver, selection) -> Controller``."""
+CONTROLLERS.register("mpc", lambda s, n, solver, sel: MPCController(s, n, solver, selection=sel))
+CONTROLLERS.register("round-robin", lambda s, n, solver, sel: FullSpeedController(s, sel or RoundRobinSelection()))
+CONTROLLERS.register("greedy", lambda s, n, solver, sel: FullSpeedController(s, sel or GreedySelection()))
+
+
+def make_selection(name: str, scenario: Scenario) -> SelectionPolicy:
+    """The selection policy ``name`` (``paper``, ``round-robin``, ``greedy``)."""
+    return SELECTIONS.get(name)(scenario)
+
+
+def make_controller(
+    name: str, scenario: Scenario, horizon: int, solver: str = "qp", selection: str | SelectionPolicy | None = None
+) -> Controller:
+    """The controller ``name`` (``mpc`` with ``solver``, ``round-robin``, ``greedy``).
+
+    ``selection`` replaces the controller's own policy (a name or a policy object); e.g. the MPC
+    with ``round-robin`` selection flies the round-robin order through its boxes.
+    """
+    factory = CONTROLLERS.get(name)
+    policy = make_selection(selection, scenario) if isinstance(selection, str) else selection
+    return factory(scenario, horizon, solver, policy)
+
+
+__all__ = [
+    "CONTROLLERS",
+    "SELECTIONS",
+    "Controller",
+    "FullSpeedController",
+    "GreedySelection",
+    "MPCController",
+    "Observation",
+    "PaperSelection",
+    "RoundRobinSelection",
+    "SelectionPolicy",
+    "make_controller",
+    "make_selection",
+    "shift",
+]

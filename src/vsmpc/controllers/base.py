@@ -1,0 +1,105 @@
+"""Shared types of the camera controllers: the observation, the controller and the selection policy.
+
+A leaf of the controllers package: the MPC (:mod:`vsmpc.controllers.mpc`), the baselines
+(:mod:`vsmpc.controllers.full_speed`) and the selection policies
+(:mod:`vsmpc.controllers.selection`) all import from here, never from each other's registry.
+
+Each step the closed loop gives the controller an :class:`Observation` (the estimator's state
+after the step's correction) and asks it twice: :meth:`Controller.select`, the target to fly to
+(its selection policy; the paper's rule (20) for the MPC), then :meth:`Controller.plan`, the
+camera velocities for that target, as a :class:`~vsmpc.solution.Solution` whose first velocity
+is applied. A user (an environment, a hardware-in-the-loop test) may override the target or the
+velocity of one step (:meth:`vsmpc.ClosedLoop.step`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+from numpy.typing import NDArray
+
+from vsmpc.solution import Solution
+
+FloatArray = NDArray[np.float64]
+BoolArray = NDArray[np.bool_]
+
+
+@dataclass(frozen=True, slots=True)
+class Observation:
+    """What a controller is given at step k, after the step's correction (docs/interpretation.md §1).
+
+    Attributes:
+        k: step index.
+        camera_model: c_m(t_k) [m], (2,).
+        robots_model: r_im(t_k) [m], (N_r, 2).
+        uncertainty: p_j(t_k) after correction [m²], (N_r+1,).
+        uncertainty_predicted: p_j(t_{k+N}) from the estimator, eq. (19) [m²], (N_r+1,).
+        thresholds: p_max_j, eq. (23) [m²], (N_r+1,).
+        seen: which targets were seen at t_k, (N_r+1,).
+        desired_window: r_i*(t_k … t_{k+N−1}) [m], (N, N_r, 2).
+    """
+
+    k: int
+    camera_model: FloatArray
+    robots_model: FloatArray
+    uncertainty: FloatArray
+    uncertainty_predicted: FloatArray
+    thresholds: FloatArray
+    seen: BoolArray
+    desired_window: FloatArray
+
+    @property
+    def ratio(self) -> FloatArray:
+        """p_j/p_max_j after correction, (N_r+1,)."""
+        return self.uncertainty / self.thresholds
+
+    @property
+    def n_targets(self) -> int:
+        return int(self.uncertainty.size)
+
+
+class SelectionPolicy(Protocol):
+    """Which target to correct next (the landmark j = 0 or robot j = i)."""
+
+    name: str
+
+    def reset(self) -> None:
+        """Forget any state (a new run)."""
+        ...
+
+    def select(self, obs: Observation) -> int:
+        """The target for this step; called exactly once per step unless the step overrides it."""
+        ...
+
+
+class Controller(Protocol):
+    """A camera controller: a selection policy and a way to fly to the selected target.
+
+    Attributes:
+        name: the controller's registry name (``mpc``, ``round-robin``, ``greedy``).
+        solver: what computes the velocities (the MPC backend's name, or the baseline's name).
+    """
+
+    @property
+    def name(self) -> str: ...
+    @property
+    def solver(self) -> str: ...
+
+    def reset(self) -> None:
+        """Forget any state (previous plan, policy state): a new run."""
+        ...
+
+    def select(self, obs: Observation) -> int:
+        """The target to fly to at this step."""
+        ...
+
+    def plan(self, obs: Observation, target: int) -> Solution:
+        """The camera velocities u_c(t_k …) [m/s], (≥1, 2), that bring ``target`` into view."""
+        ...
+
+
+def shift(plan: FloatArray) -> FloatArray:
+    """The plan one step later: drop the applied velocity, repeat the last one."""
+    return np.concatenate([plan[1:], plan[-1:]], axis=0)

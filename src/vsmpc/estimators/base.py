@@ -1,0 +1,67 @@
+"""The estimator interface: it owns the models c_m, r_im and their uncertainties.
+
+An estimator is stepped three times per step by the closed loop (docs/interpretation.md §1):
+
+1. :meth:`Estimator.correct` with the step's :class:`~vsmpc.sensing.Measurement`: corrects the
+   models of the targets in view, eqs (9)–(12), and their uncertainties, eq. (17);
+2. :meth:`Estimator.predict`: the uncertainties N steps ahead that selection (20) compares with
+   the thresholds, eq. (19);
+3. :meth:`Estimator.propagate` with the applied inputs: the models move as (3), the uncertainties
+   grow as (18).
+
+Its state after the correction is read through the attributes below. Index j = 0 is the
+camera (corrected through the landmark), j = i robot i.
+"""
+
+from __future__ import annotations
+
+from typing import Protocol
+
+import numpy as np
+from numpy.typing import NDArray
+
+from vsmpc.sensing import Measurement
+
+FloatArray = NDArray[np.float64]
+BoolArray = NDArray[np.bool_]
+
+
+class Estimator(Protocol):
+    """Models, uncertainties and their thresholds.
+
+    Attributes:
+        name: the estimator's registry name.
+        camera_model: c_m [m], world frame, (2,).
+        robots_model: r_im [m], world frame, (N_r, 2).
+        uncertainty: p_j [m²], (N_r+1,).
+        thresholds: p_max_j [m²], eq. (23), (N_r+1,).
+        n_min: Nmin_j, eqs (25)–(26), (N_r+1,).
+    """
+
+    name: str
+    camera_model: FloatArray
+    robots_model: FloatArray
+    uncertainty: FloatArray
+    thresholds: FloatArray
+    n_min: FloatArray
+
+    def reset(self) -> None:
+        """Back to the initial models c_m(t0) = c(t0), r_im(t0) = r_i(t0), p_j = σ_s²."""
+        ...
+
+    def correct(self, measurement: Measurement) -> BoolArray:
+        """Fuse the targets in view; returns which targets corrected their model, (N_r+1,)."""
+        ...
+
+    def predict(self, horizon: int) -> FloatArray:
+        """p_j(t_{k+N}) for N = ``horizon`` from the state after :meth:`correct`, (N_r+1,)."""
+        ...
+
+    def propagate(self, u_camera: FloatArray, u_robots: FloatArray) -> None:
+        """One step of the models (3) under the applied inputs, and of the uncertainties (18)."""
+        ...
+
+
+def zero_seen(n_targets: int) -> BoolArray:
+    """No target seen (the state before the first correction)."""
+    return np.zeros(n_targets, dtype=bool)

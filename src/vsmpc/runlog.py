@@ -1,0 +1,94 @@
+"""The run log: what a closed loop records, array by array (the contents of ``run.npz``).
+
+A leaf module (it imports nothing of vsmpc at run time), so that results, plotting and the
+sweep read logs without sitting above the solver stack. :data:`SCHEMA` lists every array with
+its shape and meaning (the README's table "The run log"); :class:`Status` holds the flags of the
+``solver_status`` array.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from enum import IntFlag
+from typing import TYPE_CHECKING, Any
+
+from numpy.typing import NDArray
+
+if TYPE_CHECKING:
+    from vsmpc.scenario import Scenario
+
+
+class Status(IntFlag):
+    """Flags of a solve, stored per step as ``solver_status`` in the run log.
+
+    0 means solved with every box (21) satisfied. Flags add up, e.g. a COBYLA call that hit its
+    time cap and returned an infeasible point is ``VIOLATION | TIME_CAP`` = 3.
+    """
+
+    OK = 0
+    VIOLATION = 1
+    """The plan violates the boxes (21) (the exact penalty's minimal violation, or COBYLA's)."""
+    TIME_CAP = 2
+    """The solver stopped at its time cap (NLopt ``MAXTIME_REACHED``)."""
+    EVAL_CAP = 4
+    """The solver stopped at its evaluation/iteration cap."""
+    OVERRUN = 8
+    """The call took more than 10 % longer than its time cap."""
+    FAILED = 16
+    """The solver raised, returned NaN, or reported failure."""
+    FALLBACK = 32
+    """The applied velocity came from the fallback plan, not from this solve."""
+
+
+SCHEMA: dict[str, tuple[str, str]] = {
+    "t": ("(K,)", "t_k = k τ [s]"),
+    "camera": ("(K, 2)", "real camera position c [m]"),
+    "camera_model": ("(K, 2)", "camera model c_m after the step's correction [m]"),
+    "landmark": ("(2,)", "landmark m [m]"),
+    "robots": ("(K, N_r, 2)", "real robot positions r_i [m]"),
+    "robots_model": ("(K, N_r, 2)", "robot models r_im after the step's correction [m]"),
+    "robots_desired": ("(K, N_r, 2)", "desired positions r_i*(t_k) [m]"),
+    "robots_nominal": ("(K, N_r, 2)", "the nominal closed loop: law (8), perfect model, no noise [m]"),
+    "u_camera": ("(K, 2)", "applied camera velocity [m/s]"),
+    "uncertainty": ("(K, N_r+1)", "p_j after the step's correction [m²]"),
+    "uncertainty_predicted": ("(K, N_r+1)", "p_j(t_{k+N}) predicted by the estimator, (19) [m²]"),
+    "threshold": ("(N_r+1,)", "p_max_j, eq. (23) [m²]"),
+    "n_min": ("(N_r+1,)", "Nmin_j, eqs (25)–(26)"),
+    "selected": ("(K,) int", "the target the controller flew to (selection (20) for the paper's MPC)"),
+    "seen": ("(K, N_r+1) bool", "target in view (noisy measurement) at t_k"),
+    "solve_time": ("(K,)", "MPC solve wall time [s]"),
+    "solver_status": ("(K,) int", "Status flags: 1 violation, 2 time cap, 4 eval cap, 8 overrun, 16 failed, "
+                      "32 fallback"),
+    "objective": ("(K,)", "J of (14) at the plan [m²]"),
+    "violation": ("(K,)", "L1 violation of the boxes (21) at the plan [m]"),
+    "iterations": ("(K,) int", "solver iterations or evaluations"),
+}
+"""Every array of ``run.npz``: name → (shape, meaning). Target axes: 0 the camera/landmark, i robot i."""
+
+
+@dataclass
+class RunLog:
+    """Everything a run produced; ``arrays`` are the contents of ``run.npz`` (:data:`SCHEMA`).
+
+    Attributes:
+        scenario: the scenario that was run.
+        horizon: the prediction horizon N.
+        solver: the MPC backend's name, or the baseline controller's.
+        seed: the seed of the noise (None when it came from a file).
+        arrays: the arrays of :data:`SCHEMA`.
+        wall_time: wall time of the loop [s].
+        meta: extra entries for ``summary.json``.
+        controller: ``mpc`` or the baseline's name.
+    """
+
+    scenario: Scenario
+    horizon: int
+    solver: str
+    seed: int | None
+    arrays: dict[str, NDArray[Any]]
+    wall_time: float
+    meta: dict[str, Any] = field(default_factory=dict)
+    controller: str = "mpc"
+
+    def __getitem__(self, key: str) -> NDArray[Any]:
+        return self.arrays[key]

@@ -1,0 +1,155 @@
+"""Vehicle models: the camera's (the UAV that carries it) and the ground robots', behind interfaces.
+
+The closed loop, the estimator and the MPC ask a vehicle model only what is written here, so a
+new model (a double integrator, a unicycle) is one new class plus one registry line:
+
+- :class:`CameraModel`: the camera's kinematics (1)–(3), its input bounds (16), and its positions
+  over a horizon from a plan of inputs, (4), (7), which is what the MPC needs.
+- :class:`RobotModel`: the robots' kinematics (1)–(3) and their tracking law (8).
+
+The paper's models are the first implementations: :class:`SingleIntegrator` (a point with
+velocity input, eq. (1)) and :class:`PointRobots` (points with velocity input and the law (8)).
+Both step through :func:`vsmpc.dynamics.step`, which the simulation of the real states and the
+propagation of the models share: x ← x + τ (u + n) for a real state, x ← x + τ u for a model.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+from numpy.typing import NDArray
+
+from vsmpc import dynamics
+from vsmpc.registry import Registry
+from vsmpc.scenario import Scenario
+
+FloatArray = NDArray[np.float64]
+
+
+class CameraModel(Protocol):
+    """What the loop, the estimator and the MPC need of the camera's vehicle.
+
+    Attributes:
+        name: the model's registry name.
+        tau: sampling period τ [s].
+        velocity_min, velocity_max: input bounds u_c⁻, u_c⁺ per axis [m/s], eq. (16), (2,).
+        start: the initial position c(t0) [m], world frame, (2,).
+    """
+
+    @property
+    def name(self) -> str: ...
+    @property
+    def tau(self) -> float: ...
+    @property
+    def velocity_min(self) -> FloatArray: ...
+    @property
+    def velocity_max(self) -> FloatArray: ...
+    @property
+    def start(self) -> FloatArray: ...
+
+    def step(self, x: FloatArray, u: FloatArray, noise: FloatArray | None = None) -> FloatArray:
+        """One step of (1) (``noise`` n_c already scaled by σ_c) or of the model (3) (``noise`` None)."""
+        ...
+
+    def positions(self, x0: FloatArray, u: FloatArray) -> FloatArray:
+        """c(t_{k+1..k+N}) from c(t_k) = ``x0`` under the plan ``u`` (N, 2), eqs (4), (7); (N, 2)."""
+        ...
+
+
+class RobotModel(Protocol):
+    """What the loop, the estimator and the MPC need of the ground robots (all N_r of them).
+
+    Attributes:
+        name: the model's registry name.
+        tau: sampling period τ [s].
+        gains: k_i of the law (8) [1/s], (N_r,).
+        start: initial positions r_i(t0) [m], (N_r, 2).
+    """
+
+    @property
+    def name(self) -> str: ...
+    @property
+    def tau(self) -> float: ...
+    @property
+    def gains(self) -> FloatArray: ...
+    @property
+    def start(self) -> FloatArray: ...
+
+    def control(self, desired: FloatArray, models: FloatArray) -> FloatArray:
+        """The robots' inputs from r_i*(t_k) and the models r_im(t_k), (N_r, 2) each; eq. (8)."""
+        ...
+
+    def step(self, x: FloatArray, u: FloatArray, noise: FloatArray | None = None) -> FloatArray:
+        """One step of (1) (``noise`` n_i already scaled by σ_i) or of the models (3) (``noise`` None)."""
+        ...
+
+    def nominal(self, desired: FloatArray) -> FloatArray:
+        """The nominal closed loop from :attr:`start` along ``desired`` (K, N_r, 2): perfect model, no noise."""
+        ...
+
+
+@dataclass(frozen=True, eq=False)
+class SingleIntegrator:
+    """The paper's camera: a point with velocity input, ċ = u_c + n_c, eqs (1)–(3), bounds (16)."""
+
+    tau: float
+    velocity_min: FloatArray
+    velocity_max: FloatArray
+    start: FloatArray
+    name: str = "single-integrator"
+
+    @classmethod
+    def from_scenario(cls, s: Scenario) -> SingleIntegrator:
+        return cls(s.tau, np.array(s.camera.velocity_min, dtype=float), np.array(s.camera.velocity_max, dtype=float),
+                   np.array(s.camera.position, dtype=float))
+
+    def step(self, x: FloatArray, u: FloatArray, noise: FloatArray | None = None) -> FloatArray:
+        return dynamics.step(x, u, self.tau, noise)
+
+    def positions(self, x0: FloatArray, u: FloatArray) -> FloatArray:
+        return x0 + self.tau * np.cumsum(u, axis=0)
+
+
+@dataclass(frozen=True, eq=False)
+class PointRobots:
+    """The paper's robots: points with velocity input, ṙ_i = u_i + n_i (1), and the law (8),
+    u_i = k_i (r_i* − r_im), which has no feed-forward (docs/interpretation.md §9)."""
+
+    tau: float
+    gains: FloatArray
+    start: FloatArray
+    name: str = "point"
+
+    @classmethod
+    def from_scenario(cls, s: Scenario) -> PointRobots:
+        return cls(s.tau, np.array([r.gain for r in s.robots]), np.array([r.position for r in s.robots], dtype=float))
+
+    def control(self, desired: FloatArray, models: FloatArray) -> FloatArray:
+        return dynamics.robot_control(self.gains, desired, models)
+
+    def step(self, x: FloatArray, u: FloatArray, noise: FloatArray | None = None) -> FloatArray:
+        return dynamics.step(x, u, self.tau, noise)
+
+    def nominal(self, desired: FloatArray) -> FloatArray:
+        return dynamics.nominal_loop(self.start, self.gains, desired, self.tau)
+
+
+CAMERA_MODELS: Registry[Callable[[Scenario], CameraModel]] = Registry("camera model", "camera.model")
+"""Camera models by name: a factory from the scenario."""
+CAMERA_MODELS.register("single-integrator", SingleIntegrator.from_scenario)
+ROBOT_MODELS: Registry[Callable[[Scenario], RobotModel]] = Registry("robot model", "robots.model")
+"""Robot models by name: a factory from the scenario."""
+ROBOT_MODELS.register("point", PointRobots.from_scenario)
+
+
+def camera_model(s: Scenario, name: str = "single-integrator") -> CameraModel:
+    """The camera model ``name`` built from the scenario."""
+    return CAMERA_MODELS.get(name)(s)
+
+
+def robot_model(s: Scenario, name: str = "point") -> RobotModel:
+    """The robot model ``name`` built from the scenario."""
+    return ROBOT_MODELS.get(name)(s)
