@@ -37,7 +37,7 @@ def run(quick: bool = False) -> dict[str, Any]:
         for row, i in enumerate(idx):
             a, b = common.plan_state(qp, states, i), common.plan_state(cob, states, i)
             o = states[i].obs
-            da = qp.problem.update(o.k, o.camera_model, o.robots_model, o.selected, o.desired_window)
+            da = qp.problem.update(o.k, o.camera_model, o.robots_model, states[i].target, o.desired_window)
             ea, eb = qp.problem.evaluate(da, a.u), qp.problem.evaluate(da, b.u)
             res[row] = ea.objective, eb.objective, ea.violation, eb.violation, a.bound_violation, b.bound_violation
         jq, jc, vq, vc, bq, bc = res.T

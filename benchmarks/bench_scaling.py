@@ -50,7 +50,7 @@ def measure(n_robots: int, horizon: int, passes: int, record_budget: float, time
     others = 0
     for st in states:
         o = st.obs
-        t, data = common.timed(ctrl.problem.update, o.k, o.camera_model, o.robots_model, o.selected,
+        t, data = common.timed(ctrl.problem.update, o.k, o.camera_model, o.robots_model, st.target,
                                o.desired_window)
         upd.append(t)
         others += bool(data.others_active.any())

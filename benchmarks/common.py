@@ -45,6 +45,7 @@ class State:
     """The inputs of one MPC step of a recorded closed loop (copied), and the plan the loop applied."""
 
     obs: Observation
+    target: int
     plan: FloatArray
 
 
@@ -55,11 +56,12 @@ class RecordingController(MPCController):
         super().__init__(scenario, horizon, solver)
         self.states: list[State] = []
 
-    def plan(self, obs: Observation) -> Solution:
-        sol = super().plan(obs)
-        copy = Observation(obs.k, np.array(obs.camera_model), np.array(obs.robots_model), int(obs.selected),
+    def plan(self, obs: Observation, target: int) -> Solution:
+        sol = super().plan(obs, target)
+        copy = Observation(obs.k, np.array(obs.camera_model), np.array(obs.robots_model), np.array(obs.uncertainty),
+                           np.array(obs.uncertainty_predicted), np.array(obs.thresholds), np.array(obs.seen),
                            np.array(obs.desired_window))
-        self.states.append(State(copy, np.array(sol.u)))
+        self.states.append(State(copy, int(target), np.array(sol.u)))
         return sol
 
 
@@ -103,7 +105,7 @@ def plan_state(ctrl: MPCController, states: Sequence[State], i: int) -> Solution
     """One controller step (update + solve + checks) on the recorded state ``i``, with its warm start."""
     st = states[i]
     ctrl.previous = None if i == 0 else states[i - 1].plan
-    return ctrl.plan(st.obs)
+    return ctrl.plan(st.obs, st.target)
 
 
 def subset(n_states: int, count: int) -> list[int]:

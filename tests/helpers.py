@@ -82,8 +82,13 @@ class FaultyBackend:
 
     name = "faulty"
 
+    exact = True
+
     def __init__(self, inner, schedule):
         self.inner, self.schedule, self.calls = inner, schedule, 0
+
+    def reset(self):
+        self.inner.reset()
 
     def solve(self, data, warm=None):
         from dataclasses import replace

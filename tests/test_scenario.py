@@ -108,3 +108,60 @@ def test_scenarios_are_immutable():
     s = paper_scenario()
     with pytest.raises(AttributeError):
         s.tau = 1.0  # type: ignore[misc]
+
+
+# ---------------------------------------------------------------- scenarios built in code are validated
+def _paper_with(**robot0):
+    import dataclasses
+
+    s = paper_scenario()
+    return s.with_(robots=(dataclasses.replace(s.robots[0], **robot0), s.robots[1]))
+
+
+@pytest.mark.parametrize(
+    ("build", "field"),
+    [
+        (lambda: _paper_with(sigma=-1.0), "robots[0].sigma"),
+        (lambda: _paper_with(gain=float("nan")), "robots[0].gain"),
+        (lambda: _paper_with(position=(0.5, float("inf"))), "robots[0].position[1]"),
+        (lambda: paper_scenario().with_(tau=0.0), "simulation.tau"),
+        (lambda: paper_scenario().with_(steps=2.5), "simulation.steps"),
+        (lambda: paper_scenario().with_(horizon=0), "simulation.horizon"),
+        (lambda: paper_scenario().with_(landmark=(float("nan"), 0.5)), "landmark.position[0]"),
+        (lambda: paper_scenario().with_(robots=()), "robots"),
+    ],
+)
+def test_scenarios_built_in_code_are_validated(build, field):
+    with pytest.raises(InputError) as info:
+        build()
+    assert info.value.field == field
+
+
+def test_a_trajectory_built_in_code_is_validated():
+    import dataclasses
+
+    s = paper_scenario()
+    bad = dataclasses.replace(s.robots[0].trajectory, radius=-0.2)
+    with pytest.raises(InputError, match=r"robots\[0\]\.trajectory\.radius: must be > 0"):
+        _paper_with(trajectory=bad)
+    bad = dataclasses.replace(s.robots[0].trajectory, centre=(0.5, float("nan")))
+    with pytest.raises(InputError, match=r"robots\[0\]\.trajectory\.centre\[1\]: must be finite"):
+        _paper_with(trajectory=bad)
+
+
+from hypothesis import given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+
+@settings(max_examples=150, deadline=None)
+@given(sigma=st.floats(allow_nan=True, allow_infinity=True), gain=st.floats(allow_nan=True, allow_infinity=True))
+def test_sigma_and_gain_are_accepted_iff_finite_and_positive(sigma, gain):
+    import math
+
+    valid = all(math.isfinite(v) and v > 0 for v in (sigma, gain))
+    try:
+        s = _paper_with(sigma=sigma, gain=gain)
+    except InputError as exc:
+        assert not valid and exc.field in ("robots[0].sigma", "robots[0].gain")
+    else:
+        assert valid and s.robots[0].sigma == sigma

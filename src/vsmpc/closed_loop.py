@@ -214,7 +214,10 @@ class ClosedLoop:
         return int(target)
 
     def _check_velocity(self, velocity: Any) -> FloatArray:
-        u = np.asarray(velocity, dtype=float)
+        try:
+            u = np.asarray(velocity, dtype=float)
+        except (TypeError, ValueError):
+            u = np.full(1, np.nan)
         if u.shape != (2,) or not np.all(np.isfinite(u)):
             raise InputError("velocity", velocity, "expected a finite pair [u_x, u_y] in m/s")
         return np.clip(u, self.camera_vehicle.velocity_min, self.camera_vehicle.velocity_max)

@@ -63,6 +63,10 @@ class Backend(Protocol):
     name: str
     exact: bool
 
+    def reset(self) -> None:
+        """Forget what was kept from earlier calls (warm-start workspaces): a new run starts cold."""
+        ...
+
     def solve(self, data: StepData, warm: FloatArray | None = None) -> Solution:
         """Solve the step; ``warm`` is a plan (N, 2) to start from, if the solver can use one."""
         ...

@@ -225,6 +225,9 @@ class CobylaBackend:
         self.hangs = 0
         """Calls killed by the watchdog."""
 
+    def reset(self) -> None:
+        """Nothing to forget: every call starts from the plan it is given."""
+
     def solve(self, data: StepData, warm: FloatArray | None = None) -> Solution:
         p = self.problem
         x0 = np.zeros((p.horizon, 2)) if warm is None else np.asarray(warm, dtype=float)

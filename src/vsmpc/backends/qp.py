@@ -113,6 +113,11 @@ class QPBackend:
         self.problem = problem
         self._models = {(axis, others): _AxisModel(problem, others) for axis in (0, 1) for others in (False, True)}
 
+    def reset(self) -> None:
+        """Set the workspaces up again on the next call (DAQP keeps its active set between calls)."""
+        for model in self._models.values():
+            model.ready = False
+
     def solve(self, data: StepData, warm: FloatArray | None = None) -> Solution:
         p = self.problem
         start = time.perf_counter()

@@ -48,6 +48,7 @@ class MPCController:
 
     def reset(self) -> None:
         self.previous = None
+        self.backend.reset()
         self.selection.reset()
 
     def select(self, obs: Observation) -> int:
