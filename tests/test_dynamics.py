@@ -67,5 +67,5 @@ def test_nominal_loop_lags_the_circle():
     desired = dynamics.desired_table(tuple(r.trajectory for r in s.robots), s.tau, 375)
     nominal = dynamics.nominal_loop(np.array([r.position for r in s.robots]), np.ones(2), desired, s.tau)
     lag = np.linalg.norm(nominal[-100:] - desired[-100:], axis=-1)
-    # first-order lag of a 0.2 m/s circle at 1 rad/s with k = 1: 0.2/sqrt(2) ≈ 0.14 m (NOTES)
+    # first-order lag of a 0.2 m/s circle at 1 rad/s with k = 1: 0.2/sqrt(2) ≈ 0.14 m (docs/interpretation.md §9)
     assert np.allclose(lag, 0.2 / np.sqrt(2), atol=0.01)

@@ -2,7 +2,7 @@
 
 The real state moves as x ← x + τ (u + n) (eq. (1) discretised, n ~ N(0, σ²) per axis), the
 models as x_m ← x_m + τ u (eq. (3)); both are :func:`step`. The robots' law is (8),
-u_i = k (r_i* − r_im), with no feed-forward (NOTES). Over a horizon the MPC predicts the robot
+u_i = k (r_i* − r_im), with no feed-forward (docs/interpretation.md §9). Over a horizon the MPC predicts the robot
 models with the same law along the desired trajectory, in closed form:
 r_m(t_{k+n}) = a^n r_m(t_k) + Σ_{l<n} a^{n−1−l} b r*(t_{k+l}), a = 1 − τk, b = τk, which is what
 :func:`step` iterated N times gives (a test checks it).
@@ -58,7 +58,7 @@ def desired_table(trajectories: tuple[Trajectory, ...], tau: float, n_samples: i
 
 
 def nominal_loop(start: FloatArray, gain: FloatArray, desired: FloatArray, tau: float) -> FloatArray:
-    """The nominal closed loop (NOTES): law (8) with a perfect model and no noise.
+    """The nominal closed loop (docs/interpretation.md §9): law (8) with a perfect model and no noise.
 
     ``start`` (N_r, 2), ``desired`` (K, N_r, 2); returns the positions at t_0 … t_{K−1}, (K, N_r, 2).
     """

@@ -23,7 +23,7 @@ R = 0.2 m, S = 360 beyond: 8e-6 m).
 
 (28) is printed as N ≥ min_j Nmin_j, which the paper's own N = 22 < 34.19 contradicts; its
 argument needs the camera to arrive before the drift exceeds |δ⁻|, i.e. **N ≤ min_j Nmin_j**
-(NOTES). We report both readings and check the corrected one.
+(docs/interpretation.md §6). We report both readings and check the corrected one.
 """
 
 from __future__ import annotations

@@ -88,7 +88,7 @@ class SolverSettings:
     """Settings of the MPC backends.
 
     Attributes:
-        penalty_weight: W of the exact L1 penalty on the softened boxes (NOTES), or ``"auto"``
+        penalty_weight: W of the exact L1 penalty on the softened boxes (docs/interpretation.md §7), or ``"auto"``
             for the bound derived in :func:`vsmpc.problem.penalty_weight`.
         cobyla_max_time: NLopt ``maxtime`` per COBYLA call [s]; the paper's 40 ms. A wall-clock
             cap makes COBYLA runs depend on the machine's speed and load, so they are not

@@ -12,7 +12,7 @@ Kinds (the ``kind`` key of a ``[robots.trajectory]`` table):
   The paper (Sect. IV-A.2, (29)–(30)) uses circles: r_1* with centre (0.5, 0.9) and desired
   velocity 0.2 (cos t, sin t), r_2* with centre (1, 0.5) and −0.2 (cos t, sin t): both
   counter-clockwise, radius 0.2 m, 1 rad/s, through the robots' initial positions; (29)–(30)
-  are the discrete sum of that velocity, we use the exact circle (NOTES).
+  are the discrete sum of that velocity, we use the exact circle (docs/interpretation.md §9).
 - ``line``: start [m], velocity [m/s]: r*(t) = start + velocity·t, for ever.
 - ``waypoints``: a polyline ``points`` travelled at constant ``speed`` [m/s], or reached at
   ``times`` [s] (increasing, one per point; before the first time the robot waits at the first

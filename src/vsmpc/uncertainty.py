@@ -51,7 +51,7 @@ def propagate(p: FloatArray, tau: float, sig: FloatArray) -> FloatArray:
 
 
 def select(p_pred: FloatArray, p_max: FloatArray) -> int:
-    """Eq. (20) read as its prose (NOTES): the target to correct next.
+    """Eq. (20) read as its prose (docs/interpretation.md §4): the target to correct next.
 
     If any p_j(t_{k+N}) ≥ p_max_j, the j with the largest excess p_j(t_{k+N}) − p_max_j;
     otherwise the j with the smallest p_j(t_{k+N}). Ties go to the lowest index.

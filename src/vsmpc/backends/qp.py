@@ -1,6 +1,6 @@
 """The exact backend: the MPC as a convex QP per axis, solved by DAQP with a reused workspace.
 
-Formulation (NOTES "The optimisation problem"). Per axis the variables are the camera's
+Formulation (docs/interpretation.md §7). Per axis the variables are the camera's
 predicted positions c_1 … c_N and one slack s_n ≥ 0 per horizon step for the selected target's
 box (21), which is softened by an exact L1 penalty W Σ s_n:
 

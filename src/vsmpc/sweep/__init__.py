@@ -2,7 +2,7 @@
 
 A **cell** is one combination of parameter values (``horizon``, ``solver``, and any scenario fields
 given with ``--set``); a **run** is a cell with a seed. Every cell runs every seed, and the same seed
-gives the same noise in every cell (NOTES "common random numbers"), so cells are paired.
+gives the same noise in every cell (docs/interpretation.md §10), so cells are paired.
 
 The sweep folder ``DIR`` holds:
 

@@ -1,0 +1,27 @@
+"""The README's Python examples run as written."""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+README = Path(__file__).resolve().parents[1] / "README.md"
+
+
+def python_blocks() -> list[str]:
+    text = README.read_text(encoding="utf-8")
+    section = text[text.index("## Python API") :]
+    section = section[: section.index("\n## ", 1)]
+    return re.findall(r"```python\n(.*?)```", section, flags=re.S)
+
+
+def test_readme_python_api_examples_run(capsys):
+    blocks = python_blocks()
+    assert len(blocks) == 2
+    namespace: dict = {}
+    exec(compile(blocks[0], "README-loop", "exec"), namespace)
+    loop, log = namespace["loop"], namespace["log"]
+    assert log["t"].size == 375 and loop.k == 0 and loop.seed == 1
+    exec(compile(blocks[1], "README-policy", "exec"), {})
+    out = capsys.readouterr().out
+    assert out.startswith("max p/p_max per target:")
