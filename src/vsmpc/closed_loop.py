@@ -49,8 +49,6 @@ from vsmpc.world import World
 
 FloatArray = NDArray[np.float64]
 
-_SOLVE_ARRAYS = ("solve_time", "solver_status", "objective", "violation", "iterations")
-
 NO_TARGET = -1
 """``selected`` of a step whose velocity was given by the user with no target."""
 
@@ -188,13 +186,14 @@ class ClosedLoop:
             j = self.controller.select(obs) if target is None else target
             sol = self.controller.plan(obs, j)
             uc = sol.u[0]
-            solved = (sol.solve_time, sol.status, sol.objective, sol.violation, sol.iterations)
+            log["solve_time"][k], log["solver_status"][k], log["iterations"][k] = sol.solve_time, sol.status, \
+                sol.iterations
+            log["objective"][k], log["violation"][k] = sol.objective, sol.violation
         else:
             j = NO_TARGET if target is None else target
             uc = self._check_velocity(velocity)
-            solved = (0.0, 0, np.nan, np.nan, 0)
-        for name, value in zip(_SOLVE_ARRAYS, solved, strict=True):
-            log[name][k] = value
+            log["solve_time"][k], log["solver_status"][k], log["iterations"][k] = 0.0, 0, 0
+            log["objective"][k], log["violation"][k] = np.nan, np.nan
         ui = self.robot_vehicles.control(self.desired[k], obs.robots_model)  # law (8)
         self.world.advance(k, uc, ui)
         self.estimator.propagate(uc, ui)
@@ -205,7 +204,7 @@ class ClosedLoop:
         else:
             self._observe()
         self._wall += time.perf_counter() - start
-        return StepRecord(k, j, log["u_camera"][k].copy(), sol)
+        return StepRecord(k, j, uc, sol)
 
     def _check_target(self, target: int) -> int:
         n = self.scenario.n_robots + 1
