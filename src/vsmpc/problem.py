@@ -24,12 +24,9 @@ from numpy.typing import NDArray
 from vsmpc import dynamics
 from vsmpc.scenario import Scenario
 from vsmpc.uncertainty import tolerances
-from vsmpc.vehicles import CameraModel, SingleIntegrator
+from vsmpc.vehicles import CameraModel, PointRobots, RobotModel, SingleIntegrator
 
 FloatArray = NDArray[np.float64]
-
-LFILTER_HORIZON = 128
-"""From this horizon on, robot predictions use an O(N) recursion instead of the N×N operator."""
 
 VIOLATION_TOL = 1e-9
 """Box violation [m] below which a plan counts as satisfying (21)."""
@@ -104,7 +101,13 @@ def penalty_weight(s: Scenario, horizon: int) -> float:
 class MPCProblem:
     """The MPC of one scenario at one horizon N: constant matrices, per-step vectors."""
 
-    def __init__(self, scenario: Scenario, horizon: int, camera: CameraModel | None = None) -> None:
+    def __init__(
+        self,
+        scenario: Scenario,
+        horizon: int,
+        camera: CameraModel | None = None,
+        robots: RobotModel | None = None,
+    ) -> None:
         s = scenario
         self.scenario = s
         self.camera: CameraModel = camera if camera is not None else SingleIntegrator.from_scenario(s)
@@ -129,38 +132,14 @@ class MPCProblem:
         self._lm_lo = self.landmark + self.fov_min
         self._lm_hi = self.landmark + self.fov_max
         self._lm_sq = n * float(np.dot(self.landmark, self.landmark))
-        # Robot model prediction, one operator per distinct gain (robots grouped by gain).
-        gains = np.array([r.gain for r in s.robots])
-        self.gains = gains
-        self._groups = []
-        for g in np.unique(gains):
-            idx = np.flatnonzero(gains == g)
-            powers, op = dynamics.robot_prediction_operator(n, s.tau, float(g))
-            self._groups.append((idx, powers, op))
-        self._one_gain = len(self._groups) == 1
+        self.robots: RobotModel = robots if robots is not None else PointRobots.from_scenario(s)
+        """The robots' vehicle model: their predicted models over the horizon under their law."""
+        self._predict = self.robots.predictor(n)
 
     # ------------------------------------------------------------------ prediction
     def predict_robots(self, robots_model: FloatArray, desired_window: FloatArray) -> FloatArray:
-        """r_im(t_{k+1..k+N}) under (8), (N, N_r, 2), from r_im(t_k) (N_r, 2) and r*(t_{k..k+N−1})."""
-        n = self.horizon
-        if self._one_gain:
-            idx, powers, op = self._groups[0]
-            if n >= LFILTER_HORIZON:  # O(N) recursion; a large BLAS product stalls on shared cores
-                from scipy.signal import lfilter  # imported here: scipy.signal costs ~1 s to import
-
-                a = 1.0 - self.tau * float(self.gains[0])
-                flat, _ = lfilter([1.0 - a], [1.0, -a], desired_window.reshape(n, -1), axis=0,
-                                  zi=(a * robots_model).reshape(1, -1))
-                return np.asarray(flat, dtype=np.float64).reshape(n, self.n_robots, 2)
-            out = (op @ desired_window.reshape(n, -1)).reshape(n, self.n_robots, 2)
-            out += powers[:, None, None] * robots_model
-            return out
-        out = np.empty((n, self.n_robots, 2))
-        for idx, powers, op in self._groups:
-            window = desired_window[:, idx, :].reshape(n, -1)
-            forced = (op @ window).reshape(n, idx.size, 2)
-            out[:, idx, :] = powers[:, None, None] * robots_model[idx][None] + forced
-        return out
+        """r_im(t_{k+1..k+N}), (N, N_r, 2), from r_im(t_k) (N_r, 2) and r*(t_{k..k+N−1}) (the robot model's)."""
+        return self._predict(robots_model, desired_window)
 
     def camera_positions(self, camera_model: FloatArray, u: FloatArray) -> FloatArray:
         """c_m(t_{k+1..k+N}) = A c_m(t_k) + B u, eqs (4), (7); ``u`` (N, 2) → (N, 2)."""

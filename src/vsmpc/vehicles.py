@@ -5,7 +5,8 @@ new model (a double integrator, a unicycle) is one new class plus one registry l
 
 - :class:`CameraModel`: the camera's kinematics (1)–(3), its input bounds (16), and its positions
   over a horizon from a plan of inputs, (4), (7), which is what the MPC needs.
-- :class:`RobotModel`: the robots' kinematics (1)–(3) and their tracking law (8).
+- :class:`RobotModel`: the robots' kinematics (1)–(3), their tracking law (8), and their models'
+  prediction over a horizon under that law, which is what the MPC needs.
 
 The paper's models are the first implementations: :class:`SingleIntegrator` (a point with
 velocity input, eq. (1)) and :class:`PointRobots` (points with velocity input and the law (8)).
@@ -90,6 +91,11 @@ class RobotModel(Protocol):
         """The nominal closed loop from :attr:`start` along ``desired`` (K, N_r, 2): perfect model, no noise."""
         ...
 
+    def predictor(self, horizon: int) -> Callable[[FloatArray, FloatArray], FloatArray]:
+        """What the MPC needs, built once per horizon N: ``(r_im(t_k) (N_r, 2), r*(t_k … t_{k+N−1})
+        (N, N_r, 2)) -> r_im(t_{k+1} … t_{k+N})`` (N, N_r, 2), the models under the robots' own law."""
+        ...
+
 
 @dataclass(frozen=True, eq=False)
 class SingleIntegrator:
@@ -135,6 +141,49 @@ class PointRobots:
 
     def nominal(self, desired: FloatArray) -> FloatArray:
         return dynamics.nominal_loop(self.start, self.gains, desired, self.tau)
+
+    def predictor(self, horizon: int) -> Callable[[FloatArray, FloatArray], FloatArray]:
+        return _PointPredictor(self.tau, self.gains, int(horizon))
+
+
+LFILTER_HORIZON = 128
+"""From this horizon on, robot predictions use an O(N) recursion instead of the N×N operator."""
+
+
+class _PointPredictor:
+    """The robots' models under (8) over N steps in closed form (:func:`dynamics.robot_prediction_operator`),
+    one operator per distinct gain; with one gain and N ≥ :data:`LFILTER_HORIZON`, an O(N) recursion
+    (a large BLAS product stalls on shared cores)."""
+
+    def __init__(self, tau: float, gains: FloatArray, horizon: int) -> None:
+        self.tau, self.gains, self.horizon, self.n_robots = tau, gains, horizon, gains.size
+        self._groups = []
+        for g in np.unique(gains):
+            idx = np.flatnonzero(gains == g)
+            powers, op = dynamics.robot_prediction_operator(horizon, tau, float(g))
+            self._groups.append((idx, powers, op))
+        self._one_gain = len(self._groups) == 1
+
+    def __call__(self, robots_model: FloatArray, desired_window: FloatArray) -> FloatArray:
+        n = self.horizon
+        if self._one_gain:
+            idx, powers, op = self._groups[0]
+            if n >= LFILTER_HORIZON:
+                from scipy.signal import lfilter  # imported here: scipy.signal costs ~1 s to import
+
+                a = 1.0 - self.tau * float(self.gains[0])
+                flat, _ = lfilter([1.0 - a], [1.0, -a], desired_window.reshape(n, -1), axis=0,
+                                  zi=(a * robots_model).reshape(1, -1))
+                return np.asarray(flat, dtype=np.float64).reshape(n, self.n_robots, 2)
+            out = (op @ desired_window.reshape(n, -1)).reshape(n, self.n_robots, 2)
+            out += powers[:, None, None] * robots_model
+            return out
+        out = np.empty((n, self.n_robots, 2))
+        for idx, powers, op in self._groups:
+            window = desired_window[:, idx, :].reshape(n, -1)
+            forced = (op @ window).reshape(n, idx.size, 2)
+            out[:, idx, :] = powers[:, None, None] * robots_model[idx][None] + forced
+        return out
 
 
 CAMERA_MODELS: Registry[Callable[[Scenario], CameraModel]] = Registry("camera model", "camera.model")
