@@ -14,6 +14,9 @@ from vsmpc.horizon import report
 
 
 def register(sub: argparse._SubParsersAction) -> None:
+    from vsmpc.backends import BACKENDS
+    from vsmpc.controllers import CONTROLLERS
+
     run = sub.add_parser(
         "run",
         help="simulate the closed loop, print a summary, write a run folder",
@@ -23,9 +26,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     add_scenario_argument(run)
     run.add_argument("--horizon", type=horizon_arg, default=None,
                      help="prediction horizon N, or 'auto' for eq. (27) (default: the scenario's)")
-    run.add_argument("--solver", default="qp", choices=["qp", "cobyla"],
+    run.add_argument("--solver", default="qp", choices=BACKENDS.names(),
                      help="qp: exact convex QP (DAQP); cobyla: the paper's NLopt COBYLA")
-    run.add_argument("--controller", default="mpc", choices=["mpc", "round-robin", "greedy"],
+    run.add_argument("--controller", default="mpc", choices=CONTROLLERS.names(),
                      help="camera controller: the paper's MPC, or a baseline scheduler (see README)")
     run.add_argument("--seed", type=int, default=0, help="seed of numpy.random.default_rng for all noise")
     run.add_argument("--steps", type=int, default=None, help="number of steps K (default: the scenario's)")
