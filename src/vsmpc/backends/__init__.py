@@ -26,6 +26,12 @@ def _qp(problem: MPCProblem, settings: SolverSettings) -> Backend:
     return QPBackend(problem)
 
 
+def _dp(problem: MPCProblem, settings: SolverSettings) -> Backend:
+    from vsmpc.backends.dp import DPBackend
+
+    return DPBackend(problem)
+
+
 def _cobyla(problem: MPCProblem, settings: SolverSettings) -> Backend:
     from vsmpc.backends.cobyla import CobylaBackend, CobylaSettings
 
@@ -36,10 +42,11 @@ BACKENDS: Registry[BackendFactory] = Registry("solver", "solver")
 """MPC backends by name (imported on first use: NLopt and DAQP load only when asked for)."""
 BACKENDS.register("qp", _qp)
 BACKENDS.register("cobyla", _cobyla)
+BACKENDS.register("dp", _dp)
 
 
 def make_backend(name: str, problem: MPCProblem, scenario: Scenario | None = None) -> Backend:
-    """The backend called ``name`` (``qp`` or ``cobyla``) for ``problem``, with the settings of
+    """The backend called ``name`` (``qp``, ``cobyla`` or ``dp``) for ``problem``, with the settings of
     ``scenario.solver`` (default: the problem's scenario)."""
     factory = BACKENDS.get(name)
     return factory(problem, (scenario or problem.scenario).solver)

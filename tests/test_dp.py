@@ -1,0 +1,225 @@
+"""The dynamic-programme backend (``dp``): same plans as the exact QP, never worse than a reference.
+
+On recorded states of real closed loops the dp plan is DAQP's (|Δc| ≤ 1e-9 m, same objective
+and violation), and where the non-selected boxes cut the plan (δ⁺ = 0.1 m) its objective is
+never above DAQP's; on random per-axis problems (hypothesis, and a brute-force grid for N ≤ 2)
+its objective never exceeds Clarabel's on a slack formulation and its plan keeps the rate
+bounds; in closed loop it drives the camera exactly as the qp backend does.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import clarabel
+import numpy as np
+import pytest
+import scipy.sparse as sp
+from hypothesis import example, given, settings
+from hypothesis import strategies as st
+
+import vsmpc
+from helpers import recorded_states
+from vsmpc.backends.dp import DPBackend, solve_axis
+from vsmpc.backends.qp import QPBackend
+from vsmpc.controllers import MPCController
+from vsmpc.scenario import Robot, Scenario, paper_scenario
+from vsmpc.trajectories import Circle
+
+
+def _copies(n_robots: int, spacing: float = 0.6) -> Scenario:
+    """The paper's scenario with ``n_robots`` copies of its two circles, pairs shifted along x and y."""
+    s = paper_scenario()
+    robots = []
+    for i in range(n_robots):
+        base, p = s.robots[i % 2], i // 2
+        dx, dy = spacing * (p % 2), spacing * (p // 2)
+        c = base.trajectory
+        assert isinstance(c, Circle)
+        traj = Circle((c.centre[0] + dx, c.centre[1] + dy), c.radius, c.angular_speed, c.direction, c.phase)
+        robots.append(Robot((base.position[0] + dx, base.position[1] + dy), base.sigma, base.gain, traj))
+    return s.with_(robots=tuple(robots))
+
+
+# ---------------------------------------------------------------------------- recorded states
+def _narrow() -> Scenario:
+    """The paper's scenario with δ⁺ = 0.1 m: the non-selected boxes cut the plans (and conflict)."""
+    s = paper_scenario()
+    return s.with_(tolerance=dataclasses.replace(s.tolerance, delta_plus=0.1))
+
+
+@pytest.mark.parametrize(("horizon", "robots"), [(1, 2), (5, 2), (22, 2), (50, 2), (22, 10)])
+def test_dp_matches_qp_on_recorded_states(horizon, robots):
+    s = _copies(robots) if robots != 2 else None
+    problem, data = recorded_states(horizon, steps=120, scenario=s)
+    dp, qp = DPBackend(problem), QPBackend(problem)
+    assert dp.name == "dp" and dp.exact
+    for d in data:
+        a, b = dp.solve(d), qp.solve(d)
+        assert a.backend == "dp" and a.status == b.status and a.iterations == 0
+        assert np.all(a.u >= problem.u_min) and np.all(a.u <= problem.u_max)
+        ca = problem.camera_positions(d.camera_model, a.u)
+        cb = problem.camera_positions(d.camera_model, b.u)
+        assert np.max(np.abs(ca - cb)) <= 1e-9
+        assert a.objective == pytest.approx(b.objective, rel=1e-9, abs=1e-12)
+        assert a.violation == pytest.approx(b.violation, rel=1e-9, abs=1e-9)
+        res = a.residuals(problem, d)
+        assert res.objective == pytest.approx(a.objective, rel=1e-9)
+
+
+@pytest.mark.parametrize("horizon", [22, 50])
+def test_dp_never_worse_than_qp_when_other_boxes_cut(horizon):
+    """δ⁺ = 0.1 m: the non-selected boxes cut the relaxed plans and conflict (lo' > hi'), so the
+    qp backend solves its second QP. There the optimum is so flat (W-sized kinks against h = 6)
+    that plans within 1e-6 m have the same objective to rounding; DAQP stops up to 3e-7 m away
+    (and at most 5e-9 above the dp objective). The dp objective is never above DAQP's."""
+    problem, data = recorded_states(horizon, steps=120, scenario=_narrow())
+    dp, qp = DPBackend(problem), QPBackend(problem)
+    cut = 0
+    for d in data:
+        ca = problem.camera_positions(d.camera_model, dp.solve(d).u)
+        cb = problem.camera_positions(d.camera_model, qp.solve(d).u)
+        assert np.max(np.abs(ca - cb)) <= 1e-6
+        for axis in (0, 1):
+            sel = (d.lower[d.selected][:, axis], d.upper[d.selected][:, axis])
+            oth = (d.others_lower[:, axis], d.others_upper[:, axis]) if d.others_active[axis] else ()
+            cut += bool(oth) and bool(np.any(cb[:, axis] < oth[0] - 1e-9) or np.any(cb[:, axis] > oth[1] + 1e-9))
+            args = (problem.hessian, d.linear[:, axis], problem.weight, *sel, *oth)
+            ours, theirs = float(axis_objective(ca[:, axis], *args)), float(axis_objective(cb[:, axis], *args))
+            assert ours <= theirs + 1e-12 * abs(theirs) + 1e-9
+    assert cut > 0
+
+
+def test_dp_backend_is_stateless_and_repeatable():
+    problem, data = recorded_states(22, steps=30)
+    dp = DPBackend(problem)
+    first = [dp.solve(d).u for d in data]
+    dp.reset()
+    again = [dp.solve(d).u for d in data[::-1]][::-1]
+    assert all(np.array_equal(x, y) for x, y in zip(first, again, strict=True))
+
+
+# ---------------------------------------------------------------------------- random problems
+def axis_objective(c, h, f, w, lo, hi, olo=None, ohi=None):
+    """Σ (h/2) c² + f c + W max(lo − c, c − hi, 0) [+ the same for the others' box]."""
+    c = np.asarray(c)
+
+    def pen(lo_, hi_):
+        return np.maximum(np.maximum(lo_ - c, c - hi_), 0.0).sum(axis=-1)
+
+    total = 0.5 * h * (c * c).sum(axis=-1) + c @ f + w * pen(lo, hi)
+    if olo is not None:
+        total = total + w * pen(olo, ohi)
+    return total
+
+
+def clarabel_axis(h, f, w, boxes, c0, d_lo, d_hi):
+    """Reference: the axis problem with one slack vector per box, solved by Clarabel."""
+    n, m = f.size, len(boxes)
+    eye = sp.identity(n, format="csr")
+    diff = sp.eye(n, format="csr") - sp.eye(n, k=-1, format="csr")
+    zero = sp.csr_matrix((n, n * m))
+    rows = [sp.hstack([diff, zero]), sp.hstack([-diff, zero])]
+    rhs = [np.full(n, d_hi), np.full(n, -d_lo)]
+    rhs[0][0] += c0
+    rhs[1][0] -= c0
+    for j, (lo, hi) in enumerate(boxes):
+        sel = [sp.csr_matrix((n, n))] * m
+        sel[j] = eye
+        minus_s = sp.hstack([-x for x in sel])
+        fin = np.isfinite(lo)
+        rows.append(sp.hstack([-eye, minus_s])[np.flatnonzero(fin)])  # lo − c ≤ s
+        rhs.append(-lo[fin])
+        fin = np.isfinite(hi)
+        rows.append(sp.hstack([eye, minus_s])[np.flatnonzero(fin)])  # c − hi ≤ s
+        rhs.append(hi[fin])
+        rows.append(sp.hstack([sp.csr_matrix((n, n)), minus_s]))  # s ≥ 0
+        rhs.append(np.zeros(n))
+    a_mat = sp.csc_matrix(sp.vstack(rows))
+    p_mat = sp.csc_matrix(sp.block_diag([h * eye, sp.csr_matrix((n * m, n * m))]))
+    q = np.concatenate([f, np.full(n * m, w)])
+    opts = clarabel.DefaultSettings()
+    opts.verbose = False
+    opts.tol_gap_abs = opts.tol_gap_rel = opts.tol_feas = 1e-11
+    opts.max_iter = 400
+    result = clarabel.DefaultSolver(p_mat, q, a_mat, np.concatenate(rhs),
+                                    [clarabel.NonnegativeConeT(a_mat.shape[0])], opts).solve()
+    assert str(result.status) in ("Solved", "AlmostSolved")
+    return np.asarray(result.x[:n])
+
+
+def _boxes(rng, n, spread, others):
+    """Random box bounds: zero-width, normal, inverted (others only), with some infinite bounds."""
+    centre = rng.uniform(-spread, spread, n)
+    kind = rng.integers(0, 4 if others else 3, n)
+    width = np.where(kind == 0, 0.0, rng.uniform(0.0, 3.0, n))
+    width = np.where(kind == 3, -rng.uniform(0.0, 3.0, n), width)  # inverted: lo > hi
+    lo, hi = centre - width / 2, centre + width / 2
+    infinite = (kind == 2) & (rng.random(n) < 0.5)
+    lo = np.where(infinite & (rng.random(n) < 0.5), -np.inf, lo)
+    hi = np.where(infinite & np.isfinite(lo), np.inf, hi)
+    return lo, hi
+
+
+@settings(max_examples=500, deadline=None)
+@given(
+    n=st.one_of(st.integers(1, 40), st.integers(1, 40), st.integers(1, 300)),
+    seed=st.integers(0, 2**32 - 1),
+    h=st.floats(0.1, 50.0),
+    log_w=st.floats(-1.0, 5.0),
+    spread=st.floats(0.0, 20.0),
+    d_lo=st.floats(-2.0, 1.0),
+    d_width=st.floats(1e-4, 3.0),
+    others=st.booleans(),
+)
+@example(n=300, seed=1, h=6.0, log_w=4.5, spread=10.0, d_lo=-0.08, d_width=0.16, others=True)
+@example(n=300, seed=2, h=0.1, log_w=-1.0, spread=20.0, d_lo=-2.0, d_width=1e-4, others=False)
+def test_dp_never_worse_than_reference(n, seed, h, log_w, spread, d_lo, d_width, others):
+    rng = np.random.default_rng(seed)
+    w = 10.0**log_w
+    d_hi = d_lo + d_width
+    f = -h * rng.uniform(-spread, spread, n) + rng.normal(0.0, 1.0, n)
+    c0 = float(rng.uniform(-spread, spread))
+    box = _boxes(rng, n, spread, others=False)
+    oth = _boxes(rng, n, spread, others=True) if others else None
+    c = solve_axis(h, f, w, box, oth, c0, d_lo, d_hi)
+    assert c.shape == (n,) and np.all(np.isfinite(c))
+    steps = np.diff(c, prepend=c0)
+    assert np.all(steps >= d_lo - 1e-12) and np.all(steps <= d_hi + 1e-12)  # (16), exactly
+    extra = () if oth is None else oth
+    ours = float(axis_objective(c, h, f, w, *box, *extra))
+    ref_c = clarabel_axis(h, f, w, [box] if oth is None else [box, oth], c0, d_lo, d_hi)
+    ref = float(axis_objective(ref_c, h, f, w, *box, *extra))
+    # measured over 500 examples: at most 4e-11 relative above Clarabel (which is sometimes worse)
+    assert ours <= ref + 1e-9 * max(1.0, abs(ref)) + 1e-9
+
+
+def test_dp_small_problems_match_brute_force():
+    """N ≤ 2 on a grid: the dp optimum is below every grid point's objective (up to rounding)."""
+    rng = np.random.default_rng(7)
+    for _ in range(40):
+        n = int(rng.integers(1, 3))
+        h, w = float(rng.uniform(0.5, 5.0)), float(rng.uniform(0.5, 20.0))
+        f = rng.normal(0.0, 5.0, n)
+        box, oth = _boxes(rng, n, 3.0, False), _boxes(rng, n, 3.0, True)
+        d_lo, d_hi, c0 = -0.5, 0.7, 0.0
+        c = solve_axis(h, f, w, box, oth, c0, d_lo, d_hi)
+        ours = axis_objective(c, h, f, w, *box, *oth)
+        grid = np.linspace(d_lo, d_hi, 241)
+        plans = grid[:, None] if n == 1 else np.stack(np.meshgrid(grid, grid, indexing="ij"), -1).reshape(-1, 2)
+        best = float(axis_objective(np.cumsum(plans, axis=1) + c0, h, f, w, *box, *oth).min())
+        assert float(ours) <= best + 1e-9
+
+
+# ---------------------------------------------------------------------------- closed loop
+@pytest.mark.parametrize("horizon", [1, 22])
+@pytest.mark.parametrize("seed", [0, 1, 2, 3])
+def test_dp_closed_loop_matches_qp(horizon, seed):
+    s = vsmpc.paper_scenario()
+    ctrl = MPCController(s, horizon)
+    ctrl.backend = DPBackend(ctrl.problem)
+    log = vsmpc.simulate(s, horizon=horizon, seed=seed, controller=ctrl)
+    ref = vsmpc.simulate(s, horizon=horizon, seed=seed)
+    assert log.solver == "dp"
+    assert np.array_equal(log["selected"], ref["selected"])
+    assert np.max(np.abs(log["u_camera"] - ref["u_camera"])) <= 1e-9
