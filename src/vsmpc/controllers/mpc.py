@@ -4,7 +4,8 @@ The MPC problem is built once (:class:`~vsmpc.problem.MPCProblem`); each step up
 for the selected target and hands them to a backend (:mod:`vsmpc.backends`). A backend that
 raises, returns NaN or reports failure never stops the run: the step falls back to the previous
 plan shifted by one step, or, with no plan yet, to the velocity nearest zero within the bounds
-(16); the step's status gets FAILED | FALLBACK.
+(16); the step's status gets FAILED | FALLBACK, and keeps the backend's TIME_CAP, EVAL_CAP and
+OVERRUN flags (a hung COBYLA call killed by its watchdog is FAILED | FALLBACK | OVERRUN).
 """
 
 from __future__ import annotations
@@ -68,7 +69,8 @@ class MPCController:
         if sol is None or sol.status & Status.FAILED or not np.all(np.isfinite(sol.u)):
             fallback = warm if warm is not None else np.zeros((p.horizon, 2))  # clipped to (16) by finish
             elapsed = time.perf_counter() - start if sol is None else sol.solve_time
-            sol = finish(p, data, fallback, solve_time=elapsed, status=int(Status.FAILED | Status.FALLBACK),
+            kept = 0 if sol is None else sol.status & (Status.TIME_CAP | Status.EVAL_CAP | Status.OVERRUN)
+            sol = finish(p, data, fallback, solve_time=elapsed, status=int(Status.FAILED | Status.FALLBACK | kept),
                          iterations=0 if sol is None else sol.iterations, backend=self.solver)
         self.previous = sol.u
         return sol
