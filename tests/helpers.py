@@ -8,8 +8,9 @@ import scipy.sparse as sp
 
 from vsmpc import dynamics
 from vsmpc.problem import MPCProblem, StepData
-from vsmpc.scenario import Scenario, paper_scenario
+from vsmpc.scenario import Robot, Scenario, paper_scenario
 from vsmpc.simulation import simulate
+from vsmpc.trajectories import Circle
 
 
 def recorded_states(horizon: int, steps: int = 120, seed: int = 0, scenario: Scenario | None = None):
@@ -24,6 +25,20 @@ def recorded_states(horizon: int, steps: int = 120, seed: int = 0, scenario: Sce
         for k in range(steps)
     ]
     return problem, data
+
+
+def paper_copies(n_robots: int, spacing: float = 0.6) -> Scenario:
+    """The paper's scenario with ``n_robots`` copies of its two circles, pairs shifted along x and y."""
+    s = paper_scenario()
+    robots = []
+    for i in range(n_robots):
+        base, p = s.robots[i % 2], i // 2
+        dx, dy = spacing * (p % 2), spacing * (p // 2)
+        c = base.trajectory
+        assert isinstance(c, Circle)
+        traj = Circle((c.centre[0] + dx, c.centre[1] + dy), c.radius, c.angular_speed, c.direction, c.phase)
+        robots.append(Robot((base.position[0] + dx, base.position[1] + dy), base.sigma, base.gain, traj))
+    return s.with_(robots=tuple(robots))
 
 
 def hard_qp(problem: MPCProblem, data: StepData) -> np.ndarray | None:

@@ -19,26 +19,11 @@ from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 import vsmpc
-from helpers import recorded_states
+from helpers import paper_copies, recorded_states
 from vsmpc.backends.dp import DPBackend, solve_axis
 from vsmpc.backends.qp import QPBackend
 from vsmpc.controllers import MPCController
-from vsmpc.scenario import Robot, Scenario, paper_scenario
-from vsmpc.trajectories import Circle
-
-
-def _copies(n_robots: int, spacing: float = 0.6) -> Scenario:
-    """The paper's scenario with ``n_robots`` copies of its two circles, pairs shifted along x and y."""
-    s = paper_scenario()
-    robots = []
-    for i in range(n_robots):
-        base, p = s.robots[i % 2], i // 2
-        dx, dy = spacing * (p % 2), spacing * (p // 2)
-        c = base.trajectory
-        assert isinstance(c, Circle)
-        traj = Circle((c.centre[0] + dx, c.centre[1] + dy), c.radius, c.angular_speed, c.direction, c.phase)
-        robots.append(Robot((base.position[0] + dx, base.position[1] + dy), base.sigma, base.gain, traj))
-    return s.with_(robots=tuple(robots))
+from vsmpc.scenario import Scenario, paper_scenario
 
 
 # ---------------------------------------------------------------------------- recorded states
@@ -50,7 +35,7 @@ def _narrow() -> Scenario:
 
 @pytest.mark.parametrize(("horizon", "robots"), [(1, 2), (5, 2), (22, 2), (50, 2), (22, 10)])
 def test_dp_matches_qp_on_recorded_states(horizon, robots):
-    s = _copies(robots) if robots != 2 else None
+    s = paper_copies(robots) if robots != 2 else None
     problem, data = recorded_states(horizon, steps=120, scenario=s)
     dp, qp = DPBackend(problem), QPBackend(problem)
     assert dp.name == "dp" and dp.exact

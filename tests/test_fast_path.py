@@ -17,26 +17,12 @@ import numpy as np
 import pytest
 import scipy.sparse as sp
 
+from helpers import paper_copies
 from vsmpc import dynamics
 from vsmpc.backends.qp import QPBackend
 from vsmpc.problem import MPCProblem
-from vsmpc.scenario import Robot, Scenario, paper_scenario
+from vsmpc.scenario import Scenario, paper_scenario
 from vsmpc.simulation import simulate
-from vsmpc.trajectories import Circle
-
-
-def _copies(n_robots: int, spacing: float = 0.6) -> Scenario:
-    """The paper's scenario with ``n_robots`` copies of its two circles, pairs shifted along x and y."""
-    s = paper_scenario()
-    robots = []
-    for i in range(n_robots):
-        base, p = s.robots[i % 2], i // 2
-        dx, dy = spacing * (p % 2), spacing * (p // 2)
-        c = base.trajectory
-        assert isinstance(c, Circle)
-        traj = Circle((c.centre[0] + dx, c.centre[1] + dy), c.radius, c.angular_speed, c.direction, c.phase)
-        robots.append(Robot((base.position[0] + dx, base.position[1] + dy), base.sigma, base.gain, traj))
-    return s.with_(robots=tuple(robots))
 
 
 def _reference(s: Scenario, n: int, weight: float, cm, rm, selected: int, window) -> tuple[np.ndarray, float, float]:
@@ -123,4 +109,4 @@ def test_fast_path_matches_reference_paper(horizon, steps):
 
 
 def test_fast_path_matches_reference_several_robots():
-    _compare(_copies(5), 22, 120, seed=3)
+    _compare(paper_copies(5), 22, 120, seed=3)
