@@ -120,7 +120,7 @@ class ClosedLoop:
         self.desired = dynamics.desired_table(tuple(r.trajectory for r in s.robots), s.tau, self.steps + self.horizon)
         """r_i*(t_k) for k = 0 … K+N−1 [m], (K+N, N_r, 2): sampled once, shared by the MPC and the robots."""
         self.seed = seed
-        self.noise = noise
+        self.noise: Noise | None = None
         self.reset(seed=seed, noise=noise)
 
     # ------------------------------------------------------------------ state

@@ -34,11 +34,11 @@ class World:
         self.sensor = sensor
         self.sigma_camera = scenario.camera.sigma
         self.sigma_robots = np.array([r.sigma for r in scenario.robots])
-        self.camera = camera.start.copy()
-        self.robots = robots.start.copy()
+        self.camera: FloatArray
+        self.robots: FloatArray
 
     def reset(self, noise: Noise) -> None:
-        """Back to the initial positions, with the noise of the new run (standard normals)."""
+        """To the initial positions, with the noise of the new run (standard normals); before any step."""
         self.camera = self.camera_vehicle.start.copy()
         self.robots = self.robot_vehicles.start.copy()
         self._n_camera = self.sigma_camera * noise.camera
