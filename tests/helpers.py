@@ -14,7 +14,7 @@ from vsmpc.trajectories import Circle
 
 
 def recorded_states(horizon: int, steps: int = 120, seed: int = 0, scenario: Scenario | None = None):
-    """(problem, [StepData ...]) for every step of a real qp closed loop."""
+    """(problem, [StepData ...]) for every step of a real closed loop (default solver)."""
     s = scenario or paper_scenario()
     log = simulate(s, horizon=horizon, seed=seed, steps=steps)
     problem = MPCProblem(s, horizon)

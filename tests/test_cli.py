@@ -20,7 +20,7 @@ def test_run_writes_folder_and_prints_summary(tmp_path, capsys):
     text = capsys.readouterr().out
     assert "success" in text and "strict" in text and "solve time" in text
     summary = json.loads((out / "summary.json").read_text())
-    assert summary["horizon"] == 22 and summary["solver"] == "qp" and summary["seed"] == 0
+    assert summary["horizon"] == 22 and summary["solver"] == "dp" and summary["seed"] == 0
     assert set(summary["metrics"]) >= {"success", "strict", "tracking_error_nominal", "visits", "solve_time_p99"}
     assert summary["versions"]["daqp"] != "not installed"
     with np.load(out / "run.npz") as f:

@@ -19,11 +19,17 @@ from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 import vsmpc
-from helpers import paper_copies, recorded_states
-from vsmpc.backends.dp import DPBackend, solve_axis
+from helpers import FaultyBackend, paper_copies, recorded_states
+from vsmpc.backends.chain import solve_axis
+from vsmpc.backends.dp import DPBackend
 from vsmpc.backends.qp import QPBackend
 from vsmpc.controllers import MPCController
+from vsmpc.errors import InputError
+from vsmpc.problem import MPCProblem
 from vsmpc.scenario import Scenario, paper_scenario
+from vsmpc.scenario_file import load
+from vsmpc.solution import Status
+from vsmpc.vehicles import SingleIntegrator
 
 
 # ---------------------------------------------------------------------------- recorded states
@@ -159,6 +165,7 @@ def _boxes(rng, n, spread, others):
 )
 @example(n=300, seed=1, h=6.0, log_w=4.5, spread=10.0, d_lo=-0.08, d_width=0.16, others=True)
 @example(n=300, seed=2, h=0.1, log_w=-1.0, spread=20.0, d_lo=-2.0, d_width=1e-4, others=False)
+@example(n=46, seed=0, h=1.0, log_w=1.0, spread=0.0, d_lo=5.960464477539063e-08, d_width=1.0, others=False)
 def test_dp_never_worse_than_reference(n, seed, h, log_w, spread, d_lo, d_width, others):
     rng = np.random.default_rng(seed)
     w = 10.0**log_w
@@ -173,10 +180,20 @@ def test_dp_never_worse_than_reference(n, seed, h, log_w, spread, d_lo, d_width,
     assert np.all(steps >= d_lo - 1e-12) and np.all(steps <= d_hi + 1e-12)  # (16), exactly
     extra = () if oth is None else oth
     ours = float(axis_objective(c, h, f, w, *box, *extra))
-    ref_c = clarabel_axis(h, f, w, [box] if oth is None else [box, oth], c0, d_lo, d_hi)
+    ref_c = _feasible(clarabel_axis(h, f, w, [box] if oth is None else [box, oth], c0, d_lo, d_hi), c0, d_lo, d_hi)
     ref = float(axis_objective(ref_c, h, f, w, *box, *extra))
     # measured over 500 examples: at most 4e-11 relative above Clarabel (which is sometimes worse)
     assert ours <= ref + 1e-9 * max(1.0, abs(ref)) + 1e-9
+
+
+def _feasible(c, c0, d_lo, d_hi):
+    """An interior-point plan made to satisfy the rate bounds exactly (it may break them by its
+    tolerance, ~1e-12 a step, and so beat the exact optimum by ~1e-9 through the boxes): each
+    position clipped to the rates from the previous one. The exact optimum is below any feasible plan."""
+    out, prev = np.empty_like(c), c0
+    for i, x in enumerate(c):
+        prev = out[i] = min(max(x, prev + d_lo), prev + d_hi)
+    return out
 
 
 def test_dp_small_problems_match_brute_force():
@@ -198,13 +215,106 @@ def test_dp_small_problems_match_brute_force():
 
 # ---------------------------------------------------------------------------- closed loop
 @pytest.mark.parametrize("horizon", [1, 22])
-@pytest.mark.parametrize("seed", [0, 1, 2, 3])
+@pytest.mark.parametrize("seed", range(10))
 def test_dp_closed_loop_matches_qp(horizon, seed):
+    """The default (dp, lean step) and the qp backend fly the same closed loop: same selections,
+    |Δu| ≤ 1e-9 m/s on every step (measured: ≤ 3e-12)."""
     s = vsmpc.paper_scenario()
-    ctrl = MPCController(s, horizon)
-    ctrl.backend = DPBackend(ctrl.problem)
-    log = vsmpc.simulate(s, horizon=horizon, seed=seed, controller=ctrl)
-    ref = vsmpc.simulate(s, horizon=horizon, seed=seed)
-    assert log.solver == "dp"
+    log = vsmpc.simulate(s, horizon=horizon, seed=seed)
+    ref = vsmpc.simulate(s, horizon=horizon, seed=seed, solver="qp")
+    assert log.solver == "dp" and ref.solver == "qp"
     assert np.array_equal(log["selected"], ref["selected"])
     assert np.max(np.abs(log["u_camera"] - ref["u_camera"])) <= 1e-9
+    assert not np.any(log["solver_status"] & (Status.FAILED | Status.RETRIED))
+
+
+@pytest.mark.parametrize("scenario", ["narrow", "ten-robots", "crowd"])
+def test_lean_step_is_solve_of_update(scenario):
+    """The fused compiled step equals update + solve on recorded states where the non-selected
+    boxes cut the plans (narrow δ⁺), with ten robots, and on the crowd scenario."""
+    s = {"narrow": _narrow, "ten-robots": lambda: paper_copies(10), "crowd": lambda: load("crowd")}[scenario]()
+    problem, data = recorded_states(22, steps=120, scenario=s)
+    dp = DPBackend(problem)
+    assert any(d.others_active.any() for d in data) or scenario != "narrow"
+    for d in data:
+        ref = dp.solve(d)
+        lean = dp.solve_step(d.camera_model, d.robots_pred, d.selected)
+        assert np.max(np.abs(lean.u - ref.u)) <= 1e-12 and lean.status == ref.status
+        assert lean.objective == pytest.approx(ref.objective, rel=1e-12)
+        assert lean.violation == pytest.approx(ref.violation, abs=1e-12)
+
+
+def test_a_failed_step_is_retried_on_the_second_exact_backend():
+    """Faults injected into the primary backend: every step is solved again by qp on the same data
+    (RETRIED, never FALLBACK), and the run is the fault-free run's."""
+    s = vsmpc.paper_scenario()
+    ctrl = MPCController(s, 22, retry="qp")
+    ctrl.backend = FaultyBackend(DPBackend(ctrl.problem), lambda c: ("raise", "nan", "failed", None)[c % 4])
+    log = vsmpc.simulate(s, steps=120, controller=ctrl)
+    ref = vsmpc.simulate(s, steps=120)
+    status = log["solver_status"]
+    assert np.count_nonzero(status & Status.RETRIED) == 90  # calls 1–3 of every 4
+    assert not np.any(status & (Status.FAILED | Status.FALLBACK))
+    assert np.array_equal(log["selected"], ref["selected"])
+    assert np.max(np.abs(log["u_camera"] - ref["u_camera"])) <= 1e-9
+    assert MPCController(s, 22).retry_solver == "qp" and MPCController(s, 22, "qp").retry_solver == "dp"
+    assert MPCController(s, 5, "cobyla").retry_solver is None
+
+
+@pytest.mark.parametrize("solver", ["dp", "qp"])
+def test_cold_start_with_the_landmark_first_reaches_it(solver):
+    """crowd, round-robin selection: the landmark first, from a standstill. DAQP cycles there
+    (exit −2) on the first steps; without a retry the camera stood still for 60 steps. With the
+    retry (qp) or the chain solver (dp) the camera sees the landmark within a few steps."""
+    s = load("crowd")
+    log = vsmpc.simulate(s, steps=40, solver=solver, selection="round-robin")
+    assert log["selected"][0] == 0
+    first = np.flatnonzero(log["seen"][:, 0])
+    assert first.size and first[0] <= 5
+    assert not np.any(log["solver_status"] & Status.FALLBACK)
+
+
+def test_dp_refuses_a_camera_it_cannot_solve():
+    s = vsmpc.paper_scenario()
+    cam = SingleIntegrator.from_scenario(s)
+
+    class Other:  # another camera model with the same interface
+        name, tau, velocity_min, velocity_max, start = "double-integrator", cam.tau, cam.velocity_min, \
+            cam.velocity_max, cam.start
+        step, positions = cam.step, cam.positions
+
+    other = Other()
+    with pytest.raises(InputError, match="solver: .*single-integrator camera only.*double-integrator"):
+        DPBackend(MPCProblem(s, 22, camera=other))
+
+
+_THREADS_SCRIPT = """
+import sys, numpy as np, vsmpc
+from helpers import paper_copies
+s = paper_copies(50)
+for solver in ("dp", "qp"):
+    log = vsmpc.simulate(s, horizon=200, steps=3, solver=solver)
+    np.save(sys.argv[1] + solver + ".npy", np.concatenate([log["u_camera"].ravel(), log["objective"]]))
+"""
+
+
+@pytest.mark.slow
+def test_results_do_not_depend_on_blas_threads(tmp_path):
+    """N_r = 50, N = 200 (predictions by the compiled recursion, large dot products): the same
+    bits with one BLAS thread and with two."""
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    script = tmp_path / "run.py"
+    script.write_text(_THREADS_SCRIPT)
+    here = str(Path(__file__).parent)
+    for threads in ("1", "2"):
+        env = dict(os.environ, OPENBLAS_NUM_THREADS=threads, OMP_NUM_THREADS=threads, MKL_NUM_THREADS=threads,
+                   PYTHONPATH=here + os.pathsep + os.environ.get("PYTHONPATH", ""))
+        subprocess.run([sys.executable, str(script), str(tmp_path / f"t{threads}-")], check=True, env=env,
+                       timeout=300)
+    for solver in ("dp", "qp"):
+        one, two = (np.load(tmp_path / f"t{n}-{solver}.npy") for n in ("1", "2"))
+        assert np.array_equal(one, two)

@@ -21,6 +21,7 @@ from vsmpc.estimators import ESTIMATORS, make_estimator
 from vsmpc.registry import Registry
 from vsmpc.runlog import Status
 from vsmpc.sensing import Measurement
+from vsmpc.solution import LeanBackend
 from vsmpc.vehicles import CAMERA_MODELS, ROBOT_MODELS, camera_model, robot_model
 
 
@@ -67,11 +68,17 @@ def test_backend_conformance(name, reference):
             assert sol.objective == pytest.approx(r.objective, rel=1e-7, abs=1e-9)
         else:  # an inexact backend may be worse, never better than the exact optimum
             assert penalised >= best - 1e-7 * max(1.0, abs(best))
+        if isinstance(backend, LeanBackend):  # its lean step is its solve, up to rounding
+            lean = backend.solve_step(d.camera_model, d.robots_pred, d.selected)
+            assert np.max(np.abs(lean.u - sol.u)) <= 1e-12 and lean.status == sol.status
+            assert lean.objective == pytest.approx(sol.objective, rel=1e-12, abs=1e-12)
+            assert lean.violation == pytest.approx(sol.violation, abs=1e-12)
+            assert lean.bound_violation == pytest.approx(sol.bound_violation, abs=1e-12)
     assert failed <= len(data) // 2
 
 
 def test_backend_registry_errors_name_the_field():
-    with pytest.raises(InputError, match=r"solver: unknown solver \(known: qp, cobyla"):
+    with pytest.raises(InputError, match=r"solver: unknown solver \(known: dp, qp, cobyla"):
         BACKENDS.get("gurobi")
     with pytest.raises(ValueError, match="registered already"):
         BACKENDS.register("qp", BACKENDS.get("qp"))

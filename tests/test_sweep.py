@@ -218,7 +218,7 @@ def test_a_run_that_raises_is_an_error_row(reference: dict[str, Any], tmp_path: 
     errors = [r for r in outcome.rows if r["status"] == "error"]
     assert len(errors) == 1
     err = errors[0]
-    assert err["seed"] == 1 and err["cell"] == {"horizon": 5, "solver": "qp"}
+    assert err["seed"] == 1 and err["cell"] == {"horizon": 5, "solver": "dp"}
     assert err["error"] == "RuntimeError: injected failure for seed 1"
     assert "flaky_run" in err["where"]
     assert "metrics" not in err

@@ -15,7 +15,7 @@ One step k (docs/interpretation.md §1):
 
 Usage::
 
-    loop = ClosedLoop(paper_scenario(), horizon=22, solver="qp", seed=0)
+    loop = ClosedLoop(paper_scenario(), horizon=22, seed=0)   # solver "dp", the default
     while not loop.done:
         loop.step()
     log = loop.log()   # equal, array by array, to simulate(...) with the same arguments
@@ -35,6 +35,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from vsmpc import dynamics
+from vsmpc.backends import DEFAULT_SOLVER
 from vsmpc.controllers import Controller, Observation, SelectionPolicy, make_controller
 from vsmpc.errors import InputError
 from vsmpc.estimators import Estimator, make_estimator
@@ -76,7 +77,7 @@ class ClosedLoop:
     Args:
         scenario: the scenario (validated).
         horizon: prediction horizon N (default: the scenario's, ``"auto"`` by (27)).
-        solver: the MPC backend (``qp``, ``cobyla``), for the ``mpc`` controller.
+        solver: the MPC backend (``dp``, the default, ``qp``, ``cobyla``), for the ``mpc`` controller.
         seed: seed of the run's noise (common random numbers).
         steps: number of steps K (default: the scenario's).
         noise: standard normal draws to use instead of those of ``seed``.
@@ -90,7 +91,7 @@ class ClosedLoop:
         scenario: Scenario,
         *,
         horizon: int | None = None,
-        solver: str = "qp",
+        solver: str = DEFAULT_SOLVER,
         seed: int | None = 0,
         steps: int | None = None,
         noise: Noise | None = None,

@@ -98,6 +98,21 @@ def penalty_weight(s: Scenario, horizon: int) -> float:
     return max(1e3, 4.0 * (s.n_robots + 1) * horizon * (extent + widest))
 
 
+SERIAL_DOT_SIZE = 4096
+"""Largest arrays (elements) whose dot product is BLAS's: OpenBLAS runs one on the calling thread up
+to 10 000 elements and splits it over threads above, which would make the rounding depend on the
+machine's thread settings. Larger arrays are summed in order by a compiled loop (no BLAS)."""
+
+
+def _dot(x: FloatArray, y: FloatArray) -> float:
+    """Σ x·y, independent of BLAS threads (see :data:`SERIAL_DOT_SIZE`)."""
+    if x.size <= SERIAL_DOT_SIZE:
+        return float(np.vdot(x, y))
+    from vsmpc.compiled import dot  # numba loads only for large problems
+
+    return float(dot(np.ascontiguousarray(x), np.ascontiguousarray(y)))
+
+
 class MPCProblem:
     """The MPC of one scenario at one horizon N: constant matrices, per-step vectors."""
 
@@ -137,9 +152,11 @@ class MPCProblem:
         self._predict = self.robots.predictor(n)
 
     # ------------------------------------------------------------------ prediction
-    def predict_robots(self, robots_model: FloatArray, desired_window: FloatArray) -> FloatArray:
-        """r_im(t_{k+1..k+N}), (N, N_r, 2), from r_im(t_k) (N_r, 2) and r*(t_{k..k+N−1}) (the robot model's)."""
-        return self._predict(robots_model, desired_window)
+    def predict_robots(self, robots_model: FloatArray, desired_window: FloatArray,
+                       out: FloatArray | None = None) -> FloatArray:
+        """r_im(t_{k+1..k+N}), (N, N_r, 2), from r_im(t_k) (N_r, 2) and r*(t_{k..k+N−1}) (the robot
+        model's), written into ``out`` when given."""
+        return self._predict(robots_model, desired_window, out)
 
     def camera_positions(self, camera_model: FloatArray, u: FloatArray) -> FloatArray:
         """c_m(t_{k+1..k+N}) = A c_m(t_k) + B u, eqs (4), (7); ``u`` (N, 2) → (N, 2)."""
@@ -171,7 +188,7 @@ class MPCProblem:
         upper[1:] += delta[1:, None, None]
         total = pred.sum(axis=1)
         total += self.landmark
-        constant = self._lm_sq + float(np.vdot(pred, pred))
+        constant = self._lm_sq + _dot(pred, pred)
         # Non-selected boxes can be active only if they cut the camera's reachable set.
         if self.n_targets > 1:
             lo_o = np.delete(lower, selected, axis=0).max(axis=0)
@@ -202,7 +219,7 @@ class MPCProblem:
         set, so it is exactly 0 for a plan within the bounds (16)). Equal to :meth:`evaluate`
         up to rounding (a test checks it).
         """
-        obj = float(0.5 * self.hessian * np.vdot(c, c) + np.vdot(data.linear, c) + data.constant)
+        obj = 0.5 * self.hessian * _dot(c, c) + _dot(data.linear, c) + data.constant
         sel = data.selected
         viol = float(np.maximum(data.lower[sel] - c, 0.0).sum() + np.maximum(c - data.upper[sel], 0.0).sum())
         if data.others_active.any():

@@ -86,7 +86,7 @@ def metrics(log: RunLog) -> dict[str, Any]:
 
 def versions() -> dict[str, str]:
     out = {"python": platform.python_version()}
-    for pkg in ("vsmpc", "numpy", "scipy", "nlopt", "daqp", "matplotlib"):
+    for pkg in ("vsmpc", "numpy", "scipy", "numba", "nlopt", "daqp", "matplotlib"):
         try:
             out[pkg] = metadata.version(pkg)
         except metadata.PackageNotFoundError:

@@ -38,6 +38,9 @@ class Status(IntFlag):
     """The solver raised, returned NaN, or reported failure."""
     FALLBACK = 32
     """The applied velocity came from the fallback plan, not from this solve."""
+    RETRIED = 64
+    """The backend failed and the plan came from the second exact backend on the same data (the step
+    has an exact plan: FAILED is not set)."""
 
 
 SCHEMA: dict[str, tuple[str, str]] = {
@@ -58,7 +61,7 @@ SCHEMA: dict[str, tuple[str, str]] = {
     "seen": ("(K, N_r+1) bool", "target in view (noisy measurement) at t_k"),
     "solve_time": ("(K,)", "MPC solve wall time [s]"),
     "solver_status": ("(K,) int", "Status flags: 1 violation, 2 time cap, 4 eval cap, 8 overrun, 16 failed, "
-                      "32 fallback"),
+                      "32 fallback, 64 retried"),
     "objective": ("(K,)", "J of (14) at the plan [m²]"),
     "violation": ("(K,)", "L1 violation of the boxes (21) at the plan [m]"),
     "iterations": ("(K,) int", "solver iterations or evaluations"),

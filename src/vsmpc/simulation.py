@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
+from vsmpc.backends import DEFAULT_SOLVER
 from vsmpc.closed_loop import ClosedLoop
 from vsmpc.controllers import Controller, SelectionPolicy
 from vsmpc.estimators import Estimator
@@ -23,7 +24,7 @@ def simulate(
     scenario: Scenario,
     *,
     horizon: int | None = None,
-    solver: str = "qp",
+    solver: str = DEFAULT_SOLVER,
     seed: int = 0,
     steps: int | None = None,
     noise: Noise | None = None,

@@ -9,7 +9,7 @@ recompute its own residuals on the paper's formulation (:meth:`Solution.residual
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Protocol
+from typing import Protocol, runtime_checkable
 
 import numpy as np
 from numpy.typing import NDArray
@@ -17,7 +17,7 @@ from numpy.typing import NDArray
 from vsmpc.problem import VIOLATION_TOL, Evaluation, MPCProblem, StepData
 from vsmpc.runlog import Status
 
-__all__ = ["Backend", "Solution", "Status", "finish"]
+__all__ = ["Backend", "LeanBackend", "Solution", "Status", "finish"]
 
 FloatArray = NDArray[np.float64]
 
@@ -69,6 +69,18 @@ class Backend(Protocol):
 
     def solve(self, data: StepData, warm: FloatArray | None = None) -> Solution:
         """Solve the step; ``warm`` is a plan (N, 2) to start from, if the solver can use one."""
+        ...
+
+
+@runtime_checkable
+class LeanBackend(Backend, Protocol):
+    """A backend that also solves a step straight from the robots' predicted models (the vector
+    update fused with its solve, :class:`~vsmpc.backends.dp.DPBackend`). The MPC controller then calls
+    :meth:`solve_step` instead of ``problem.update`` + :meth:`solve`; the conformance test holds the
+    two to the same plan."""
+
+    def solve_step(self, camera_model: FloatArray, robots_pred: FloatArray, selected: int) -> Solution:
+        """The step's plan for target ``selected`` from c_m(t_k) (2,) and r_im(t_{k+1..k+N}) (N, N_r, 2)."""
         ...
 
 

@@ -30,6 +30,13 @@ from vsmpc.scenario import Scenario
 FloatArray = NDArray[np.float64]
 
 
+class Predictor(Protocol):
+    """A robot model's predictions over a fixed horizon N (:meth:`RobotModel.predictor`)."""
+
+    def __call__(self, robots_model: FloatArray, desired_window: FloatArray,
+                 out: FloatArray | None = None) -> FloatArray: ...
+
+
 class CameraModel(Protocol):
     """What the loop, the estimator and the MPC need of the camera's vehicle.
 
@@ -91,9 +98,10 @@ class RobotModel(Protocol):
         """The nominal closed loop from :attr:`start` along ``desired`` (K, N_r, 2): perfect model, no noise."""
         ...
 
-    def predictor(self, horizon: int) -> Callable[[FloatArray, FloatArray], FloatArray]:
+    def predictor(self, horizon: int) -> Predictor:
         """What the MPC needs, built once per horizon N: ``(r_im(t_k) (N_r, 2), r*(t_k … t_{k+N−1})
-        (N, N_r, 2)) -> r_im(t_{k+1} … t_{k+N})`` (N, N_r, 2), the models under the robots' own law."""
+        (N, N_r, 2), out=None) -> r_im(t_{k+1} … t_{k+N})`` (N, N_r, 2), the models under the robots'
+        own law, written into ``out`` when given."""
         ...
 
 
@@ -142,47 +150,59 @@ class PointRobots:
     def nominal(self, desired: FloatArray) -> FloatArray:
         return dynamics.nominal_loop(self.start, self.gains, desired, self.tau)
 
-    def predictor(self, horizon: int) -> Callable[[FloatArray, FloatArray], FloatArray]:
+    def predictor(self, horizon: int) -> Predictor:
         return _PointPredictor(self.tau, self.gains, int(horizon))
 
 
-LFILTER_HORIZON = 128
-"""From this horizon on, robot predictions use an O(N) recursion instead of the N×N operator."""
+OPERATOR_MAX_SIZE = 2**16
+"""Largest N²·2N_r for which robot predictions use the closed-form N×N operator (a BLAS product).
+
+Up to this size the product runs on the calling thread (OpenBLAS threads a product only above
+4·65 536 multiply-adds), and it is faster than a loop in Python; above it, predictions use the
+compiled recursion :func:`vsmpc.compiled.point_prediction` (O(N·N_r), no BLAS). Either way the
+result does not depend on the machine's thread settings."""
 
 
 class _PointPredictor:
-    """The robots' models under (8) over N steps in closed form (:func:`dynamics.robot_prediction_operator`),
-    one operator per distinct gain; with one gain and N ≥ :data:`LFILTER_HORIZON`, an O(N) recursion
-    (a large BLAS product stalls on shared cores)."""
+    """The robots' models under (8) over N steps: the closed-form operator
+    (:func:`dynamics.robot_prediction_operator`, one per distinct gain) up to
+    :data:`OPERATOR_MAX_SIZE`, the compiled step-by-step recursion above it.
+
+    ``predictor(robots_model, desired_window, out=None)`` writes into ``out`` (N, N_r, 2) when
+    given: the MPC's step then allocates nothing for its predictions."""
 
     def __init__(self, tau: float, gains: FloatArray, horizon: int) -> None:
         self.tau, self.gains, self.horizon, self.n_robots = tau, gains, horizon, gains.size
+        self.operator = horizon * horizon * 2 * self.n_robots <= OPERATOR_MAX_SIZE
+        """Whether the closed-form operator is used (else the recursion)."""
         self._groups = []
-        for g in np.unique(gains):
-            idx = np.flatnonzero(gains == g)
-            powers, op = dynamics.robot_prediction_operator(horizon, tau, float(g))
-            self._groups.append((idx, powers, op))
+        if self.operator:
+            for g in np.unique(gains):
+                idx = np.flatnonzero(gains == g)
+                powers, op = dynamics.robot_prediction_operator(horizon, tau, float(g))
+                self._groups.append((idx, powers[:, None, None], op))
         self._one_gain = len(self._groups) == 1
+        self._free = np.empty((horizon, self.n_robots, 2))
 
-    def __call__(self, robots_model: FloatArray, desired_window: FloatArray) -> FloatArray:
+    def __call__(self, robots_model: FloatArray, desired_window: FloatArray,
+                 out: FloatArray | None = None) -> FloatArray:
         n = self.horizon
-        if self._one_gain:
-            idx, powers, op = self._groups[0]
-            if n >= LFILTER_HORIZON:
-                from scipy.signal import lfilter  # imported here: scipy.signal costs ~1 s to import
+        if out is None:
+            out = np.empty((n, self.n_robots, 2))
+        if not self.operator:
+            from vsmpc.compiled import point_prediction  # imported on first use: numba loads only when needed
 
-                a = 1.0 - self.tau * float(self.gains[0])
-                flat, _ = lfilter([1.0 - a], [1.0, -a], desired_window.reshape(n, -1), axis=0,
-                                  zi=(a * robots_model).reshape(1, -1))
-                return np.asarray(flat, dtype=np.float64).reshape(n, self.n_robots, 2)
-            out = (op @ desired_window.reshape(n, -1)).reshape(n, self.n_robots, 2)
-            out += powers[:, None, None] * robots_model
-            return out
-        out = np.empty((n, self.n_robots, 2))
-        for idx, powers, op in self._groups:
-            window = desired_window[:, idx, :].reshape(n, -1)
-            forced = (op @ window).reshape(n, idx.size, 2)
-            out[:, idx, :] = powers[:, None, None] * robots_model[idx][None] + forced
+            point_prediction(robots_model, desired_window, self.gains, self.tau, out)
+        elif self._one_gain:
+            _, powers, op = self._groups[0]
+            np.matmul(op, desired_window.reshape(n, -1), out=out.reshape(n, -1))
+            np.multiply(powers, robots_model, out=self._free)
+            out += self._free
+        else:
+            for idx, powers, op in self._groups:
+                window = desired_window[:, idx, :].reshape(n, -1)
+                forced = (op @ window).reshape(n, idx.size, 2)
+                out[:, idx, :] = powers * robots_model[idx][None] + forced
         return out
 
 

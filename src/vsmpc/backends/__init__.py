@@ -39,14 +39,21 @@ def _cobyla(problem: MPCProblem, settings: SolverSettings) -> Backend:
 
 
 BACKENDS: Registry[BackendFactory] = Registry("solver", "solver")
-"""MPC backends by name (imported on first use: NLopt and DAQP load only when asked for)."""
+"""MPC backends by name (imported on first use: numba, NLopt and DAQP load only when asked for)."""
+BACKENDS.register("dp", _dp)
 BACKENDS.register("qp", _qp)
 BACKENDS.register("cobyla", _cobyla)
-BACKENDS.register("dp", _dp)
+
+DEFAULT_SOLVER = "dp"
+"""The backend of every command and function unless told otherwise: the exact chain solver."""
+
+SECOND_EXACT: dict[str, str] = {"dp": "qp", "qp": "dp"}
+"""The exact backend a failed step is retried on (:class:`~vsmpc.controllers.mpc.MPCController`).
+COBYLA has none: its failures fall back to the shifted plan, as the paper's controller would."""
 
 
 def make_backend(name: str, problem: MPCProblem, scenario: Scenario | None = None) -> Backend:
-    """The backend called ``name`` (``qp``, ``cobyla`` or ``dp``) for ``problem``, with the settings of
+    """The backend called ``name`` (``dp``, ``qp`` or ``cobyla``) for ``problem``, with the settings of
     ``scenario.solver`` (default: the problem's scenario)."""
     factory = BACKENDS.get(name)
     return factory(problem, (scenario or problem.scenario).solver)

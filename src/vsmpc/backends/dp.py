@@ -1,267 +1,135 @@
-"""An exact backend without a QP solver: the per-axis MPC solved by a dynamic programme (numba).
+"""The default exact backend: the per-axis chain solver (:mod:`vsmpc.backends.chain`) and a lean step.
 
-Formulation. The problem splits into an x and a y problem (see :mod:`vsmpc.problem`); per axis
-the variables are the camera positions c_1 … c_N, with c_0 = c_m(t_k) given, and the problem
-:class:`~vsmpc.backends.qp.QPBackend` solves is, with its slacks eliminated,
+:meth:`DPBackend.solve` takes the step's :class:`~vsmpc.problem.StepData` as every backend does.
+:meth:`DPBackend.solve_step` is the lean step the MPC controller calls instead: from the robots'
+predicted models it computes the boxes (21) with tolerances (22), the cost's linear term, the
+check of the non-selected boxes, solves both axes and evaluates the plan (J of (14), L1
+violation of (21), as :meth:`~vsmpc.problem.MPCProblem.fast_evaluate`) in one compiled call,
+with every intermediate in workspaces built once per problem. Its only new array per step is the
+plan it returns; it uses no BLAS, so its result does not depend on the machine's thread settings.
+Its ``solve_time`` covers that whole call (vector update included), where the other backends'
+covers the solve alone.
 
-    min  Σ_n [ (h/2) c_n² + f_n c_n + W pen_n(c_n) + W pen'_n(c_n) ]
-    s.t. τ u⁻ ≤ c_n − c_{n−1} ≤ τ u⁺                                  (16)
-
-with h = 2(N_r+1) > 0, f the linear term, W the penalty weight, pen_n(c) = max(lo_n − c,
-c − hi_n, 0) the L1 violation of the selected target's box (21) (often lo_n = hi_n) and pen'_n the
-same for the intersection of the non-selected boxes (possibly inverted, lo' > hi', when those
-conflict; then pen' = max(lo' − c, c − hi'), a V with its vertex at (lo' + hi')/2). pen' is
-included whenever ``others_active`` says those boxes can cut the reachable set. QPBackend
-drops it when its relaxed plan satisfies it; both give the same optimum, which is unique since
-h > 0.
-
-Algorithm. The dynamic programme, backwards from V_{N+1} = 0:
-
-    Q_n = g_n + V_{n+1},   z_n = argmin Q_n,   V_n(p) = Q_n(clip(z_n, p + τu⁻, p + τu⁺)),
-
-where g_n is stage n's term. Every Q_n is convex and piecewise quadratic, so Q_n' is increasing
-and piecewise affine with jumps: it is stored exactly as sorted breakpoints x_0 < … < x_{K−1}
-and, on each of the K+1 pieces, the derivative a_j c + b_j. Adding g_n adds h to every a_j, f_n
-to every b_j, and a breakpoint at each finite box bound (−W on the pieces left of lo, +W right
-of hi). z_n is the zero crossing of Q_n' (inside a piece, −b_j/a_j, or at a jump). V_n' is Q_n'
-with the part left of z_n shifted by −τu⁺, the part right of it by −τu⁻, and a flat zero piece
-in between (a shift by d turns a c + b into a c + (b + a d)). Forward pass: c_n = clip(z_n,
-c_{n−1} + τu⁻, c_{n−1} + τu⁺). No tolerance, no iterations: the answer is the exact optimum up
-to rounding (the tests hold it to DAQP's plan within 1e-9 m).
-
-Complexity. Each stage adds at most 6 breakpoints (4 box bounds, 2 from the split at z_n), and
-breakpoints outside stage n's reachable set [c_0 + n τu⁻, c_0 + n τu⁺] are dropped (Q_n is only
-evaluated there), so K ≤ 6N and a stage costs O(K) with sorted arrays: O(N²) time, O(N)
-memory per axis (a two-heap form would give O(N log N); the array form is fast enough here).
-Measured median ``solve_time`` per step on recorded paper-scenario states (both axes, 2-core
-machine): 25 µs at N = 22 (DAQP: 55 µs) and 0.57 ms at N = 200 (DAQP: 87 ms).
-
-Compilation. The per-axis solver is compiled by numba with ``cache=True``: the first process
-compiles it (measured 1.6 s on a 2-core machine, plus 0.2 s to import numba) and writes the
-machine code next to this module (``__pycache__``); later processes load it in about 0.3 s.
-numba is a dependency of vsmpc; where it cannot be imported, building the backend raises ImportError.
+The chain form needs the paper's single-integrator camera (positions c_n = c_0 + τ Σ u); a
+problem built on another camera model is refused with a message that says so.
 """
 
 from __future__ import annotations
 
-import importlib
 import time
-from collections.abc import Callable
-from typing import Any, TypeVar
 
 import numpy as np
 from numpy.typing import NDArray
 
-from vsmpc.problem import MPCProblem, StepData
+from vsmpc.backends.chain import dp_axis, workspace_size
+from vsmpc.compiled import NUMBA_ERROR, jit
+from vsmpc.errors import InputError
+from vsmpc.problem import VIOLATION_TOL, MPCProblem, StepData
 from vsmpc.solution import Solution, Status, finish
+from vsmpc.vehicles import SingleIntegrator
 
 FloatArray = NDArray[np.float64]
 
-_NUMBA_ERROR: ImportError | None = None
-try:
-    _numba: Any = importlib.import_module("numba")
-except ImportError as exc:  # pragma: no cover - depends on the environment
-    _numba, _NUMBA_ERROR = None, exc
 
-_F = TypeVar("_F", bound=Callable[..., Any])
-
-
-def _jit(fn: _F) -> _F:
-    """numba's ``njit(cache=True)``; without numba the plain function (the backend then refuses to be built)."""
-    return fn if _numba is None else _numba.njit(cache=True)(fn)
+@jit
+def _box(j: int, t: int, ax: int, pred: FloatArray, lm_lo: FloatArray, lm_hi: FloatArray, fov_min: FloatArray,
+         fov_max: FloatArray, delta: float) -> tuple[float, float]:
+    """Bounds of target j's box (21) on c_n (step t, axis ax) with tolerance δ, as MPCProblem.update."""
+    if j == 0:
+        return lm_lo[ax] - delta, lm_hi[ax] + delta
+    r = pred[t, j - 1, ax]
+    return (r - fov_max[ax]) - delta, (r - fov_min[ax]) + delta
 
 
-@_jit
-def _insert(xs: FloatArray, a: FloatArray, b: FloatArray, k: int, x: float) -> tuple[int, int]:
-    """Make ``x`` a breakpoint (splitting the piece that holds it): (new K, its index)."""
-    lo, hi = 0, k
-    while lo < hi:  # first breakpoint ≥ x
-        mid = (lo + hi) // 2
-        if xs[mid] < x:
-            lo = mid + 1
-        else:
-            hi = mid
-    pos = lo
-    if pos < k and xs[pos] == x:
-        return k, pos
-    for i in range(k, pos, -1):
-        xs[i] = xs[i - 1]
-    for i in range(k + 1, pos, -1):
-        a[i] = a[i - 1]
-        b[i] = b[i - 1]
-    xs[pos] = x
-    return k + 1, pos
+@jit
+def _lean_step(
+    pred: FloatArray, selected: int, c0: FloatArray, landmark: FloatArray, lm_lo: FloatArray, lm_hi: FloatArray,
+    fov_min: FloatArray, fov_max: FloatArray, delta_minus: float, delta_plus: float, h: float, w: float,
+    tau: float, u_min: FloatArray, u_max: FloatArray, lm_sq: float,
+    f: FloatArray, lo: FloatArray, hi: FloatArray, olo: FloatArray, ohi: FloatArray, work: FloatArray,
+    c: FloatArray, u: FloatArray,
+) -> tuple[float, float, float]:
+    """One MPC step from the predicted models ``pred`` (N, N_r, 2) into the plan ``u`` (N, 2).
 
-
-@_jit
-def _add_box(xs: FloatArray, a: FloatArray, b: FloatArray, k: int, lo: float, hi: float, w: float) -> int:
-    """Add the derivative of W max(lo − c, c − hi, 0) to the stored Q'; the new K."""
-    if lo > hi:  # inverted box: W |c − mid| + const, one jump of 2W at the midpoint
-        if not (np.isfinite(lo) and np.isfinite(hi)):
-            return k
-        k, m = _insert(xs, a, b, k, 0.5 * (lo + hi))
-        for j in range(m + 1):
-            b[j] -= w
-        for j in range(m + 1, k + 1):
-            b[j] += w
-        return k
-    if np.isfinite(lo):
-        k, m = _insert(xs, a, b, k, lo)
-        for j in range(m + 1):
-            b[j] -= w
-    if np.isfinite(hi):
-        k, m = _insert(xs, a, b, k, hi)
-        for j in range(m + 1, k + 1):
-            b[j] += w
-    return k
-
-
-@_jit
-def _dp_axis(
-    h: float,
-    f: FloatArray,
-    w: float,
-    sel_lo: FloatArray,
-    sel_hi: FloatArray,
-    oth_lo: FloatArray,
-    oth_hi: FloatArray,
-    use_others: bool,
-    c0: float,
-    d_lo: float,
-    d_hi: float,
-) -> FloatArray:
-    """The exact optimum c_1 … c_N of one axis (see the module docstring); d = τ u^∓."""
-    n = f.shape[0]
-    cap = 6 * n + 8
-    xs = np.empty(cap)
-    a = np.empty(cap + 1)
-    b = np.empty(cap + 1)
-    xs2 = np.empty(cap)
-    a2 = np.empty(cap + 1)
-    b2 = np.empty(cap + 1)
-    z = np.empty(n)
-    k = 0  # V_{N+1}' = 0: one piece, no breakpoint
-    a[0] = 0.0
-    b[0] = 0.0
-    for t in range(n - 1, -1, -1):
-        # Q_t' = g_t' + V_{t+1}'
-        ft = f[t]
-        for j in range(k + 1):
-            a[j] += h
-            b[j] += ft
-        k = _add_box(xs, a, b, k, sel_lo[t], sel_hi[t], w)
-        if use_others:
-            k = _add_box(xs, a, b, k, oth_lo[t], oth_hi[t], w)
-        # Q_t is only ever evaluated on the reachable set R = [c0 + (t+1) d_lo, c0 + (t+1) d_hi]:
-        # drop the breakpoints outside it (the end pieces extend affinely, Q_t stays convex and
-        # unchanged on R, and the clip of the forward pass gives the same c_t).
-        r_lo, r_hi = c0 + (t + 1) * d_lo, c0 + (t + 1) * d_hi
-        i0 = 0
-        while i0 < k and xs[i0] < r_lo:
-            i0 += 1
-        i1 = k
-        while i1 > i0 and xs[i1 - 1] > r_hi:
-            i1 -= 1
-        if i0 > 0 or i1 < k:
-            for i in range(i0, i1):
-                xs[i - i0] = xs[i]
-            for i in range(i0, i1 + 1):
-                a[i - i0] = a[i]
-                b[i - i0] = b[i]
-            k = i1 - i0
-        # zero crossing of the increasing Q_t': first piece whose right end is ≥ 0
-        j = 0
-        while j < k and a[j] * xs[j] + b[j] < 0.0:
-            j += 1
-        left_ok = j > 0 and a[j] * xs[j - 1] + b[j] >= 0.0
-        if left_ok:  # crossing at the jump on breakpoint j − 1
-            zt = xs[j - 1]
-            n_left, first_right = j - 1, j  # left pieces 0..n_left, right pieces first_right..k
-        else:
-            zt = -b[j] / a[j]
-            if j > 0 and zt <= xs[j - 1]:
-                zt = xs[j - 1]
-                n_left, first_right = j - 1, j
-            elif j < k and zt >= xs[j]:
-                zt = xs[j]
-                n_left, first_right = j, j + 1
-            else:
-                n_left, first_right = j, j
-        z[t] = zt
-        if t == 0:
-            break
-        # V_t' from Q_t': left part shifted by −d_hi, right part by −d_lo, a flat 0 in between
-        for i in range(n_left + 1):
-            a2[i] = a[i]
-            b2[i] = b[i] + a[i] * d_hi
-        for i in range(n_left):
-            xs2[i] = xs[i] - d_hi
-        xs2[n_left] = zt - d_hi
-        a2[n_left + 1] = 0.0
-        b2[n_left + 1] = 0.0
-        xs2[n_left + 1] = zt - d_lo
-        off = n_left + 2 - first_right
-        for i in range(first_right, k + 1):
-            a2[i + off] = a[i]
-            b2[i + off] = b[i] + a[i] * d_lo
-        for i in range(first_right, k):
-            xs2[i + off] = xs[i] - d_lo
-        k = k + off
-        xs, xs2 = xs2, xs
-        a, a2 = a2, a
-        b, b2 = b2, b
-    c = np.empty(n)
-    prev = c0
+    Workspaces: ``f``, ``lo``, ``hi``, ``olo``, ``ohi``, ``c`` (2, N) and ``work`` (chain solver).
+    Returns (J, L1 violation of (21), largest violation of (16) before clipping).
+    """
+    n, nr = pred.shape[0], pred.shape[1]
+    nt = nr + 1
+    active = np.zeros(2, dtype=np.bool_)
+    pred_sq = 0.0
     for t in range(n):
-        ct = z[t]
-        if ct < prev + d_lo:
-            ct = prev + d_lo
-        elif ct > prev + d_hi:
-            ct = prev + d_hi
-        c[t] = ct
-        prev = ct
-    return c
-
-
-def solve_axis(
-    h: float,
-    f: FloatArray,
-    w: float,
-    box: tuple[FloatArray, FloatArray],
-    others: tuple[FloatArray, FloatArray] | None,
-    c0: float,
-    d_lo: float,
-    d_hi: float,
-) -> FloatArray:
-    """The optimum c_1 … c_N of one axis: stage terms (h/2) c² + f c + W pen(box) [+ W pen(others)],
-    rate bounds d_lo ≤ c_n − c_{n−1} ≤ d_hi. Infinite bounds are dropped; ``others`` may be inverted."""
-    if _NUMBA_ERROR is not None:
-        raise ImportError("the dp backend needs numba (pip install numba)") from _NUMBA_ERROR
-    if not h > 0 or not d_lo <= d_hi:
-        raise ValueError("solve_axis needs h > 0 and d_lo <= d_hi")
-    f = np.ascontiguousarray(f, dtype=np.float64)
-    lo, hi = (np.ascontiguousarray(v, dtype=np.float64) for v in box)
-    if others is None:
-        olo, ohi, use = lo, hi, False
-    else:
-        olo, ohi = (np.ascontiguousarray(v, dtype=np.float64) for v in others)
-        use = True
-    return np.asarray(_dp_axis(float(h), f, float(w), lo, hi, olo, ohi, use, float(c0), float(d_lo), float(d_hi)))
+        for i in range(nr):
+            for ax in range(2):
+                pred_sq += pred[t, i, ax] * pred[t, i, ax]
+    for ax in range(2):
+        for t in range(n):
+            total = 0.0
+            for i in range(nr):
+                total += pred[t, i, ax]
+            f[ax, t] = -2.0 * (total + landmark[ax])
+            lo[ax, t], hi[ax, t] = _box(selected, t, ax, pred, lm_lo, lm_hi, fov_min, fov_max, delta_minus)
+            o_lo, o_hi = -np.inf, np.inf
+            for j in range(nt):
+                if j != selected:
+                    b_lo, b_hi = _box(j, t, ax, pred, lm_lo, lm_hi, fov_min, fov_max, delta_plus)
+                    o_lo = max(o_lo, b_lo)
+                    o_hi = min(o_hi, b_hi)
+            olo[ax, t], ohi[ax, t] = o_lo, o_hi
+            # a non-selected box matters only where it cuts the camera's reachable set
+            if o_lo > c0[ax] + tau * (t + 1.0) * u_min[ax] or o_hi < c0[ax] + tau * (t + 1.0) * u_max[ax]:
+                active[ax] = True
+        dp_axis(h, f[ax], w, lo[ax], hi[ax], olo[ax], ohi[ax], active[ax], c0[ax], tau * u_min[ax],
+                tau * u_max[ax], work, c[ax])
+    bound = 0.0
+    for ax in range(2):
+        prev = c0[ax]
+        for t in range(n):
+            v = (c[ax, t] - prev) / tau
+            prev = c[ax, t]
+            bound = max(bound, u_min[ax] - v, v - u_max[ax])
+            u[t, ax] = min(max(v, u_min[ax]), u_max[ax])
+    # evaluate the applied plan on the positions it gives, c_n = c_0 + τ Σ_{l≤n} u_l (4)
+    objective = lm_sq + pred_sq
+    violation = 0.0
+    for ax in range(2):
+        cum = 0.0
+        for t in range(n):
+            cum += u[t, ax]
+            x = c0[ax] + tau * cum
+            objective += 0.5 * h * x * x + f[ax, t] * x
+            violation += max(lo[ax, t] - x, 0.0) + max(x - hi[ax, t], 0.0)
+            if active[ax]:
+                for j in range(nt):
+                    if j != selected:
+                        b_lo, b_hi = _box(j, t, ax, pred, lm_lo, lm_hi, fov_min, fov_max, delta_plus)
+                        violation += max(b_lo - x, 0.0) + max(x - b_hi, 0.0)
+    return objective, violation, bound
 
 
 class DPBackend:
-    """Exact backend: the per-axis dynamic programme of the module docstring. ``warm`` is unused."""
+    """Exact backend: the chain dynamic programme per axis. ``warm`` is unused (no iterations)."""
 
     name = "dp"
     exact = True
 
     def __init__(self, problem: MPCProblem) -> None:
-        if _NUMBA_ERROR is not None:
+        if NUMBA_ERROR is not None:
             raise ImportError(
                 "the dp backend needs numba, which could not be imported (pip install numba): "
-                f"{_NUMBA_ERROR}"
-            ) from _NUMBA_ERROR
-        self.problem = problem
+                f"{NUMBA_ERROR}"
+            ) from NUMBA_ERROR
+        if not isinstance(problem.camera, SingleIntegrator):
+            raise InputError("solver", "dp", f"solves the single-integrator camera only, not "
+                             f"{problem.camera.name!r}: use solver 'qp'")
+        self.problem = p = problem
+        n = p.horizon
+        self._work = np.empty(workspace_size(n))
+        self._axes = np.empty((6, 2, n))  # per axis: f, lo, hi, olo, ohi, c
+        self._vec = {name: np.ascontiguousarray(v, dtype=np.float64) for name, v in (
+            ("landmark", p.landmark), ("lm_lo", p.landmark + p.fov_min), ("lm_hi", p.landmark + p.fov_max),
+            ("fov_min", p.fov_min), ("fov_max", p.fov_max), ("u_min", p.u_min), ("u_max", p.u_max))}
+        self._lm_sq = n * float(np.dot(p.landmark, p.landmark))
 
     def reset(self) -> None:
         """Nothing is kept between calls."""
@@ -270,13 +138,29 @@ class DPBackend:
         p = self.problem
         start = time.perf_counter()
         sel_lo, sel_hi = data.lower[data.selected], data.upper[data.selected]
-        c = np.empty((p.horizon, 2))
+        c = self._axes[5]
         for axis in (0, 1):
-            others = (data.others_lower[:, axis], data.others_upper[:, axis]) if data.others_active[axis] else None
-            c[:, axis] = solve_axis(
-                p.hessian, data.linear[:, axis], p.weight, (sel_lo[:, axis], sel_hi[:, axis]), others,
-                float(data.camera_model[axis]), p.tau * float(p.u_min[axis]), p.tau * float(p.u_max[axis]),
-            )
+            col = self._axes[:5, axis]
+            col[0], col[1], col[2] = data.linear[:, axis], sel_lo[:, axis], sel_hi[:, axis]
+            col[3], col[4] = data.others_lower[:, axis], data.others_upper[:, axis]
+            dp_axis(p.hessian, col[0], p.weight, col[1], col[2], col[3], col[4], bool(data.others_active[axis]),
+                    float(data.camera_model[axis]), p.tau * float(p.u_min[axis]), p.tau * float(p.u_max[axis]),
+                    self._work, c[axis])
         elapsed = time.perf_counter() - start
-        u = np.diff(c, axis=0, prepend=data.camera_model[None]) / p.tau
+        u = np.diff(c.T, axis=0, prepend=data.camera_model[None]) / p.tau
         return finish(p, data, u, solve_time=elapsed, status=int(Status.OK), iterations=0, backend=self.name)
+
+    def solve_step(self, camera_model: FloatArray, robots_pred: FloatArray, selected: int) -> Solution:
+        """The lean step: the plan for ``selected`` from c_m(t_k) (2,) and the predicted robot models
+        r_im(t_{k+1..k+N}) (N, N_r, 2), equal to ``solve(problem.update(...))`` up to rounding."""
+        p, v, ws = self.problem, self._vec, self._axes
+        start = time.perf_counter()
+        u = np.empty((p.horizon, 2))
+        objective, violation, bound = _lean_step(
+            robots_pred, selected, camera_model, v["landmark"], v["lm_lo"], v["lm_hi"], v["fov_min"], v["fov_max"],
+            p.delta_minus, p.delta_plus, p.hessian, p.weight, p.tau, v["u_min"], v["u_max"], self._lm_sq,
+            ws[0], ws[1], ws[2], ws[3], ws[4], self._work, ws[5], u,
+        )
+        elapsed = time.perf_counter() - start
+        status = Status.VIOLATION if violation > VIOLATION_TOL else Status.OK
+        return Solution(u, objective, violation, bound, elapsed, int(status), 0, self.name)

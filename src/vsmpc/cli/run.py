@@ -14,7 +14,7 @@ from vsmpc.horizon import report
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    from vsmpc.backends import BACKENDS
+    from vsmpc.backends import BACKENDS, DEFAULT_SOLVER
     from vsmpc.controllers import CONTROLLERS
 
     run = sub.add_parser(
@@ -26,8 +26,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     add_scenario_argument(run)
     run.add_argument("--horizon", type=horizon_arg, default=None,
                      help="prediction horizon N, or 'auto' for eq. (27) (default: the scenario's)")
-    run.add_argument("--solver", default="qp", choices=BACKENDS.names(),
-                     help="qp: exact convex QP (DAQP); cobyla: the paper's NLopt COBYLA")
+    run.add_argument("--solver", default=DEFAULT_SOLVER, choices=BACKENDS.names(),
+                     help="dp (default): exact chain solver (numba); qp: exact convex QP (DAQP); "
+                     "cobyla: the paper's NLopt COBYLA")
     run.add_argument("--controller", default="mpc", choices=CONTROLLERS.names(),
                      help="camera controller: the paper's MPC, or a baseline scheduler (see README)")
     run.add_argument("--seed", type=int, default=0, help="seed of numpy.random.default_rng for all noise")

@@ -22,6 +22,8 @@ DIR holds sweep.json (settings), results.jsonl (one row per run), summary.csv, r
 
 
 def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg,unused-ignore]
+    from vsmpc.backends import BACKENDS, DEFAULT_SOLVER
+
     p = sub.add_parser(
         "sweep",
         help="Monte Carlo sweep over seeds x parameters: rates with 95%% Wilson intervals",
@@ -36,7 +38,8 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg,
                    help="seeds: START:STOP (STOP excluded), a list 0,3,7, or both (0:100,200:300)")
     p.add_argument("--horizon", default=None, metavar="N[,N...]",
                    help="horizons to sweep, integers >= 1 or 'auto' (default: the scenario's)")
-    p.add_argument("--solver", default="qp", metavar="S[,S...]", help="solvers to sweep: qp, cobyla (default: qp)")
+    p.add_argument("--solver", default=DEFAULT_SOLVER, metavar="S[,S...]",
+                   help=f"solvers to sweep: {', '.join(BACKENDS.names())} (default: {DEFAULT_SOLVER})")
     p.add_argument("--controller", default="mpc", metavar="C[,C...]",
                    help="camera controllers to compare: mpc, round-robin, greedy (default: mpc)")
     p.add_argument("--set", action="append", default=[], metavar="FIELD=V1[,V2...]", dest="sets",

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
+from vsmpc.backends import DEFAULT_SOLVER
 from vsmpc.controllers.base import Controller, Observation, SelectionPolicy, shift
 from vsmpc.controllers.full_speed import FullSpeedController
 from vsmpc.controllers.mpc import MPCController
@@ -44,7 +45,8 @@ def make_selection(name: str, scenario: Scenario) -> SelectionPolicy:
 
 
 def make_controller(
-    name: str, scenario: Scenario, horizon: int, solver: str = "qp", selection: str | SelectionPolicy | None = None
+    name: str, scenario: Scenario, horizon: int, solver: str = DEFAULT_SOLVER,
+    selection: str | SelectionPolicy | None = None,
 ) -> Controller:
     """The controller ``name`` (``mpc`` with ``solver``, ``round-robin``, ``greedy``).
 

@@ -1,11 +1,21 @@
 """The paper's camera controller: a selection policy (rule (20) by default) and the MPC (13)–(16), (21).
 
 The MPC problem is built once (:class:`~vsmpc.problem.MPCProblem`); each step updates its vectors
-for the selected target and hands them to a backend (:mod:`vsmpc.backends`). A backend that
-raises, returns NaN or reports failure never stops the run: the step falls back to the previous
-plan shifted by one step, or, with no plan yet, to the velocity nearest zero within the bounds
-(16); the step's status gets FAILED | FALLBACK, and keeps the backend's TIME_CAP, EVAL_CAP and
-OVERRUN flags (a hung COBYLA call killed by its watchdog is FAILED | FALLBACK | OVERRUN).
+for the selected target and hands them to a backend (:mod:`vsmpc.backends`). A backend with a
+lean step (:class:`~vsmpc.solution.LeanBackend`, the default ``dp``) gets the robots' predicted
+models, written into a buffer of the controller, and does the vector update itself.
+
+A backend that raises, returns NaN or reports failure never stops the run. The step is first
+retried once, on the same data, on the second exact backend (``dp`` ↔ ``qp``,
+:data:`~vsmpc.backends.SECOND_EXACT`); the step then has an exact plan and its status is RETRIED
+(with the first backend's cap flags), not FAILED. If there is none (``cobyla``:
+its failures are part of what a COBYLA run measures) or it fails too, the step falls back to the
+previous plan shifted by one step, or, with no plan yet, to the velocity nearest zero within the
+bounds (16); the step's status gets FAILED | FALLBACK, and keeps the backend's TIME_CAP, EVAL_CAP
+and OVERRUN flags (a hung COBYLA call killed by its watchdog is FAILED | FALLBACK | OVERRUN).
+The retry is what keeps a cold start from freezing: from a standstill DAQP can cycle on the same
+data step after step (the ``crowd`` scenario with the landmark selected first), where the chain
+solver has no iterations to cycle.
 """
 
 from __future__ import annotations
@@ -15,18 +25,27 @@ import time
 import numpy as np
 from numpy.typing import NDArray
 
-from vsmpc.backends import make_backend
+from vsmpc.backends import DEFAULT_SOLVER, SECOND_EXACT, make_backend
 from vsmpc.controllers.base import Observation, SelectionPolicy, shift
 from vsmpc.controllers.selection import PaperSelection
-from vsmpc.problem import MPCProblem
+from vsmpc.problem import MPCProblem, StepData
 from vsmpc.scenario import Scenario
-from vsmpc.solution import Backend, Solution, Status, finish
+from vsmpc.solution import Backend, LeanBackend, Solution, Status, finish
 
 FloatArray = NDArray[np.float64]
 
 
+def _failed(sol: Solution | None) -> bool:
+    return sol is None or bool(sol.status & Status.FAILED) or not np.all(np.isfinite(sol.u))
+
+
 class MPCController:
-    """The MPC with one backend (``qp``, ``cobyla``, …) and one selection policy (``paper``: (20))."""
+    """The MPC with one backend (``dp``, ``qp``, ``cobyla``, …) and one selection policy (``paper``: (20)).
+
+    Args:
+        retry: the backend to retry a failed step on (default: :data:`~vsmpc.backends.SECOND_EXACT`
+            of ``solver``; None for no retry).
+    """
 
     name = "mpc"
 
@@ -34,14 +53,35 @@ class MPCController:
         self,
         scenario: Scenario,
         horizon: int,
-        solver: str = "qp",
+        solver: str = DEFAULT_SOLVER,
         backend: Backend | None = None,
         selection: SelectionPolicy | None = None,
+        retry: str | None = "auto",
     ) -> None:
         self.problem = MPCProblem(scenario, horizon)
         self.backend = backend if backend is not None else make_backend(solver, self.problem, scenario)
         self.selection: SelectionPolicy = selection if selection is not None else PaperSelection()
+        self._retry_choice = retry
+        self._retry: Backend | None = None  # built on the first failure
+        self._pred = np.empty((self.problem.horizon, self.problem.n_robots, 2))
         self.previous: FloatArray | None = None
+
+    @property
+    def backend(self) -> Backend:
+        """The backend; it may be replaced between runs (e.g. by a wrapper that injects faults)."""
+        return self._backend
+
+    @backend.setter
+    def backend(self, backend: Backend) -> None:
+        self._backend = backend
+        self._lean = isinstance(backend, LeanBackend)
+
+    @property
+    def retry_solver(self) -> str | None:
+        """Name of the backend a failed step is retried on (None: no retry)."""
+        if self._retry_choice == "auto":
+            return SECOND_EXACT.get(self.backend.name)
+        return self._retry_choice
 
     @property
     def solver(self) -> str:
@@ -50,6 +90,8 @@ class MPCController:
     def reset(self) -> None:
         self.previous = None
         self.backend.reset()
+        if self._retry is not None:
+            self._retry.reset()
         self.selection.reset()
 
     def select(self, obs: Observation) -> int:
@@ -58,19 +100,47 @@ class MPCController:
     def plan(self, obs: Observation, target: int) -> Solution:
         """Solve the MPC with the tight box (δ⁻) on ``target`` and δ⁺ on the others, (22)."""
         p = self.problem
-        data = p.update(obs.k, obs.camera_model, obs.robots_model, target, obs.desired_window)
         warm = None if self.previous is None else shift(self.previous)
         start = time.perf_counter()
-        sol: Solution | None
+        sol: Solution | None = None
+        data: StepData | None = None
         try:
-            sol = self.backend.solve(data, warm)
+            if self._lean:
+                pred = p.predict_robots(obs.robots_model, obs.desired_window, out=self._pred)
+                sol = self._backend.solve_step(obs.camera_model, pred, target)  # type: ignore[attr-defined]
+            else:
+                data = p.update(obs.k, obs.camera_model, obs.robots_model, target, obs.desired_window)
+                sol = self.backend.solve(data, warm)
         except Exception:  # a faulty backend costs one step, never the run
             sol = None
-        if sol is None or sol.status & Status.FAILED or not np.all(np.isfinite(sol.u)):
-            fallback = warm if warm is not None else np.zeros((p.horizon, 2))  # clipped to (16) by finish
-            elapsed = time.perf_counter() - start if sol is None else sol.solve_time
-            kept = 0 if sol is None else sol.status & (Status.TIME_CAP | Status.EVAL_CAP | Status.OVERRUN)
-            sol = finish(p, data, fallback, solve_time=elapsed, status=int(Status.FAILED | Status.FALLBACK | kept),
-                         iterations=0 if sol is None else sol.iterations, backend=self.solver)
+        if _failed(sol):
+            if data is None:
+                data = p.update(obs.k, obs.camera_model, obs.robots_model, target, obs.desired_window)
+            sol = self._recover(data, warm, sol, time.perf_counter() - start)
+        assert sol is not None
         self.previous = sol.u
         return sol
+
+    def _recover(self, data: StepData, warm: FloatArray | None, failed: Solution | None, elapsed: float) -> Solution:
+        """The plan of a step whose backend failed: the second exact backend's, else the fallback."""
+        p = self.problem
+        kept = 0 if failed is None else failed.status & (Status.TIME_CAP | Status.EVAL_CAP | Status.OVERRUN)
+        iterations = 0 if failed is None else failed.iterations
+        spent = elapsed if failed is None else failed.solve_time
+        name = self.retry_solver
+        if name is not None:
+            second: Solution | None
+            try:
+                if self._retry is None or self._retry.name != name:
+                    self._retry = make_backend(name, p, p.scenario)
+                second = self._retry.solve(data, warm)
+            except Exception:
+                second = None
+            if not _failed(second):
+                assert second is not None
+                return finish(p, data, second.u, solve_time=spent + second.solve_time,
+                              status=int(Status.RETRIED | kept | second.status),
+                              iterations=iterations + second.iterations, backend=self.solver)
+        fallback = warm if warm is not None else np.zeros((p.horizon, 2))  # clipped to (16) by finish
+        return finish(p, data, fallback, solve_time=spent, status=int(Status.FAILED | Status.FALLBACK | kept),
+                      iterations=iterations, backend=self.solver)

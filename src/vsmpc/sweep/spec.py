@@ -9,6 +9,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
+from vsmpc.backends import DEFAULT_SOLVER
 from vsmpc.errors import InputError
 from vsmpc.scenario import Scenario
 from vsmpc.scenario_file import from_dict, to_dict
@@ -205,7 +206,7 @@ class Sweep:
     scenario: Scenario
     seeds: tuple[int, ...]
     horizons: tuple[int | str, ...] = ()
-    solvers: tuple[str, ...] = ("qp",)
+    solvers: tuple[str, ...] = (DEFAULT_SOLVER,)
     sets: tuple[tuple[str, tuple[Any, ...]], ...] = ()
     controllers: tuple[str, ...] = ("mpc",)
     """Camera controllers; an axis of the sweep only when other than the MPC alone."""
