@@ -284,7 +284,7 @@ def test_dp_refuses_a_camera_it_cannot_solve():
         step, positions = cam.step, cam.positions
 
     other = Other()
-    with pytest.raises(InputError, match="solver: .*single-integrator camera only.*double-integrator"):
+    with pytest.raises(InputError, match=r"solver: .*single-integrator camera only.*double-integrator"):
         DPBackend(MPCProblem(s, 22, camera=other))
 
 
