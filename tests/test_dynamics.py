@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from helpers import paper_copies
 from vsmpc import dynamics
 from vsmpc.problem import MPCProblem
 from vsmpc.scenario import paper_scenario
@@ -69,3 +70,14 @@ def test_nominal_loop_lags_the_circle():
     lag = np.linalg.norm(nominal[-100:] - desired[-100:], axis=-1)
     # first-order lag of a 0.2 m/s circle at 1 rad/s with k = 1: 0.2/sqrt(2) ≈ 0.14 m (docs/interpretation.md §9)
     assert np.allclose(lag, 0.2 / np.sqrt(2), atol=0.01)
+
+
+def test_point_robots_nominal_is_the_nominal_loop_bit_for_bit():
+    from vsmpc.vehicles import PointRobots
+
+    s = paper_copies(5)
+    robots = PointRobots.from_scenario(s)
+    desired = dynamics.desired_table(tuple(r.trajectory for r in s.robots), s.tau, 375)
+    ref = dynamics.nominal_loop(robots.start, robots.gains, desired, s.tau)
+    assert np.array_equal(robots.nominal(desired), ref)
+    assert robots.nominal(desired[:0]).shape == (0, 5, 2)

@@ -85,6 +85,20 @@ def hanging_run(task: Task) -> dict[str, Any]:
 # Engines
 
 
+def test_a_worker_reusing_its_closed_loop_gives_the_runs_of_simulate() -> None:
+    """run_metrics keeps a cell's closed loop and resets it per seed: the rows are simulate()'s."""
+    from vsmpc.results import metrics
+    from vsmpc.simulation import simulate
+
+    s = paper_scenario()
+    for seed in (4, 0, 4, 1):  # out of order and repeated: reset() must forget the previous run
+        for controller in ("mpc", "round-robin"):
+            task = Task({"horizon": 22}, seed, s, 22, "dp", 60, controller)
+            ours, ref = run_metrics(task), metrics(simulate(s, horizon=22, seed=seed, steps=60, controller=controller))
+            untimed = {k: v for k, v in ref.items() if k not in ("wall_time",) and not k.startswith("solve_time")}
+            assert {k: ours[k] for k in untimed} == untimed
+
+
 def test_two_workers_equal_one_worker(reference: dict[str, Any], tmp_path: Path) -> None:
     outcome = run_sweep(small_sweep(), tmp_path / "w2", workers=2)
     assert outcome.ran == 6

@@ -10,6 +10,7 @@ measurement lies inside the field of view, s_min ≤ s̄ ≤ s_max on both axes,
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import cast
 
 import numpy as np
 from numpy.typing import NDArray
@@ -22,7 +23,9 @@ BoolArray = NDArray[np.bool_]
 
 def in_view(s: FloatArray, fov_min: FloatArray, fov_max: FloatArray) -> BoolArray:
     """s_min ≤ s ≤ s_max on both axes; ``s`` (..., 2), result (...)."""
-    return np.all((s >= fov_min) & (s <= fov_max), axis=-1)
+    inside = s >= fov_min
+    inside &= s <= fov_max
+    return cast(BoolArray, inside.all(axis=-1))
 
 
 @dataclass(frozen=True, slots=True)

@@ -57,9 +57,10 @@ def select(p_pred: FloatArray, p_max: FloatArray) -> int:
     otherwise the j with the smallest p_j(t_{k+N}). Ties go to the lowest index.
     """
     excess = p_pred - p_max
-    if np.any(excess >= 0):
-        return int(np.argmax(excess))  # argmax returns the first maximum: lowest index
-    return int(np.argmin(p_pred))
+    j = int(excess.argmax())  # argmax returns the first maximum: lowest index
+    if excess[j] >= 0:  # some excess is ≥ 0 exactly when the largest is
+        return j
+    return int(p_pred.argmin())
 
 
 def tolerances(selected: int, n_targets: int, delta_minus: float, delta_plus: float) -> FloatArray:

@@ -148,7 +148,14 @@ class PointRobots:
         return dynamics.step(x, u, self.tau, noise)
 
     def nominal(self, desired: FloatArray) -> FloatArray:
-        return dynamics.nominal_loop(self.start, self.gains, desired, self.tau)
+        """:func:`dynamics.nominal_loop`, bit for bit, by the compiled recursion of the predictions."""
+        from vsmpc.compiled import point_prediction
+
+        out = np.empty_like(desired)
+        if out.shape[0]:
+            out[0] = self.start
+            point_prediction(self.start, np.ascontiguousarray(desired[:-1]), self.gains, self.tau, out[1:])
+        return out
 
     def predictor(self, horizon: int) -> Predictor:
         return _PointPredictor(self.tau, self.gains, int(horizon))

@@ -41,19 +41,26 @@ def _box(j: int, t: int, ax: int, pred: FloatArray, lm_lo: FloatArray, lm_hi: Fl
     return (r - fov_max[ax]) - delta, (r - fov_min[ax]) + delta
 
 
+# rows of the constant vectors and entries of the scalars handed to _lean_step (few arguments:
+# numba's dispatcher checks each one on every call)
+_LANDMARK, _LM_LO, _LM_HI, _FOV_MIN, _FOV_MAX, _U_MIN, _U_MAX = range(7)
+_DELTA_MINUS, _DELTA_PLUS, _H, _W, _TAU, _LM_SQ = range(6)
+
+
 @jit
-def _lean_step(
-    pred: FloatArray, selected: int, c0: FloatArray, landmark: FloatArray, lm_lo: FloatArray, lm_hi: FloatArray,
-    fov_min: FloatArray, fov_max: FloatArray, delta_minus: float, delta_plus: float, h: float, w: float,
-    tau: float, u_min: FloatArray, u_max: FloatArray, lm_sq: float,
-    f: FloatArray, lo: FloatArray, hi: FloatArray, olo: FloatArray, ohi: FloatArray, work: FloatArray,
-    c: FloatArray, u: FloatArray,
-) -> tuple[float, float, float]:
+def _lean_step(pred: FloatArray, selected: int, c0: FloatArray, vec: FloatArray, num: FloatArray, ws: FloatArray,
+               work: FloatArray, u: FloatArray) -> tuple[float, float, float]:
     """One MPC step from the predicted models ``pred`` (N, N_r, 2) into the plan ``u`` (N, 2).
 
-    Workspaces: ``f``, ``lo``, ``hi``, ``olo``, ``ohi``, ``c`` (2, N) and ``work`` (chain solver).
-    Returns (J, L1 violation of (21), largest violation of (16) before clipping).
+    ``vec`` (7, 2): m, m + s_min, m + s_max, s_min, s_max, u⁻, u⁺; ``num`` (6,): δ⁻, δ⁺, h, W, τ,
+    N |m|². Workspaces: ``ws`` (6, 2, N) holds per axis f, lo, hi, lo', hi' and c; ``work`` is the
+    chain solver's. Returns (J, L1 violation of (21), largest violation of (16) before clipping).
     """
+    landmark, lm_lo, lm_hi, fov_min, fov_max = vec[_LANDMARK], vec[_LM_LO], vec[_LM_HI], vec[_FOV_MIN], vec[_FOV_MAX]
+    u_min, u_max = vec[_U_MIN], vec[_U_MAX]
+    delta_minus, delta_plus, h, w = num[_DELTA_MINUS], num[_DELTA_PLUS], num[_H], num[_W]
+    tau, lm_sq = num[_TAU], num[_LM_SQ]
+    f, lo, hi, olo, ohi, c = ws[0], ws[1], ws[2], ws[3], ws[4], ws[5]
     n, nr = pred.shape[0], pred.shape[1]
     nt = nr + 1
     active = np.zeros(2, dtype=np.bool_)
@@ -126,10 +133,10 @@ class DPBackend:
         n = p.horizon
         self._work = np.empty(workspace_size(n))
         self._axes = np.empty((6, 2, n))  # per axis: f, lo, hi, olo, ohi, c
-        self._vec = {name: np.ascontiguousarray(v, dtype=np.float64) for name, v in (
-            ("landmark", p.landmark), ("lm_lo", p.landmark + p.fov_min), ("lm_hi", p.landmark + p.fov_max),
-            ("fov_min", p.fov_min), ("fov_max", p.fov_max), ("u_min", p.u_min), ("u_max", p.u_max))}
-        self._lm_sq = n * float(np.dot(p.landmark, p.landmark))
+        self._vec = np.array([p.landmark, p.landmark + p.fov_min, p.landmark + p.fov_max, p.fov_min, p.fov_max,
+                              p.u_min, p.u_max], dtype=np.float64)
+        self._num = np.array([p.delta_minus, p.delta_plus, p.hessian, p.weight, p.tau,
+                              n * float(np.dot(p.landmark, p.landmark))], dtype=np.float64)
 
     def reset(self) -> None:
         """Nothing is kept between calls."""
@@ -153,14 +160,10 @@ class DPBackend:
     def solve_step(self, camera_model: FloatArray, robots_pred: FloatArray, selected: int) -> Solution:
         """The lean step: the plan for ``selected`` from c_m(t_k) (2,) and the predicted robot models
         r_im(t_{k+1..k+N}) (N, N_r, 2), equal to ``solve(problem.update(...))`` up to rounding."""
-        p, v, ws = self.problem, self._vec, self._axes
         start = time.perf_counter()
-        u = np.empty((p.horizon, 2))
-        objective, violation, bound = _lean_step(
-            robots_pred, selected, camera_model, v["landmark"], v["lm_lo"], v["lm_hi"], v["fov_min"], v["fov_max"],
-            p.delta_minus, p.delta_plus, p.hessian, p.weight, p.tau, v["u_min"], v["u_max"], self._lm_sq,
-            ws[0], ws[1], ws[2], ws[3], ws[4], self._work, ws[5], u,
-        )
+        u = np.empty((self.problem.horizon, 2))
+        objective, violation, bound = _lean_step(robots_pred, selected, camera_model, self._vec, self._num,
+                                                 self._axes, self._work, u)
         elapsed = time.perf_counter() - start
         status = Status.VIOLATION if violation > VIOLATION_TOL else Status.OK
         return Solution(u, objective, violation, bound, elapsed, int(status), 0, self.name)

@@ -35,8 +35,11 @@ from vsmpc.solution import Backend, LeanBackend, Solution, Status, finish
 FloatArray = NDArray[np.float64]
 
 
+_FAILED = int(Status.FAILED)
+
+
 def _failed(sol: Solution | None) -> bool:
-    return sol is None or bool(sol.status & Status.FAILED) or not np.all(np.isfinite(sol.u))
+    return sol is None or bool(sol.status & _FAILED) or not np.isfinite(sol.u).all()
 
 
 class MPCController:
@@ -100,22 +103,25 @@ class MPCController:
     def plan(self, obs: Observation, target: int) -> Solution:
         """Solve the MPC with the tight box (δ⁻) on ``target`` and δ⁺ on the others, (22)."""
         p = self.problem
-        warm = None if self.previous is None else shift(self.previous)
         start = time.perf_counter()
         sol: Solution | None = None
         data: StepData | None = None
+        warm: FloatArray | None = None
         try:
-            if self._lean:
+            if self._lean:  # no warm start: the lean backends have no iterations
                 pred = p.predict_robots(obs.robots_model, obs.desired_window, out=self._pred)
                 sol = self._backend.solve_step(obs.camera_model, pred, target)  # type: ignore[attr-defined]
             else:
+                warm = None if self.previous is None else shift(self.previous)
                 data = p.update(obs.k, obs.camera_model, obs.robots_model, target, obs.desired_window)
-                sol = self.backend.solve(data, warm)
+                sol = self._backend.solve(data, warm)
         except Exception:  # a faulty backend costs one step, never the run
             sol = None
         if _failed(sol):
             if data is None:
                 data = p.update(obs.k, obs.camera_model, obs.robots_model, target, obs.desired_window)
+            if warm is None and self.previous is not None:
+                warm = shift(self.previous)
             sol = self._recover(data, warm, sol, time.perf_counter() - start)
         assert sol is not None
         self.previous = sol.u

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import contextlib
+import functools
 import itertools
 import multiprocessing
 import os
@@ -13,20 +14,38 @@ import traceback
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from vsmpc.errors import InputError
 from vsmpc.sweep.spec import TIMING_KEYS, SweepAborted, Task
 
+if TYPE_CHECKING:
+    from vsmpc.closed_loop import ClosedLoop
+    from vsmpc.scenario import Scenario
+
 
 def run_metrics(task: Task) -> dict[str, Any]:
-    """Simulate one run and return :func:`vsmpc.results.metrics` (the default run function)."""
-    from vsmpc.results import metrics
-    from vsmpc.simulation import simulate
+    """Simulate one run and return :func:`vsmpc.results.metrics` (the default run function).
 
-    log = simulate(task.scenario, horizon=task.horizon, solver=task.solver, seed=task.seed, steps=task.steps,
-                   controller=task.controller)
-    return metrics(log)
+    A worker keeps the closed loops of its last few cells (:func:`_closed_loop`) and starts each
+    run with ``reset(seed=...)``, which gives the run :func:`vsmpc.simulation.simulate` would (a
+    test holds the two equal): a cell's problem, backend workspaces and desired paths are built
+    once per worker, not once per run.
+    """
+    from vsmpc.results import metrics
+
+    loop = _closed_loop(task.scenario, task.horizon, task.solver, task.steps, task.controller)
+    loop.reset(seed=task.seed)
+    while not loop.done:
+        loop.step()
+    return metrics(loop.log())
+
+
+@functools.lru_cache(maxsize=4)
+def _closed_loop(scenario: Scenario, horizon: int, solver: str, steps: int | None, controller: str) -> ClosedLoop:
+    from vsmpc.closed_loop import ClosedLoop
+
+    return ClosedLoop(scenario, horizon=horizon, solver=solver, steps=steps, controller=controller)
 
 
 RunFunction = Callable[[Task], dict[str, Any]]
@@ -169,8 +188,8 @@ class LocalPool:
                         except (EOFError, OSError):
                             row = None
                     if row is not None:
+                        assign(slot)  # the worker starts its next run while this row is written
                         yield row
-                        assign(slot)
                     elif not slot.proc.is_alive() or slot.conn.closed:
                         code = slot.proc.exitcode
                         crashes[task.key] = crashes.get(task.key, 0) + 1
