@@ -1,4 +1,4 @@
-"""Objective gap QP − COBYLA on the same states recorded from a real closed loop, and each one's violation.
+"""Objective gap QP − COBYLA on the same states recorded from a real closed loop, each one's violation, and dp = QP.
 
 For each N in {1, 5, 10, 22, 50} the paper's scenario is run once with ``qp`` (seed 0) and every
 step's inputs are kept. On each state (all of them, or ``--quick``'s evenly spaced subset) both
@@ -8,6 +8,8 @@ its L1 violation of the boxes (21) is at most ``VIOLATION_TOL``. Where both are 
 the objective J (14): QP wins when J_qp ≤ J_cobyla (1 + 1e-9). Where neither is, we compare the L1
 violation: QP wins when v_qp ≤ v_cobyla (1 + 1e-9). Objectives and violations are recomputed by
 :meth:`MPCProblem.evaluate` on the paper's formulation (all targets' boxes), not taken from the solvers.
+The ``dp`` backend solves every state too: its largest relative objective difference and largest
+violation difference from the QP show that the two exact backends give the same plans.
 """
 
 from __future__ import annotations
@@ -32,15 +34,16 @@ def run(quick: bool = False) -> dict[str, Any]:
     for n in HORIZONS:
         states = common.record(s, n, steps=QUICK["steps"] if quick else None)
         idx = common.subset(len(states), QUICK["states"]) if quick else list(range(len(states)))
-        qp, cob = MPCController(s, n, "qp"), MPCController(s, n, "cobyla")
-        res = np.empty((len(idx), 6))
+        qp, cob, dp = MPCController(s, n, "qp"), MPCController(s, n, "cobyla"), MPCController(s, n, "dp")
+        res = np.empty((len(idx), 8))
         for row, i in enumerate(idx):
-            a, b = common.plan_state(qp, states, i), common.plan_state(cob, states, i)
+            a, b, c = (common.plan_state(ctrl, states, i) for ctrl in (qp, cob, dp))
             o = states[i].obs
             da = qp.problem.update(o.k, o.camera_model, o.robots_model, states[i].target, o.desired_window)
-            ea, eb = qp.problem.evaluate(da, a.u), qp.problem.evaluate(da, b.u)
-            res[row] = ea.objective, eb.objective, ea.violation, eb.violation, a.bound_violation, b.bound_violation
-        jq, jc, vq, vc, bq, bc = res.T
+            ea, eb, ec = (qp.problem.evaluate(da, x.u) for x in (a, b, c))
+            res[row] = (ea.objective, eb.objective, ea.violation, eb.violation, a.bound_violation, b.bound_violation,
+                        ec.objective, ec.violation)
+        jq, jc, vq, vc, bq, bc, jd, vd = res.T
         fq, fc = vq <= VIOLATION_TOL, vc <= VIOLATION_TOL
         both, neither = fq & fc, ~fq & ~fc
         gap = jq - jc
@@ -69,6 +72,9 @@ def run(quick: bool = False) -> dict[str, Any]:
                 "cobyla_violation_total": float(vc.sum()),
                 "qp_bound_violation_max": float(bq.max()),
                 "cobyla_bound_violation_max": float(bc.max()),
+                "dp_qp_max_relative_objective_difference": float(np.max(np.abs(jd - jq) / np.maximum(np.abs(jq),
+                                                                                                   1e-300))),
+                "dp_qp_max_violation_difference": float(np.max(np.abs(vd - vq))),
             }
         )
     return {"rows": rows, "relative_tolerance": REL, "violation_tol": VIOLATION_TOL}
@@ -91,7 +97,8 @@ def report(res: dict[str, Any]) -> str:
             r["horizon"], f"{r['qp_violation_median']:.3g}", f"{r['qp_violation_max']:.3g}",
             f"{r['qp_violation_total']:.4g}", f"{r['cobyla_violation_median']:.3g}",
             f"{r['cobyla_violation_max']:.3g}", f"{r['cobyla_violation_total']:.4g}",
-            f"{r['cobyla_bound_violation_max']:.1g}",
+            f"{r['cobyla_bound_violation_max']:.1g}", f"{r['dp_qp_max_relative_objective_difference']:.1e}",
+            f"{r['dp_qp_max_violation_difference']:.1e}",
         ])
     t1 = common.table(
         ["N", "states", "both feas.", "qp only", "cob. only", "neither", "J_qp<=J_cob", "max J gap",
@@ -102,9 +109,9 @@ def report(res: dict[str, Any]) -> str:
     )
     t2 = common.table(
         ["N", "qp v median", "qp v max", "qp v sum", "cob. v median", "cob. v max", "cob. v sum",
-         "cob. (16) viol."],
+         "cob. (16) viol.", "dp-qp max rel. J", "dp-qp max v"],
         body2,
-        "L1 violation of the boxes (21) [m], per state",
+        "L1 violation of the boxes (21) [m], per state; dp against qp",
     )
     return t1 + "\n\n" + t2
 

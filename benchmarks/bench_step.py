@@ -1,13 +1,15 @@
-"""Per-step MPC time of the ``qp`` and ``cobyla`` backends on states recorded from a real closed loop.
+"""Per-step MPC time of the ``dp``, ``qp`` and ``cobyla`` backends on states recorded from a real closed loop.
 
-For each N in {1, 5, 10, 22, 50} the paper's scenario is run once with ``qp`` (seed 0, 375 steps) and
-every step's inputs are kept (benchmarks/common.py). One *step* is :meth:`MPCController.plan`: the
-vector update of :class:`MPCProblem`, the backend's solve and the checks of the plan, exactly what the
-closed loop pays; *solve* is the backend's own ``solve_time``. ``qp`` replays all recorded states in
-order (its DAQP workspaces warm-start from the previous step, as in the loop), ``PASSES`` times;
-``cobyla`` (up to 40 ms a call) is timed on ``COBYLA_STATES`` evenly spaced states, ``COBYLA_PASSES``
-times, each call warm-started from the shifted previous plan of the recorded loop. The passes of the
-two backends alternate in one process run; cobyla/qp is the ratio of the medians on the same states.
+For each N in {1, 5, 10, 22, 50} the paper's scenario is run once (``dp``, seed 0, 375 steps) and
+every step's inputs are kept (benchmarks/common.py). One *step* is :meth:`MPCController.plan`:
+the robots' prediction, the vector update, the backend's solve and the checks of the plan, exactly
+what the closed loop pays (for ``dp`` the update and solve are one compiled call); *solve* is the
+backend's own ``solve_time`` (for ``dp`` it includes the vector update). ``dp`` and ``qp`` replay
+all recorded states in order (DAQP's workspaces warm-start from the previous step, as in the
+loop), ``PASSES`` times, their passes alternating; ``cobyla`` (up to 40 ms a call) is timed on
+``COBYLA_STATES`` evenly spaced states, ``COBYLA_PASSES`` times, each call warm-started from the
+shifted previous plan of the recorded loop. qp/dp and cobyla/dp are ratios of medians on the
+same states, measured in the same process run.
 """
 
 from __future__ import annotations
@@ -23,6 +25,7 @@ from vsmpc.scenario import paper_scenario
 HORIZONS = (1, 5, 10, 22, 50)
 PASSES, COBYLA_STATES, COBYLA_PASSES = 20, 40, 3
 QUICK = {"passes": 3, "cobyla_states": 8, "cobyla_passes": 1, "steps": 80}
+EXACT = ("dp", "qp")
 
 
 def run(quick: bool = False) -> dict[str, Any]:
@@ -35,38 +38,33 @@ def run(quick: bool = False) -> dict[str, Any]:
     for n in HORIZONS:
         states = common.record(s, n, steps=steps)
         idx = common.subset(len(states), n_cob)
-        qp, cob = MPCController(s, n, "qp"), MPCController(s, n, "cobyla")
-        qp_step = np.empty((passes, len(states)))
-        qp_solve = np.empty_like(qp_step)
+        ctrls = {name: MPCController(s, n, name) for name in (*EXACT, "cobyla")}
+        step = {name: np.empty((passes, len(states))) for name in EXACT}
+        solve = {name: np.empty((passes, len(states))) for name in EXACT}
         cob_step, cob_solve = [], []
         for r in range(max(passes, cob_passes)):
             if r < passes:
-                for i in range(len(states)):
-                    t, sol = common.timed(common.plan_state, qp, states, i)
-                    qp_step[r, i], qp_solve[r, i] = t, sol.solve_time
+                for name in EXACT:
+                    for i in range(len(states)):
+                        t, sol = common.timed(common.plan_state, ctrls[name], states, i)
+                        step[name][r, i], solve[name][r, i] = t, sol.solve_time
             if r < cob_passes:
                 for i in idx:
-                    t, sol = common.timed(common.plan_state, cob, states, i)
+                    t, sol = common.timed(common.plan_state, ctrls["cobyla"], states, i)
                     cob_step.append(t)
                     cob_solve.append(sol.solve_time)
-        q_all, q_sub = common.Stats.of(qp_step.ravel()), common.Stats.of(qp_step[:, idx].ravel())
-        c_step = common.Stats.of(cob_step)
-        rows.append(
-            {
-                "horizon": n,
-                "states": len(states),
-                "passes": passes,
-                "cobyla_states": len(idx),
-                "cobyla_passes": cob_passes,
-                "qp_step": q_all,
-                "qp_solve": common.Stats.of(qp_solve.ravel()),
-                "qp_step_on_cobyla_states": q_sub,
-                "cobyla_step": c_step,
-                "cobyla_solve": common.Stats.of(cob_solve),
-                "ratio_median": c_step.median / q_sub.median,
-                "ratio_p99": c_step.p99 / q_sub.p99,
-            }
-        )
+        row: dict[str, Any] = {"horizon": n, "states": len(states), "passes": passes, "cobyla_states": len(idx),
+                               "cobyla_passes": cob_passes}
+        for name in EXACT:
+            row[f"{name}_step"] = common.Stats.of(step[name].ravel())
+            row[f"{name}_solve"] = common.Stats.of(solve[name].ravel())
+            row[f"{name}_step_on_cobyla_states"] = common.Stats.of(step[name][:, idx].ravel())
+        row["cobyla_step"] = common.Stats.of(cob_step)
+        row["cobyla_solve"] = common.Stats.of(cob_solve)
+        row["qp_over_dp"] = row["qp_step"].median / row["dp_step"].median
+        row["cobyla_over_dp"] = row["cobyla_step"].median / row["dp_step_on_cobyla_states"].median
+        row["cobyla_over_qp"] = row["cobyla_step"].median / row["qp_step_on_cobyla_states"].median
+        rows.append(row)
     return {"rows": rows}
 
 
@@ -74,19 +72,20 @@ def report(res: dict[str, Any]) -> str:
     f = common.fmt_time
     body = []
     for r in res["rows"]:
-        q, qs, c = r["qp_step"], r["qp_step_on_cobyla_states"], r["cobyla_step"]
+        d, q, c = r["dp_step"], r["qp_step"], r["cobyla_step"]
         body.append([
-            r["horizon"], f(q.median), f(q.p99), f(r["qp_solve"].median), f(qs.median), f(c.median), f(c.p99),
-            f"{r['ratio_median']:.0f}x", f"{r['ratio_p99']:.0f}x",
+            r["horizon"], f(d.median), f(d.p99), f(r["dp_solve"].median), f(q.median), f(q.p99),
+            f(r["qp_solve"].median), f"{r['qp_over_dp']:.1f}x", f(c.median), f(c.p99),
+            f"{r['cobyla_over_dp']:.0f}x", f"{r['cobyla_over_qp']:.0f}x",
         ])
     r0 = res["rows"][0]
     title = (
-        f"MPC step time, paper scenario, states of a qp closed loop (seed {common.SEED}); "
-        f"qp: {r0['states']} states x {r0['passes']} passes, cobyla: {r0['cobyla_states']} states x "
+        f"MPC step time, paper scenario, states of a dp closed loop (seed {common.SEED}); "
+        f"dp, qp: {r0['states']} states x {r0['passes']} passes, cobyla: {r0['cobyla_states']} states x "
         f"{r0['cobyla_passes']} passes"
     )
-    headers = ["N", "qp step med", "qp step p99", "qp solve med", "qp med (cob. states)", "cobyla med",
-               "cobyla p99", "cobyla/qp med", "cobyla/qp p99"]
+    headers = ["N", "dp step med", "dp step p99", "dp solve med", "qp step med", "qp step p99", "qp solve med",
+               "qp/dp", "cobyla med", "cobyla p99", "cobyla/dp", "cobyla/qp"]
     return common.table(headers, body, title)
 
 

@@ -1,9 +1,10 @@
 """Shared helpers of the benchmarks: recorded closed-loop states, timing, statistics, tables, JSON.
 
 States are recorded from a real closed loop: :func:`record` runs :func:`vsmpc.simulation.simulate`
-with the ``qp`` backend (seed 0 unless told) through a controller that keeps, per step, the
-arguments of :meth:`MPCController.plan` (k, c_m, r_im, selected target, desired window) and the
-plan it returned. Every benchmark replays those states, so qp and cobyla see the same inputs.
+with the default ``dp`` backend (seed 0 unless told; its loop is the ``qp`` loop to 1e-9 m/s)
+through a controller that keeps, per step, the arguments of :meth:`MPCController.plan` (k, c_m,
+r_im, selected target, desired window) and the plan it returned. Every benchmark replays those
+states, so dp, qp and cobyla see the same inputs.
 
 Timings use ``time.perf_counter_ns`` around one call; figures are medians and 99th percentiles
 over all (state, repetition) samples, taken side by side in one process run (the machine is
@@ -52,7 +53,7 @@ class State:
 class RecordingController(MPCController):
     """An :class:`MPCController` that keeps the arguments and the plan of every step."""
 
-    def __init__(self, scenario: Scenario, horizon: int, solver: str = "qp") -> None:
+    def __init__(self, scenario: Scenario, horizon: int, solver: str = "dp") -> None:
         super().__init__(scenario, horizon, solver)
         self.states: list[State] = []
 
@@ -76,13 +77,14 @@ def record(
     steps: int | None = None,
     budget: float | None = None,
     min_states: int = 3,
+    solver: str = "dp",
 ) -> list[State]:
-    """The states of a real ``qp`` closed loop of ``scenario`` at horizon N (one per step).
+    """The states of a real closed loop of ``scenario`` at horizon N (one per step), with ``solver``.
 
     With ``budget`` [s] the loop is cut after the first step (at least ``min_states``) that ends past
     the budget; the first steps are kept.
     """
-    ctrl = RecordingController(scenario, horizon, "qp")
+    ctrl = RecordingController(scenario, horizon, solver)
     start = time.perf_counter()
 
     def progress(k: int) -> None:
@@ -90,7 +92,7 @@ def record(
             raise _Budget
 
     try:
-        simulate(scenario, horizon=horizon, solver="qp", seed=seed, steps=steps, controller=ctrl, progress=progress)
+        simulate(scenario, horizon=horizon, seed=seed, steps=steps, controller=ctrl, progress=progress)
     except _Budget:
         pass
     return ctrl.states
