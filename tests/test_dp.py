@@ -318,3 +318,29 @@ def test_results_do_not_depend_on_blas_threads(tmp_path):
     for solver in ("dp", "qp"):
         one, two = (np.load(tmp_path / f"t{n}-{solver}.npy") for n in ("1", "2"))
         assert np.array_equal(one, two)
+
+
+_CACHE_SCRIPT = """
+import vsmpc
+from vsmpc.backends import dp
+vsmpc.simulate(vsmpc.paper_scenario(), steps=2)
+st = dp._lean_step.stats
+print(sum(st.cache_hits.values()), sum(st.cache_misses.values()))
+"""
+
+
+@pytest.mark.slow
+def test_a_later_process_loads_the_compiled_step_from_the_cache(tmp_path):
+    """The first process with an empty numba cache compiles the lean step; the next one loads it
+    (what every sweep worker does after the first run on a machine)."""
+    import os
+    import subprocess
+    import sys
+
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "cache"))
+    counts = []
+    for _ in range(2):
+        out = subprocess.run([sys.executable, "-c", _CACHE_SCRIPT], env=env, capture_output=True, text=True,
+                             check=True, timeout=300).stdout.split()
+        counts.append((int(out[0]), int(out[1])))
+    assert counts[0] == (0, 1) and counts[1] == (1, 0)

@@ -146,6 +146,7 @@ class Scenario:
 
 MAX_HORIZON = 10_000
 MAX_ROBOTS = 200
+"""Most robots a scenario may have. The benchmarks go to 100 (a ``dp`` step at N = 400 takes 2–3 ms)."""
 MAX_STEPS = 10_000_000
 
 

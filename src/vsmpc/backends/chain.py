@@ -33,12 +33,14 @@ Complexity. Each stage adds at most 6 breakpoints (4 box bounds, 2 from the spli
 breakpoints outside stage n's reachable set [c_0 + n τu⁻, c_0 + n τu⁺] are dropped (Q_n is only
 evaluated there), so K ≤ 6N and a stage costs O(K) with sorted arrays: O(N²) time, O(N)
 memory per axis (a two-heap form would give O(N log N); the array form is fast enough here).
-Measured median ``solve_time`` per step on recorded paper-scenario states (both axes, 2-core
-machine): 25 µs at N = 22 (DAQP: 55 µs) and 0.57 ms at N = 200 (DAQP: 87 ms).
+Measured whole MPC steps (``benchmarks/bench_step.py``, ``bench_scaling.py``; 2-core shared
+machine, medians): 25 µs at N = 22 (DAQP's step: 156 µs), 0.6–0.7 ms at N = 200 and 2–3 ms at
+N = 400, whatever the number of robots.
 
-Compilation. The per-axis solver is compiled by numba with ``cache=True``: the first process
-compiles it (measured 1.6 s on a 2-core machine, plus 0.2 s to import numba) and writes the
-machine code next to this module (``__pycache__``); later processes load it in about 0.3 s.
+Compilation. The solver is compiled by numba with ``cache=True`` (:mod:`vsmpc.compiled`): the
+first process after installation compiles it and the lean step (a new process running two steps
+took 3.7 s with an empty cache against 0.8 s with it, imports included) and writes the machine
+code to ``__pycache__``; later processes, sweep workers included, load it from there.
 numba is a dependency of vsmpc; where it cannot be imported, building the backend raises ImportError.
 """
 
