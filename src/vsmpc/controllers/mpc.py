@@ -106,26 +106,28 @@ class MPCController:
         start = time.perf_counter()
         sol: Solution | None = None
         data: StepData | None = None
-        warm: FloatArray | None = None
         try:
             if self._lean:  # no warm start: the lean backends have no iterations
                 pred = p.predict_robots(obs.robots_model, obs.desired_window, out=self._pred)
                 sol = self._backend.solve_step(obs.camera_model, pred, target)  # type: ignore[attr-defined]
             else:
-                warm = None if self.previous is None else shift(self.previous)
-                data = p.update(obs.k, obs.camera_model, obs.robots_model, target, obs.desired_window)
-                sol = self._backend.solve(data, warm)
+                data = self._data(obs, target)
+                sol = self._backend.solve(data, self._warm())
         except Exception:  # a faulty backend costs one step, never the run
             sol = None
         if _failed(sol):
-            if data is None:
-                data = p.update(obs.k, obs.camera_model, obs.robots_model, target, obs.desired_window)
-            if warm is None and self.previous is not None:
-                warm = shift(self.previous)
-            sol = self._recover(data, warm, sol, time.perf_counter() - start)
+            data = data if data is not None else self._data(obs, target)
+            sol = self._recover(data, self._warm(), sol, time.perf_counter() - start)
         assert sol is not None
         self.previous = sol.u
         return sol
+
+    def _data(self, obs: Observation, target: int) -> StepData:
+        return self.problem.update(obs.k, obs.camera_model, obs.robots_model, target, obs.desired_window)
+
+    def _warm(self) -> FloatArray | None:
+        """The previous plan shifted by one step (the warm start, and the fallback)."""
+        return None if self.previous is None else shift(self.previous)
 
     def _recover(self, data: StepData, warm: FloatArray | None, failed: Solution | None, elapsed: float) -> Solution:
         """The plan of a step whose backend failed: the second exact backend's, else the fallback."""
