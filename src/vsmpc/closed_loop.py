@@ -83,7 +83,8 @@ class ClosedLoop:
         noise: standard normal draws to use instead of those of ``seed``.
         controller: a controller name (``mpc``, ``round-robin``, ``greedy``) or object.
         selection: a selection policy name or object replacing the controller's own.
-        estimator: an estimator name (``paper``) or object.
+        estimator: an estimator name (``paper``, ``kalman``) or object (default: the scenario's
+            ``[estimator] kind``).
     """
 
     def __init__(
@@ -97,7 +98,7 @@ class ClosedLoop:
         noise: Noise | None = None,
         controller: Controller | str | None = None,
         selection: SelectionPolicy | str | None = None,
-        estimator: Estimator | str = "paper",
+        estimator: Estimator | str | None = None,
     ) -> None:
         s = scenario
         n = resolve(s) if horizon is None else horizon
@@ -112,8 +113,11 @@ class ClosedLoop:
         self.camera_vehicle = camera_model(s)
         self.robot_vehicles = robot_model(s)
         self.world = World(s, self.camera_vehicle, self.robot_vehicles, SquareCamera.from_scenario(s))
-        self.estimator: Estimator = (make_estimator(estimator, s, self.camera_vehicle, self.robot_vehicles)
-                                     if isinstance(estimator, str) else estimator)
+        if estimator is None or isinstance(estimator, str):
+            name = s.estimator.kind if estimator is None else estimator
+            self.estimator: Estimator = make_estimator(name, s, self.camera_vehicle, self.robot_vehicles)
+        else:
+            self.estimator = estimator
         if controller is None or isinstance(controller, str):
             self.controller: Controller = make_controller(controller or "mpc", s, self.horizon, solver, selection)
         else:
@@ -162,7 +166,7 @@ class ClosedLoop:
         seen = est.correct(self.world.measure(k))
         log["camera"][k], log["camera_model"][k] = self.world.camera, est.camera_model
         log["robots"][k], log["robots_model"][k] = self.world.robots, est.robots_model
-        log["uncertainty"][k], log["seen"][k] = est.uncertainty, seen
+        log["uncertainty"][k], log["seen"][k], log["covariance"][k] = est.uncertainty, seen, est.covariance
         predicted = est.predict(self.horizon)
         self._obs = Observation(k, est.camera_model, est.robots_model, est.uncertainty, predicted,
                                 est.thresholds, seen, self.desired[k : k + self.horizon])
@@ -251,6 +255,7 @@ def _empty_log(steps: int, n_robots: int) -> dict[str, NDArray[Any]]:
         "u_camera": np.empty((k, 2)),
         "uncertainty": np.empty((k, nr + 1)),
         "uncertainty_predicted": np.empty((k, nr + 1)),
+        "covariance": np.empty((k, nr + 1, 2, 2)),
         "selected": np.empty(k, dtype=np.int64),
         "seen": np.empty((k, nr + 1), dtype=bool),
         "solve_time": np.empty(k),

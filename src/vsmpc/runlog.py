@@ -55,6 +55,8 @@ SCHEMA: dict[str, tuple[str, str]] = {
     "u_camera": ("(K, 2)", "applied camera velocity [m/s]"),
     "uncertainty": ("(K, N_r+1)", "p_j after the step's correction [m²]"),
     "uncertainty_predicted": ("(K, N_r+1)", "p_j(t_{k+N}) predicted by the estimator, (19) [m²]"),
+    "covariance": ("(K, N_r+1, 2, 2)", "marginal covariance of the camera model (0) and of each robot model after "
+                   "the step's correction [m²]; p_j·I for the paper's estimator"),
     "threshold": ("(N_r+1,)", "p_max_j, eq. (23) [m²]"),
     "n_min": ("(N_r+1,)", "Nmin_j, eqs (25)–(26)"),
     "selected": ("(K,) int", "the target the controller flew to (selection (20) for the paper's MPC)"),

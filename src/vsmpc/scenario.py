@@ -112,6 +112,18 @@ class SolverSettings:
 
 
 @dataclass(frozen=True)
+class EstimatorSettings:
+    """The estimator of the models and their uncertainties (:mod:`vsmpc.estimators`).
+
+    Attributes:
+        kind: ``"paper"``, the paper's scalar uncertainties (17)–(19), or ``"kalman"``, a joint
+            Kalman filter over the camera and the robots (docs/interpretation.md §11).
+    """
+
+    kind: str = "paper"
+
+
+@dataclass(frozen=True)
 class Scenario:
     """A whole scenario: camera, landmark m [m], sensor, tolerances, robots, timing.
 
@@ -131,6 +143,7 @@ class Scenario:
     tolerance: Tolerance
     robots: tuple[Robot, ...]
     solver: SolverSettings = field(default_factory=SolverSettings)
+    estimator: EstimatorSettings = field(default_factory=EstimatorSettings)
 
     def __post_init__(self) -> None:
         validate(self)
@@ -226,6 +239,10 @@ def _check_fields(s: Scenario) -> None:
     check_number("solver.cobyla_xtol_rel", sv.cobyla_xtol_rel, positive=True)
     check_number("solver.cobyla_xtol_abs", sv.cobyla_xtol_abs, positive=True)
     check_number("solver.cobyla_watchdog", sv.cobyla_watchdog)
+    if not isinstance(s.estimator, EstimatorSettings):
+        raise InputError("estimator", s.estimator, "expected an EstimatorSettings")
+    if not isinstance(s.estimator.kind, str) or not s.estimator.kind:
+        raise InputError("estimator.kind", s.estimator.kind, "expected the name of an estimator (paper, kalman)")
     if not isinstance(s.robots, tuple):
         raise InputError("robots", s.robots, "expected a tuple of Robot")
     for i, r in enumerate(s.robots):

@@ -17,6 +17,7 @@ import numpy as np
 from vsmpc.errors import InputError
 from vsmpc.scenario import (
     Camera,
+    EstimatorSettings,
     Robot,
     Scenario,
     Sensor,
@@ -215,6 +216,16 @@ def from_dict(data: dict[str, Any], name: str = "scenario") -> Scenario:
         )
         sol.finish()
 
+    estimator = EstimatorSettings()
+    if root.has("estimator"):
+        est = root.table("estimator")
+        kind = est.raw("kind", estimator.kind)
+        from vsmpc.estimators import ESTIMATORS  # the registry names the known kinds
+
+        ESTIMATORS.get(kind)
+        estimator = EstimatorSettings(kind=kind)
+        est.finish()
+
     entries = root.raw("robots")
     if not isinstance(entries, list):
         raise InputError("robots", entries, "expected an array of tables [[robots]]")
@@ -248,6 +259,7 @@ def from_dict(data: dict[str, Any], name: str = "scenario") -> Scenario:
             tolerance=tolerance,
             robots=tuple(robots),
             solver=solver,
+            estimator=estimator,
     )
 
 
@@ -293,6 +305,7 @@ def to_dict(s: Scenario) -> dict[str, Any]:
             "cobyla_xtol_abs": s.solver.cobyla_xtol_abs,
             "cobyla_watchdog": s.solver.cobyla_watchdog,
         },
+        "estimator": {"kind": s.estimator.kind},
         "robots": [
             {"position": list(r.position), "sigma": r.sigma, "gain": r.gain, "trajectory": r.trajectory.to_dict()}
             for r in s.robots

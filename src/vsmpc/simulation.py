@@ -30,7 +30,7 @@ def simulate(
     noise: Noise | None = None,
     controller: Controller | str | None = None,
     selection: SelectionPolicy | str | None = None,
-    estimator: Estimator | str = "paper",
+    estimator: Estimator | str | None = None,
     progress: Callable[[int], None] | None = None,
 ) -> RunLog:
     """Run the closed loop to the end; returns its log. ``noise`` overrides the draws of ``seed``.

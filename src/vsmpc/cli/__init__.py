@@ -15,9 +15,10 @@ import sys
 from vsmpc.cli.common import Parser
 from vsmpc.errors import InputError
 
-COMMAND_MODULES = ("vsmpc.cli.run", "vsmpc.cli.figures", "vsmpc.cli.sweep")
+COMMAND_MODULES = ("vsmpc.cli.run", "vsmpc.cli.figures", "vsmpc.cli.sweep", "vsmpc.cli.consistency")
 
 FLAGS = {name: f"--{name}" for name in ("horizon", "steps", "solver", "controller", "noise", "seed")}
+# (estimator.kind is a scenario field: its errors keep that name, which --estimator also sets)
 """Library arguments whose errors the command line reports under its own option names."""
 
 

@@ -16,6 +16,7 @@ from vsmpc.horizon import report
 def register(sub: argparse._SubParsersAction) -> None:
     from vsmpc.backends import BACKENDS, DEFAULT_SOLVER
     from vsmpc.controllers import CONTROLLERS
+    from vsmpc.estimators import ESTIMATORS
 
     run = sub.add_parser(
         "run",
@@ -31,6 +32,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                      "cobyla: the paper's NLopt COBYLA")
     run.add_argument("--controller", default="mpc", choices=CONTROLLERS.names(),
                      help="camera controller: the paper's MPC, or a baseline scheduler (see README)")
+    run.add_argument("--estimator", default=None, choices=ESTIMATORS.names(),
+                     help="paper: the paper's scalar uncertainties; kalman: a joint Kalman filter "
+                     "(default: the scenario's [estimator] kind, paper)")
     run.add_argument("--seed", type=int, default=0, help="seed of numpy.random.default_rng for all noise")
     run.add_argument("--steps", type=int, default=None, help="number of steps K (default: the scenario's)")
     run.add_argument("--noise", type=Path, default=None,
@@ -77,9 +81,12 @@ def cmd_horizon(args: argparse.Namespace) -> int:
 def cmd_run(args: argparse.Namespace) -> int:
     from vsmpc import results
     from vsmpc.horizon import resolve
+    from vsmpc.scenario import EstimatorSettings
     from vsmpc.simulation import load_noise, simulate
 
     s = load_scenario(args.scenario, args.horizon)
+    if args.estimator is not None:
+        s = s.with_(estimator=EstimatorSettings(kind=args.estimator))
     n = resolve(s)
     steps = s.steps if args.steps is None else args.steps
     if steps < 1:

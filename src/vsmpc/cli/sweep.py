@@ -42,6 +42,9 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg,
                    help=f"solvers to sweep: {', '.join(BACKENDS.names())} (default: {DEFAULT_SOLVER})")
     p.add_argument("--controller", default="mpc", metavar="C[,C...]",
                    help="camera controllers to compare: mpc, round-robin, greedy (default: mpc)")
+    p.add_argument("--estimator", default=None, metavar="E[,E...]",
+                   help="estimators to sweep: paper, kalman (the same as --set estimator.kind=E1,E2; "
+                        "default: the scenario's)")
     p.add_argument("--set", action="append", default=[], metavar="FIELD=V1[,V2...]", dest="sets",
                    help="sweep a scenario field, dotted as in the TOML file with list indices "
                         "(robots.0.sigma=0.05,0.09; camera.sigma=0.07; sensor.fov_max.0=0.1); repeatable")
@@ -61,13 +64,20 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg,
 
 
 def build_sweep(args: argparse.Namespace) -> Any:
+    from vsmpc.errors import InputError
     from vsmpc.sweep import Sweep, parse_controllers, parse_horizons, parse_seeds, parse_set, parse_solvers
 
     s = load_scenario(args.scenario)
     seeds = parse_seeds(args.seeds)
     horizons = parse_horizons(args.horizon) if args.horizon is not None else ()
     solvers = parse_solvers(args.solver)
-    sets = tuple(parse_set(text, s) for text in args.sets)
+    texts = list(args.sets)
+    if args.estimator is not None:
+        if any(text.partition("=")[0].strip() == "estimator.kind" for text in texts):
+            raise InputError("--estimator", args.estimator, "give the estimators once: --estimator or "
+                             "--set estimator.kind, not both")
+        texts.append(f"estimator.kind={args.estimator}")
+    sets = tuple(parse_set(text, s) for text in texts)
     controllers = parse_controllers(args.controller)
     return Sweep(scenario=s, seeds=seeds, horizons=horizons, solvers=solvers, sets=sets, steps=args.steps,
                  controllers=controllers)

@@ -9,6 +9,7 @@ from __future__ import annotations
 from collections.abc import Callable
 
 from vsmpc.estimators.base import Estimator
+from vsmpc.estimators.kalman import KalmanEstimator
 from vsmpc.estimators.paper import PaperEstimator
 from vsmpc.registry import Registry
 from vsmpc.scenario import Scenario
@@ -16,14 +17,15 @@ from vsmpc.vehicles import CameraModel, RobotModel
 
 EstimatorFactory = Callable[[Scenario, CameraModel, RobotModel], Estimator]
 
-ESTIMATORS: Registry[EstimatorFactory] = Registry("estimator", "estimator")
+ESTIMATORS: Registry[EstimatorFactory] = Registry("estimator", "estimator.kind")
 """Estimators by name: a factory ``(scenario, camera model, robot model) -> Estimator``."""
 ESTIMATORS.register("paper", PaperEstimator)
+ESTIMATORS.register("kalman", KalmanEstimator)
 
 
 def make_estimator(name: str, scenario: Scenario, camera: CameraModel, robots: RobotModel) -> Estimator:
-    """The estimator ``name`` (``paper``) for the scenario and vehicle models."""
+    """The estimator ``name`` (``paper``, ``kalman``) for the scenario and vehicle models."""
     return ESTIMATORS.get(name)(scenario, camera, robots)
 
 
-__all__ = ["ESTIMATORS", "Estimator", "PaperEstimator", "make_estimator"]
+__all__ = ["ESTIMATORS", "Estimator", "KalmanEstimator", "PaperEstimator", "make_estimator"]

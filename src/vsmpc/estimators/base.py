@@ -33,9 +33,11 @@ class Estimator(Protocol):
         name: the estimator's registry name.
         camera_model: c_m [m], world frame, (2,).
         robots_model: r_im [m], world frame, (N_r, 2).
-        uncertainty: p_j [m²], (N_r+1,).
+        uncertainty: p_j [m²], (N_r+1,): the variance selection (20) compares with p_max_j.
         thresholds: p_max_j [m²], eq. (23), (N_r+1,).
         n_min: Nmin_j, eqs (25)–(26), (N_r+1,).
+        covariance: the marginal covariance of the camera model (index 0) and of each robot
+            model's position error [m²], (N_r+1, 2, 2); for the paper's estimator p_j · I.
     """
 
     name: str
@@ -44,6 +46,9 @@ class Estimator(Protocol):
     uncertainty: FloatArray
     thresholds: FloatArray
     n_min: FloatArray
+
+    @property
+    def covariance(self) -> FloatArray: ...
 
     def reset(self) -> None:
         """Back to the initial models c_m(t0) = c(t0), r_im(t0) = r_i(t0), p_j = σ_s²."""

@@ -23,6 +23,7 @@ from vsmpc.vehicles import CameraModel, RobotModel
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
+_EYE2 = np.eye(2)
 
 
 class PaperEstimator:
@@ -56,6 +57,11 @@ class PaperEstimator:
         self.uncertainty = np.where(seen, self.sigma_s**2, self.uncertainty)
         self.seen = seen
         return seen
+
+    @property
+    def covariance(self) -> FloatArray:
+        """p_j · I, (N_r+1, 2, 2): the paper's p_j read as an isotropic covariance."""
+        return self.uncertainty[:, None, None] * _EYE2
 
     def predict(self, horizon: int) -> FloatArray:
         return predict(self.uncertainty, self.seen, horizon, self.tau, self.sigmas, self.sigma_s)

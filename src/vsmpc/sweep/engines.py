@@ -21,6 +21,7 @@ from vsmpc.sweep.spec import TIMING_KEYS, SweepAborted, Task
 
 if TYPE_CHECKING:
     from vsmpc.closed_loop import ClosedLoop
+    from vsmpc.runlog import RunLog
     from vsmpc.scenario import Scenario
 
 
@@ -34,11 +35,16 @@ def run_metrics(task: Task) -> dict[str, Any]:
     """
     from vsmpc.results import metrics
 
+    return metrics(run_log(task))
+
+
+def run_log(task: Task) -> RunLog:
+    """The run log of one task (the run :func:`run_metrics` summarises)."""
     loop = _closed_loop(task.scenario, task.horizon, task.solver, task.steps, task.controller)
     loop.reset(seed=task.seed)
     while not loop.done:
         loop.step()
-    return metrics(loop.log())
+    return loop.log()
 
 
 @functools.lru_cache(maxsize=4)

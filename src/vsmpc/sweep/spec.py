@@ -243,6 +243,21 @@ class Sweep:
         out: dict[str, Any] = json.loads(json.dumps(raw))
         return out
 
+    @classmethod
+    def from_settings(cls, settings: dict[str, Any]) -> Sweep:
+        """The sweep ``sweep.json`` records (:meth:`settings`), for commands that read a sweep folder."""
+        axes = {name: tuple(values) for name, values in settings["parameters"]}
+        fixed = ("controller", "horizon", "solver")
+        return cls(
+            scenario=from_dict(settings["scenario"]),
+            seeds=tuple(settings["seeds"]),
+            horizons=axes["horizon"],
+            solvers=axes["solver"],
+            sets=tuple((n, v) for n, v in axes.items() if n not in fixed),
+            controllers=axes.get("controller", ("mpc",)),
+            steps=settings["steps"],
+        )
+
     def tasks(self) -> list[Task]:
         """Every run, cells in order and seeds in order within each (all cells validated first)."""
         from vsmpc.horizon import resolve
