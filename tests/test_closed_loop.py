@@ -141,7 +141,7 @@ def test_bad_velocity_is_an_input_error(bad):
                                                ({"horizon": 2.5}, "horizon"), ({"solver": "gurobi"}, "solver"),
                                                ({"controller": "random"}, "controller"),
                                                ({"selection": "lazy"}, "selection"),
-                                               ({"estimator": "ukf"}, "estimator")])
+                                               ({"estimator": "ukf"}, "estimator.kind")])
 def test_bad_arguments_name_the_field(kwargs, field):
     with pytest.raises(InputError) as info:
         vsmpc.ClosedLoop(vsmpc.paper_scenario(), **kwargs)

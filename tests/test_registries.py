@@ -141,13 +141,20 @@ def test_estimator_conformance(name):
     p = est.uncertainty.copy()
     est.propagate(np.zeros(2), np.zeros((s.n_robots, 2)))
     assert np.array_equal(est.camera_model, before[0]) and np.all(est.uncertainty > p)
-    # every target seen: each model moves to its measurement, the uncertainties drop
+    # every target seen: each model moves towards its measurement (the paper's estimator onto it),
+    # the uncertainties drop
     values = np.array([[0.01, -0.02], [0.03, 0.0], [-0.01, 0.02]])
     p = est.uncertainty.copy()
+    cam_before, rel_before = est.camera_model.copy(), est.robots_model - est.camera_model
     est.correct(Measurement(values, np.ones(nt, dtype=bool)))
-    assert np.allclose(est.camera_model, values[0] + s.landmark)
-    assert np.allclose(est.robots_model, values[1:] + est.camera_model)
+    miss_cam = np.linalg.norm(est.camera_model - (values[0] + s.landmark))
+    assert miss_cam < np.linalg.norm(cam_before - (values[0] + s.landmark))
+    miss_rel = np.linalg.norm(est.robots_model - est.camera_model - values[1:], axis=1)
+    assert np.all(miss_rel < np.linalg.norm(rel_before - values[1:], axis=1))
+    if name == "paper":
+        assert miss_cam <= 1e-15 and np.all(miss_rel <= 1e-15)
     assert np.all(est.uncertainty < p)
+    assert est.covariance.shape == (nt, 2, 2) and np.all(np.linalg.eigvalsh(est.covariance) > 0)
     est.reset()
     assert np.array_equal(est.camera_model, cam.start)
 
