@@ -15,12 +15,16 @@ camera (corrected through the landmark), j = i robot i.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Protocol
 
 import numpy as np
 from numpy.typing import NDArray
 
+from vsmpc.scenario import Scenario
 from vsmpc.sensing import Measurement
+from vsmpc.uncertainty import sigmas, thresholds
+from vsmpc.vehicles import CameraModel, RobotModel
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
@@ -70,3 +74,24 @@ class Estimator(Protocol):
 def zero_seen(n_targets: int) -> BoolArray:
     """No target seen (the state before the first correction)."""
     return np.zeros(n_targets, dtype=bool)
+
+
+@dataclass(frozen=True, eq=False)
+class EstimatorSetup:
+    """What every estimator takes from the scenario: vehicle models, τ, σ_s, m, σ_j and Nmin_j (25)–(26)."""
+
+    camera: CameraModel
+    robots: RobotModel
+    tau: float
+    sigma_s: float
+    landmark: FloatArray
+    sigmas: FloatArray
+    n_min: FloatArray
+    paper_thresholds: FloatArray
+    """p_max_j of (23) for the paper's p_j."""
+
+    @classmethod
+    def of(cls, scenario: Scenario, camera: CameraModel, robots: RobotModel) -> EstimatorSetup:
+        th = thresholds(scenario)
+        return cls(camera, robots, scenario.tau, scenario.sensor.sigma, np.array(scenario.landmark, dtype=float),
+                   sigmas(scenario), th.n_min, th.p_max)

@@ -31,10 +31,9 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from vsmpc.estimators.base import zero_seen
+from vsmpc.estimators.base import EstimatorSetup, zero_seen
 from vsmpc.scenario import Scenario
 from vsmpc.sensing import Measurement
-from vsmpc.uncertainty import sigmas, thresholds
 from vsmpc.vehicles import CameraModel, RobotModel
 
 FloatArray = NDArray[np.float64]
@@ -56,20 +55,16 @@ class KalmanEstimator:
     name = "kalman"
 
     def __init__(self, scenario: Scenario, camera: CameraModel, robots: RobotModel) -> None:
-        self.camera = camera
-        self.robots = robots
-        self.tau = scenario.tau
-        self.sigma_s = scenario.sensor.sigma
-        self.landmark = np.array(scenario.landmark, dtype=float)
-        sig = sigmas(scenario)
+        setup = EstimatorSetup.of(scenario, camera, robots)
+        self.camera, self.robots, self.tau, self.sigma_s = camera, robots, setup.tau, setup.sigma_s
+        self.landmark, sig = setup.landmark, setup.sigmas
         self.n_targets = n = sig.size
         self.process = np.diag(self.tau**2 * sig**2)
         """Q = τ² diag(σ_c², σ_1², …, σ_Nr²) [m²], per axis."""
         self._growth = self.tau**2 * (sig**2 + np.concatenate([[0.0], np.full(n - 1, sig[0] ** 2)]))
         """Per-step growth of each target's visibility variance: τ²σ_c², τ²(σ_c² + σ_i²)."""
-        th = thresholds(scenario)
-        self.n_min = th.n_min
-        self.thresholds = self.sigma_s**2 + th.n_min * self._growth
+        self.n_min = setup.n_min
+        self.thresholds = self.sigma_s**2 + setup.n_min * self._growth
         self._eye = np.eye(n)
         self.reset()
 

@@ -15,10 +15,10 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from vsmpc.estimators.base import zero_seen
+from vsmpc.estimators.base import EstimatorSetup, zero_seen
 from vsmpc.scenario import Scenario
 from vsmpc.sensing import Measurement
-from vsmpc.uncertainty import predict, propagate, sigmas, thresholds
+from vsmpc.uncertainty import predict, propagate
 from vsmpc.vehicles import CameraModel, RobotModel
 
 FloatArray = NDArray[np.float64]
@@ -32,15 +32,10 @@ class PaperEstimator:
     name = "paper"
 
     def __init__(self, scenario: Scenario, camera: CameraModel, robots: RobotModel) -> None:
-        self.camera = camera
-        self.robots = robots
-        self.tau = scenario.tau
-        self.sigma_s = scenario.sensor.sigma
-        self.landmark = np.array(scenario.landmark, dtype=float)
-        self.sigmas = sigmas(scenario)
-        th = thresholds(scenario)
-        self.thresholds = th.p_max
-        self.n_min = th.n_min
+        setup = EstimatorSetup.of(scenario, camera, robots)
+        self.camera, self.robots, self.tau, self.sigma_s = camera, robots, setup.tau, setup.sigma_s
+        self.landmark, self.sigmas, self.n_min = setup.landmark, setup.sigmas, setup.n_min
+        self.thresholds = setup.paper_thresholds
         self.reset()
 
     def reset(self) -> None:
