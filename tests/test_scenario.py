@@ -97,7 +97,7 @@ def test_malformed_toml_is_an_input_error(tmp_path):
 def test_any_robot_sigma_is_accepted_or_rejected_cleanly(sigma):
     d = to_dict(paper_scenario())
     d["robots"][0]["sigma"] = sigma
-    if math.isfinite(sigma) and sigma > 0:
+    if math.isfinite(sigma) and MIN_SIGMA <= sigma <= MAX_SPEED:
         assert from_dict(d).robots[0].sigma == sigma
     else:
         with pytest.raises(InputError, match=r"robots\[0\]\.sigma"):
@@ -150,15 +150,19 @@ def test_a_trajectory_built_in_code_is_validated():
 
 
 from hypothesis import given, settings  # noqa: E402
+
+from vsmpc.scenario import MAX_SPEED, MIN_SIGMA  # noqa: E402
 from hypothesis import strategies as st  # noqa: E402
 
 
 @settings(max_examples=150, deadline=None)
 @given(sigma=st.floats(allow_nan=True, allow_infinity=True), gain=st.floats(allow_nan=True, allow_infinity=True))
-def test_sigma_and_gain_are_accepted_iff_finite_and_positive(sigma, gain):
+def test_sigma_and_gain_are_accepted_iff_finite_and_in_range(sigma, gain):
+    """σ_i ∈ [1e-9, 1e3] m/s, 0 < k_i < 2/τ (law (8) stable), everything else refused naming the field."""
     import math
 
-    valid = all(math.isfinite(v) and v > 0 for v in (sigma, gain))
+    tau = paper_scenario().tau
+    valid = math.isfinite(sigma) and MIN_SIGMA <= sigma <= MAX_SPEED and math.isfinite(gain) and 0 < gain * tau < 2
     try:
         s = _paper_with(sigma=sigma, gain=gain)
     except InputError as exc:

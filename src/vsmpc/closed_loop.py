@@ -45,6 +45,7 @@ from vsmpc.runlog import RunLog
 from vsmpc.scenario import Scenario
 from vsmpc.sensing import SquareCamera
 from vsmpc.solution import Solution
+from vsmpc.validation import check_runnable
 from vsmpc.vehicles import camera_model, robot_model
 from vsmpc.world import World
 
@@ -107,6 +108,7 @@ class ClosedLoop:
         k_steps = s.steps if steps is None else steps
         if isinstance(k_steps, bool) or not isinstance(k_steps, (int, np.integer)) or k_steps < 1:
             raise InputError("steps", k_steps, "must be an integer >= 1")
+        check_runnable(s, int(n), int(k_steps), solver if controller in (None, "mpc") else "dp")
         self.scenario = s
         self.horizon = int(n)
         self.steps = int(k_steps)

@@ -37,7 +37,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from vsmpc.errors import InputError
-from vsmpc.scenario import Scenario
+from vsmpc.scenario import MAX_HORIZON, Scenario
 from vsmpc.trajectories import Circle
 from vsmpc.uncertainty import thresholds
 
@@ -171,7 +171,12 @@ def report(s: Scenario) -> HorizonReport:
     pts = np.vstack([np.asarray(s.landmark, dtype=float)[None], *reachable_sets(s, guess)])
     span = float(np.max(pts.max(axis=0) - pts.min(axis=0)))
     ratio = d_max / (s.tau * speed)
+    if not (math.isfinite(d_max) and math.isfinite(ratio) and math.isfinite(span)):
+        raise InputError("scenario", f"d_max = {d_max}", "the horizon rule (27) is not finite: positions, speeds "
+                         "or tau out of scale")
     n_auto = max(1, math.ceil(ratio - 1e-9))
+    if s.horizon == "auto" and n_auto > MAX_HORIZON:
+        raise InputError("simulation.horizon", "auto", f"(27) gives N = {n_auto}, more than {MAX_HORIZON}")
     th = thresholds(s)
     horizon = n_auto if s.horizon == "auto" else int(s.horizon)
     smallest = float(th.n_min.min())

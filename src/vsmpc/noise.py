@@ -17,6 +17,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from vsmpc.errors import InputError
+from vsmpc.npz import load_checked
 
 FloatArray = NDArray[np.float64]
 
@@ -50,11 +51,11 @@ def load_noise(path: str | Path, steps: int, n_robots: int) -> Noise:
     Errors name the field ``noise`` (the command line reports it as ``--noise``).
     """
     expected = {"camera": (steps, 2), "robots": (steps, n_robots, 2), "measurements": (steps, n_robots + 1, 2)}
-    try:
-        with np.load(path, allow_pickle=False) as f:
-            arrays = {name: f[name] for name in expected if name in f.files}
-    except Exception as exc:  # zipfile, OSError, ValueError: all mean "not a valid npz"
-        raise InputError("noise", str(path), f"cannot read noise file: {exc.__class__.__name__}") from None
+
+    def shape_ok(name: str, shape: tuple[int, ...]) -> str | None:
+        return None if shape == expected[name] else f"expected shape {expected[name]}"
+
+    arrays = load_checked(path, "noise", list(expected), shape_ok, required=tuple(expected), what="noise file")
     out = {}
     for name, shape in expected.items():
         if name not in arrays:

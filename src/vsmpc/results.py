@@ -17,6 +17,7 @@ absent or complete.
 from __future__ import annotations
 
 import json
+import math
 import os
 import platform
 import shutil
@@ -117,12 +118,130 @@ def summary(log: RunLog) -> dict[str, Any]:
     }
 
 
+RUN_SUFFIXES = (".npz", ".json", ".png", ".gif", ".mp4")
+"""What a run folder holds: run.npz, summary.json, figures and animations."""
+PARTIAL = ".vsmpc-partial"
+"""Marker file of a run folder being written (it holds the writer's process id)."""
+
+
+def is_run_folder(path: Path) -> bool:
+    """Whether ``path`` is a folder vsmpc wrote for a run: run.npz and a summary.json of ours, and
+    only files with the suffixes of :data:`RUN_SUFFIXES` (no sub-folder, no other file)."""
+    if path.is_symlink() or not path.is_dir():
+        return False
+    try:
+        entries = list(path.iterdir())
+        doc = json.loads((path / "summary.json").read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return False
+    if not (isinstance(doc, dict) and {"scenario", "metrics"} <= set(doc) and (path / "run.npz").is_file()):
+        return False
+    return all(e.is_file() and not e.is_symlink() and e.suffix in RUN_SUFFIXES for e in entries)
+
+
 def check_out_dir(out: Path, force: bool) -> None:
-    """Refuse an existing ``out`` without ``force`` (before any work is done)."""
+    """Refuse ``out`` before any work is done: an existing one without ``force``, and with ``force``
+    anything but an empty folder or a run folder (:func:`is_run_folder`), which are all it replaces."""
+    if out.is_symlink():
+        raise InputError("--out", str(out), "is a symbolic link (give the folder itself)")
     if out.exists() and not force:
         raise InputError("--out", str(out), "folder exists (use --force to replace it)")
     if out.exists() and not out.is_dir():
         raise InputError("--out", str(out), "exists and is not a folder")
+    if out.exists() and not (is_run_folder(out) or not any(out.iterdir())):
+        raise InputError("--out", str(out), "is not a vsmpc run folder: --force replaces only run folders "
+                         "(run.npz, summary.json, figures) and empty folders; nothing was touched")
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except (PermissionError, OSError):
+        return True
+    return True
+
+
+def clean_stale(out: Path) -> list[Path]:
+    """Remove the temporary folders of runs into ``out`` whose writer died (SIGKILL); returns them."""
+    removed = []
+    for tmp in out.parent.glob(f".{out.name}.*"):
+        marker = tmp / PARTIAL
+        try:
+            pid = int(marker.read_text().strip())
+        except (OSError, ValueError):
+            continue
+        if not _alive(pid):
+            shutil.rmtree(tmp, ignore_errors=True)
+            removed.append(tmp)
+    return removed
+
+
+class Staging:
+    """The temporary folder of a run being written, created next to ``out`` before the run starts.
+
+    ``open()`` checks ``out`` (:func:`check_out_dir`), creates the parent and the temporary folder
+    (so an unwritable place fails before the simulation, not after it) and removes stale ones;
+    ``commit()`` renames it into place; ``discard()`` (also on any exception) removes it.
+    """
+
+    def __init__(self, out: str | Path, force: bool = False) -> None:
+        self.out, self.force = Path(out), force
+        self.tmp: Path | None = None
+        self.replaces = False
+        self.stale: list[Path] = []
+
+    def open(self) -> Path:
+        out = self.out
+        check_out_dir(out, self.force)
+        self.replaces = out.exists()
+        out.parent.mkdir(parents=True, exist_ok=True)
+        self.stale = clean_stale(out)
+        self.tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
+        self.tmp.chmod(0o777 & ~umask())  # mkdtemp makes it 0700; a run folder gets the usual permissions
+        (self.tmp / PARTIAL).write_text(str(os.getpid()))
+        return self.tmp
+
+    def commit(self) -> Path:
+        out, tmp = self.out, self.tmp
+        assert tmp is not None, "open() first"
+        (tmp / PARTIAL).unlink()
+        if out.exists() and not self.replaces:
+            raise InputError("--out", str(out), "appeared while the run was running (another command?); "
+                             "this run's result was not written")
+        if self.replaces and out.exists():
+            if not (is_run_folder(out) or (out.is_dir() and not any(out.iterdir()))):
+                raise InputError("--out", str(out), "changed while the run was running and is no longer a run "
+                                 "folder; nothing was replaced")
+            old = out.with_name(f".{out.name}.old")
+            if old.exists():
+                shutil.rmtree(old)
+            os.replace(out, old)
+            os.replace(tmp, out)
+            shutil.rmtree(old)
+        else:
+            try:
+                os.rename(tmp, out)
+            except OSError as exc:  # the target appeared between the check and the rename
+                if out.exists():
+                    raise InputError("--out", str(out), "appeared while the run was running; this run's "
+                                     "result was not written") from None
+                raise exc
+        self.tmp = None
+        return out
+
+    def discard(self) -> None:
+        if self.tmp is not None:
+            shutil.rmtree(self.tmp, ignore_errors=True)
+            self.tmp = None
+
+
+def write_into(folder: Path, log: RunLog, extra: dict[str, Any] | None = None) -> None:
+    """``run.npz`` and ``summary.json`` (strict JSON: no NaN or Infinity) into ``folder``."""
+    np.savez_compressed(folder / "run.npz", allow_pickle=False, **log.arrays)
+    doc = summary(log) | (extra or {})
+    (folder / "summary.json").write_text(dumps(doc, indent=2) + "\n", encoding="utf-8")
 
 
 def write_run(
@@ -132,43 +251,82 @@ def write_run(
     force: bool = False,
     extra: dict[str, Any] | None = None,
     also: Callable[[Path], None] | None = None,
+    staging: Staging | None = None,
 ) -> Path:
     """Write ``run.npz`` and ``summary.json`` into ``out`` atomically; returns ``out``.
 
     ``also(folder)``, if given, writes more files (figures, animation) into the temporary folder
-    before it is renamed into place, so they are part of the same atomic step.
+    before it is renamed into place, so they are part of the same atomic step. ``staging``, an
+    already opened :class:`Staging` for ``out``, is used instead of opening one here.
     """
-    out = Path(out)
-    check_out_dir(out, force)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
-    tmp.chmod(0o777 & ~umask())  # mkdtemp makes it 0700; a run folder gets the usual permissions
+    stage = staging if staging is not None else Staging(out, force)
     try:
-        np.savez_compressed(tmp / "run.npz", allow_pickle=False, **log.arrays)
-        doc = summary(log) | (extra or {})
-        (tmp / "summary.json").write_text(json.dumps(doc, indent=2) + "\n", encoding="utf-8")
+        tmp = stage.tmp if stage.tmp is not None else stage.open()
+        write_into(tmp, log, extra)
         if also is not None:
             also(tmp)
-        if out.exists():
-            old = out.with_name(f".{out.name}.old")
-            if old.exists():
-                shutil.rmtree(old)
-            os.replace(out, old)
-            os.replace(tmp, out)
-            shutil.rmtree(old)
-        else:
-            os.replace(tmp, out)
+        return stage.commit()
     finally:
-        if tmp.exists():
-            shutil.rmtree(tmp, ignore_errors=True)
-    return out
+        stage.discard()
+
+
+def finite_json(obj: Any) -> Any:
+    """``obj`` with every float that is NaN or infinite replaced by None (JSON has no such numbers)."""
+    if isinstance(obj, float):
+        return obj if math.isfinite(obj) else None
+    if isinstance(obj, dict):
+        return {k: finite_json(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [finite_json(v) for v in obj]
+    return obj
+
+
+def dumps(obj: Any, **kwargs: Any) -> str:
+    """Strict JSON (``allow_nan=False``) of ``obj`` with non-finite floats as null."""
+    return json.dumps(finite_json(obj), allow_nan=False, **kwargs)
 
 
 def read_run(folder: str | Path) -> dict[str, NDArray[Any]]:
-    """Arrays of ``run.npz`` in a run folder (InputError if missing or corrupt)."""
+    """Arrays of ``run.npz`` in a run folder (InputError if missing, corrupt or oversized); their
+    shapes and values are checked by :func:`check_run_arrays`."""
+    from vsmpc.npz import load_checked
+    from vsmpc.runlog import SCHEMA
+
     path = Path(folder) / "run.npz"
-    try:
-        with np.load(path, allow_pickle=False) as f:
-            return {k: f[k] for k in f.files}
-    except Exception as exc:
-        raise InputError("RUN_DIR", str(folder), f"cannot read run.npz: {exc.__class__.__name__}") from None
+
+    def shape_ok(name: str, shape: tuple[int, ...]) -> str | None:
+        return None if len(shape) <= 4 else "too many dimensions"
+
+    return load_checked(path, "RUN_DIR", list(SCHEMA), shape_ok, what="run.npz")
+
+
+def check_run_arrays(arrays: dict[str, NDArray[Any]], n_robots: int, where: str) -> None:
+    """Every array a run folder needs, with its dtype, shape and finiteness (InputError naming it)."""
+    if "t" not in arrays or arrays["t"].ndim != 1 or arrays["t"].size < 1:
+        raise InputError(f"{where}: run.npz[t]", arrays.get("t", np.empty(0)).shape, "expected (K,) with K >= 1")
+    k, nr, nt = arrays["t"].size, n_robots, n_robots + 1
+    shapes: dict[str, tuple[tuple[int, ...], str]] = {
+        "t": ((k,), "f"), "camera": ((k, 2), "f"), "camera_model": ((k, 2), "f"), "landmark": ((2,), "f"),
+        "robots": ((k, nr, 2), "f"), "robots_model": ((k, nr, 2), "f"), "robots_desired": ((k, nr, 2), "f"),
+        "robots_nominal": ((k, nr, 2), "f"), "u_camera": ((k, 2), "f"), "uncertainty": ((k, nt), "f"),
+        "uncertainty_predicted": ((k, nt), "f"), "covariance": ((k, nt, 2, 2), "f"), "threshold": ((nt,), "f"),
+        "n_min": ((nt,), "f"), "selected": ((k,), "i"), "seen": ((k, nt), "b"), "solve_time": ((k,), "f"),
+        "solver_status": ((k,), "i"), "objective": ((k,), "n"), "violation": ((k,), "n"), "iterations": ((k,), "i"),
+    }
+    for name, a in arrays.items():
+        if name not in shapes:
+            continue
+        shape, kind = shapes[name]
+        if a.shape != shape:
+            raise InputError(f"{where}: run.npz[{name}]", a.shape, f"expected shape {shape}")
+        ok = {"f": np.issubdtype(a.dtype, np.floating), "n": np.issubdtype(a.dtype, np.floating),
+              "i": np.issubdtype(a.dtype, np.integer), "b": a.dtype == np.bool_}[kind]
+        if not ok:
+            raise InputError(f"{where}: run.npz[{name}]", str(a.dtype), "wrong type")
+        if kind == "f" and not np.all(np.isfinite(a)):
+            raise InputError(f"{where}: run.npz[{name}]", "nan/inf", "values must be finite")
+    if "selected" in arrays and not np.all((arrays["selected"] >= -1) & (arrays["selected"] < nt)):
+        raise InputError(f"{where}: run.npz[selected]", "out of range", f"targets are -1 … {nt - 1}")
+    for name in ("uncertainty", "threshold"):
+        if name in arrays and not np.all(arrays[name] > 0):
+            raise InputError(f"{where}: run.npz[{name}]", "<= 0", "variances must be > 0")

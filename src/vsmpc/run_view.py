@@ -67,7 +67,7 @@ class RunView:
     @classmethod
     def from_folder(cls, folder: str | Path) -> RunView:
         """From a run folder (``run.npz`` + ``summary.json``); :class:`InputError` if missing or corrupt."""
-        from vsmpc.results import read_run
+        from vsmpc.results import check_run_arrays, read_run
         from vsmpc.scenario_file import from_dict
 
         folder = Path(folder)
@@ -84,9 +84,7 @@ class RunView:
             raise
         except Exception as exc:
             raise InputError("RUN_DIR", str(folder), f"cannot read summary.json: {exc.__class__.__name__}") from None
-        k, nr = arrays["t"].size, arrays["robots"].shape[1] if arrays["robots"].ndim == 3 else -1
-        if k < 1 or nr != s.n_robots or arrays["uncertainty"].shape != (k, nr + 1):
-            raise InputError("RUN_DIR", str(folder), "run.npz arrays do not match the scenario")
+        check_run_arrays(arrays, s.n_robots, "RUN_DIR")
         who = doc.get("controller", "mpc")
         who = doc.get("solver") if who == "mpc" else who
         title = f"{s.name}  N = {doc.get('horizon')}  {who}  seed {doc.get('seed')}"

@@ -16,6 +16,7 @@ and the value.
 from __future__ import annotations
 
 import math
+import re
 from dataclasses import dataclass, field, replace
 from typing import Any, Literal
 
@@ -157,48 +158,89 @@ class Scenario:
         return replace(self, **changes)
 
 
+_NAME = re.compile(r"[A-Za-z0-9._-]{1,64}")
 MAX_HORIZON = 10_000
 MAX_ROBOTS = 200
 """Most robots a scenario may have. The benchmarks go to 100 (a ``dp`` step at N = 400 takes 2–3 ms)."""
 MAX_STEPS = 10_000_000
 
 
-def check_number(field: str, value: Any, *, positive: bool = False) -> float:
-    """A real number, finite (and > 0 if ``positive``), as ``float``; else InputError naming ``field``.
+MAX_LENGTH = 1e6
+"""Largest magnitude of a position, size, tolerance or field-of-view bound [m]."""
+MAX_SPEED = 1e3
+"""Largest magnitude of a velocity, velocity bound or noise level σ [m/s]."""
+MAX_ANGULAR = 1e3
+"""Largest angular speed or frequency of a trajectory [rad/s]; the smallest non-zero one is 1e-6."""
+MAX_TIME = 1e9
+"""Largest waypoint time [s]."""
+MIN_TAU, MAX_TAU = 1e-4, 10.0
+"""Range of the sampling period τ [s]."""
+MAX_PHASE = 1e6
+"""Largest magnitude of a phase [rad]."""
+MIN_SIGMA = 1e-9
+"""Smallest noise level σ [m/s or m]: below it, variances p_j (≈ σ²) underflow the thresholds' precision."""
+_RANGES: dict[str, tuple[float, float]] = {
+    "length": (-MAX_LENGTH, MAX_LENGTH),
+    "speed": (-MAX_SPEED, MAX_SPEED),
+    "angular": (-MAX_ANGULAR, MAX_ANGULAR),
+    "time": (0.0, MAX_TIME),
+    "phase": (-MAX_PHASE, MAX_PHASE),
+}
+
+
+def check_number(field: str, value: Any, *, positive: bool = False, limit: float | None = None,
+                 minimum: float | None = None) -> float:
+    """A real number, finite (and > 0 if ``positive``, |v| ≤ ``limit``, v ≥ ``minimum``), as ``float``;
+    else InputError naming ``field``.
 
     The one rule for every number of a scenario, shared by the TOML reader and :func:`validate`.
     """
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise InputError(field, value, "expected a number")
-    value = float(value)
+    try:
+        value = float(value)
+    except OverflowError:  # an integer beyond the float range
+        raise InputError(field, f"{str(value)[:20]}…", "too large") from None
     if not math.isfinite(value):
         raise InputError(field, value, "must be finite")
     if positive and value <= 0:
         raise InputError(field, value, "must be > 0")
+    if limit is not None and abs(value) > limit:
+        raise InputError(field, value, f"must be between {-limit:g} and {limit:g}" if not positive
+                         else f"must be <= {limit:g}")
+    if minimum is not None and value < minimum:
+        raise InputError(field, value, f"must be >= {minimum:g}")
     return value
 
 
-def check_integer(field: str, value: Any, *, minimum: int | None = None) -> int:
-    """An integer (not a bool), at least ``minimum``; else InputError naming ``field``."""
+def check_integer(field: str, value: Any, *, minimum: int | None = None, maximum: int | None = None) -> int:
+    """An integer (not a bool), at least ``minimum`` and at most ``maximum``; else InputError naming ``field``."""
     if isinstance(value, bool) or not isinstance(value, int):
         raise InputError(field, value, "expected an integer")
     if minimum is not None and value < minimum:
         raise InputError(field, value, f"must be >= {minimum}")
+    if maximum is not None and value > maximum:
+        raise InputError(field, value if value < 10**20 else f"{str(value)[:20]}…", f"must be <= {maximum}")
     return value
 
 
-def _check_pair(field: str, value: Any) -> None:
+def _check_pair(field: str, value: Any, limit: float = MAX_LENGTH) -> None:
     if not isinstance(value, tuple) or len(value) != 2:
         raise InputError(field, value, "expected a pair (x, y)")
     for axis in (0, 1):
-        check_number(f"{field}[{axis}]", value[axis])
+        check_number(f"{field}[{axis}]", value[axis], limit=limit)
 
 
+_TRAJECTORY_KEYS = {
+    "centre": "length", "radius": "length", "start": "length", "position": "length", "points": "length",
+    "amplitude": "length", "velocity": "speed", "speed": "speed", "angular_speed": "angular",
+    "frequency": "angular", "phase": "phase", "times": "time",
+}
 _POSITIVE_TRAJECTORY_KEYS = ("radius", "angular_speed", "speed")
 
 
 def _check_trajectory(field: str, traj: Any) -> None:
-    """Every number of a trajectory's table finite, and its sizes and speeds > 0."""
+    """Every number of a trajectory's table finite and in its range, and its sizes and speeds > 0."""
     if not isinstance(traj, Trajectory):
         raise InputError(field, traj, "expected a trajectory (circle, line, waypoints, lissajous, static)")
 
@@ -207,7 +249,11 @@ def _check_trajectory(field: str, traj: Any) -> None:
             for i, v in enumerate(value):
                 walk(f"{path}[{i}]", v, key)
         elif isinstance(value, (int, float)) and not isinstance(value, bool):
-            check_number(path, value, positive=key in _POSITIVE_TRAJECTORY_KEYS)
+            kind = _TRAJECTORY_KEYS.get(key, "length")
+            lo, hi = _RANGES[kind]
+            v = check_number(path, value, positive=key in _POSITIVE_TRAJECTORY_KEYS, limit=hi, minimum=lo)
+            if kind == "angular" and v != 0 and abs(v) < 1e-6:
+                raise InputError(path, v, "must be 0 or at least 1e-6 rad/s in magnitude")
 
     for key, value in traj.to_dict().items():
         walk(f"{field}.{key}", value, key)
@@ -215,30 +261,30 @@ def _check_trajectory(field: str, traj: Any) -> None:
 
 def _check_fields(s: Scenario) -> None:
     """Types and ranges of every field, with the path a scenario file would give it."""
-    if not isinstance(s.name, str):
-        raise InputError("name", s.name, "expected a string")
-    check_number("simulation.tau", s.tau, positive=True)
-    check_integer("simulation.steps", s.steps, minimum=1)
+    if not isinstance(s.name, str) or not _NAME.fullmatch(s.name) or s.name in (".", ".."):
+        raise InputError("name", s.name, "expected a name of letters, digits and ._- (at most 64; not a path)")
+    check_number("simulation.tau", s.tau, positive=True, minimum=MIN_TAU, limit=MAX_TAU)
+    check_integer("simulation.steps", s.steps, minimum=1, maximum=MAX_STEPS)
     if s.horizon != "auto":
-        check_integer("simulation.horizon", s.horizon, minimum=1)
+        check_integer("simulation.horizon", s.horizon, minimum=1, maximum=MAX_HORIZON)
     _check_pair("camera.position", s.camera.position)
-    _check_pair("camera.velocity_min", s.camera.velocity_min)
-    _check_pair("camera.velocity_max", s.camera.velocity_max)
-    check_number("camera.sigma", s.camera.sigma, positive=True)
+    _check_pair("camera.velocity_min", s.camera.velocity_min, MAX_SPEED)
+    _check_pair("camera.velocity_max", s.camera.velocity_max, MAX_SPEED)
+    check_number("camera.sigma", s.camera.sigma, positive=True, minimum=MIN_SIGMA, limit=MAX_SPEED)
     _check_pair("landmark.position", s.landmark)
     _check_pair("sensor.fov_min", s.sensor.fov_min)
     _check_pair("sensor.fov_max", s.sensor.fov_max)
-    check_number("sensor.sigma", s.sensor.sigma, positive=True)
-    check_number("tolerance.delta_plus", s.tolerance.delta_plus)
-    check_number("tolerance.delta_minus", s.tolerance.delta_minus)
+    check_number("sensor.sigma", s.sensor.sigma, positive=True, minimum=MIN_SIGMA, limit=MAX_LENGTH)
+    check_number("tolerance.delta_plus", s.tolerance.delta_plus, limit=MAX_LENGTH)
+    check_number("tolerance.delta_minus", s.tolerance.delta_minus, limit=MAX_LENGTH)
     sv = s.solver
     if sv.penalty_weight != "auto":
-        check_number("solver.penalty_weight", sv.penalty_weight, positive=True)
-    check_number("solver.cobyla_max_time", sv.cobyla_max_time)
-    check_integer("solver.cobyla_max_eval", sv.cobyla_max_eval, minimum=1)
-    check_number("solver.cobyla_xtol_rel", sv.cobyla_xtol_rel, positive=True)
-    check_number("solver.cobyla_xtol_abs", sv.cobyla_xtol_abs, positive=True)
-    check_number("solver.cobyla_watchdog", sv.cobyla_watchdog)
+        check_number("solver.penalty_weight", sv.penalty_weight, positive=True, limit=1e12)
+    check_number("solver.cobyla_max_time", sv.cobyla_max_time, limit=3600.0)
+    check_integer("solver.cobyla_max_eval", sv.cobyla_max_eval, minimum=1, maximum=10**7)
+    check_number("solver.cobyla_xtol_rel", sv.cobyla_xtol_rel, positive=True, limit=1.0)
+    check_number("solver.cobyla_xtol_abs", sv.cobyla_xtol_abs, positive=True, limit=MAX_SPEED)
+    check_number("solver.cobyla_watchdog", sv.cobyla_watchdog, limit=3600.0)
     if not isinstance(s.estimator, EstimatorSettings):
         raise InputError("estimator", s.estimator, "expected an EstimatorSettings")
     if not isinstance(s.estimator.kind, str) or not s.estimator.kind:
@@ -248,8 +294,10 @@ def _check_fields(s: Scenario) -> None:
     for i, r in enumerate(s.robots):
         _check_trajectory(f"robots[{i}].trajectory", r.trajectory)
         _check_pair(f"robots[{i}].position", r.position)
-        check_number(f"robots[{i}].sigma", r.sigma, positive=True)
-        check_number(f"robots[{i}].gain", r.gain, positive=True)
+        check_number(f"robots[{i}].sigma", r.sigma, positive=True, minimum=MIN_SIGMA, limit=MAX_SPEED)
+        gain = check_number(f"robots[{i}].gain", r.gain, positive=True)
+        if gain * s.tau >= 2.0:  # the discrete law (8), r ← r + τ k (r* − r), diverges for τ k ≥ 2
+            raise InputError(f"robots[{i}].gain", gain, f"must be < 2 / tau = {2.0 / s.tau:g} (law (8) diverges)")
 
 
 def validate(s: Scenario) -> Scenario:
@@ -268,8 +316,10 @@ def validate(s: Scenario) -> Scenario:
         raise InputError("simulation.steps", s.steps, f"must be <= {MAX_STEPS}")
     for axis, a in enumerate("xy"):
         lo, hi = s.camera.velocity_min[axis], s.camera.velocity_max[axis]
-        if lo >= hi:
-            raise InputError(f"camera.velocity_min[{axis}]", lo, f"must be < velocity_max[{axis}] = {hi}")
+        if not lo < 0:  # the camera must be able to move both ways on each axis
+            raise InputError(f"camera.velocity_min[{axis}]", lo, "must be < 0")
+        if not hi > 0:
+            raise InputError(f"camera.velocity_max[{axis}]", hi, "must be > 0")
         lo, hi = s.sensor.fov_min[axis], s.sensor.fov_max[axis]
         if lo >= hi:
             raise InputError(f"sensor.fov_min[{axis}]", lo, f"must be < fov_max[{axis}] = {hi} ({a} axis)")

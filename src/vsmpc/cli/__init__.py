@@ -8,9 +8,12 @@ naming the field and the value, nothing written), 130 interrupted.
 from __future__ import annotations
 
 import argparse
+import errno
 import importlib
 import os
+import signal
 import sys
+from typing import Any
 
 from vsmpc.cli.common import Parser
 from vsmpc.errors import InputError
@@ -69,6 +72,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.command is None:
         parser.print_help()
         return 2
+    previous = _terminate_as_interrupt()
     try:
         return int(args.func(args))
     except InputError as exc:
@@ -77,7 +81,36 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("vsmpc: interrupted", file=sys.stderr)
         return 130
+    except OSError as exc:
+        if isinstance(exc, BrokenPipeError):
+            raise
+        # the machine failed us (disk full, I/O error): 1; a place we cannot write (permissions,
+        # a too-long name, a symlink loop, a read-only file system): 2, as any bad input
+        where = f"{exc.filename}: " if exc.filename else ""
+        print(f"vsmpc: error: cannot write or read {where}{exc.strerror or exc}", file=sys.stderr)
+        return 1 if exc.errno in MACHINE_ERRORS else 2
     except BrokenPipeError:  # e.g. `vsmpc run | head`: stop quietly
         devnull = os.open(os.devnull, os.O_WRONLY)
         os.dup2(devnull, sys.stdout.fileno())
         return 0
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
+
+
+MACHINE_ERRORS = {errno.ENOSPC, errno.EIO, errno.EDQUOT}
+"""OS errors that are the machine's failure (exit 1), not a bad input (exit 2)."""
+
+
+def _terminate_as_interrupt() -> Any:
+    """SIGTERM raises KeyboardInterrupt in the main thread, so that a terminated command cleans up
+    (temporary folders, worker processes) as on Ctrl-C; returns the previous handler (None off the
+    main thread, where signals cannot be set)."""
+
+    def handler(signum: int, frame: Any) -> None:
+        raise KeyboardInterrupt
+
+    try:
+        return signal.signal(signal.SIGTERM, handler)
+    except ValueError:  # not the main thread
+        return None

@@ -81,13 +81,15 @@ def cmd_animate(args: argparse.Namespace) -> int:
         raise InputError("--out", str(out), "must end in .gif or .mp4")
     if out.suffix.lower() == ".mp4" and ffmpeg_path() is None:
         raise InputError("--out", str(out), "MP4 needs ffmpeg: pip install imageio-ffmpeg, or write a .gif")
-    if args.stride < 1:
-        raise InputError("--stride", args.stride, "must be >= 1")
-    if args.fps is not None and not args.fps > 0:
-        raise InputError("--fps", args.fps, "must be > 0")
-    if args.dpi < 10:
-        raise InputError("--dpi", args.dpi, "must be >= 10")
+    if not 1 <= args.stride <= 10**6:
+        raise InputError("--stride", args.stride, "must be between 1 and 1000000")
+    if args.fps is not None and not (0.1 <= args.fps <= 240):
+        raise InputError("--fps", args.fps, "must be between 0.1 and 240")
+    if not 10 <= args.dpi <= 600:
+        raise InputError("--dpi", args.dpi, "must be between 10 and 600")
     run = RunView.from_folder(args.run_dir)
+    if args.stride > run.steps:
+        raise InputError("--stride", args.stride, f"must be <= the run's {run.steps} steps")
     frames = [0]
 
     def write(tmp: Path) -> None:

@@ -82,7 +82,8 @@ def cmd_run(args: argparse.Namespace) -> int:
     from vsmpc import results
     from vsmpc.horizon import resolve
     from vsmpc.scenario import EstimatorSettings
-    from vsmpc.simulation import load_noise, simulate
+    from vsmpc.simulation import load_noise
+    from vsmpc.validation import check_runnable
 
     s = load_scenario(args.scenario, args.horizon)
     if args.estimator is not None:
@@ -93,8 +94,23 @@ def cmd_run(args: argparse.Namespace) -> int:
         raise InputError("--steps", steps, "must be >= 1")
     label = args.solver if args.controller == "mpc" else args.controller
     out = args.out or Path("runs") / f"{s.name}-N{n}-{label}-s{args.seed}"
-    results.check_out_dir(out, args.force)
+    check_runnable(s, n, steps, args.solver if args.controller == "mpc" else "dp")
     noise = load_noise(args.noise, steps, s.n_robots) if args.noise else None
+    staging = results.Staging(out, args.force)
+    staging.open()  # the folder's place is checked writable before the simulation, not after it
+    try:
+        return _run(args, s, n, steps, noise, label, staging)
+    finally:
+        staging.discard()
+
+
+def _run(args: argparse.Namespace, s: Any, n: int, steps: int, noise: Any, label: str,
+         staging: Any) -> int:
+    from vsmpc import results
+    from vsmpc.simulation import simulate
+
+    for path in staging.stale:
+        print(f"removed {path}: the temporary folder of a run that was killed", file=sys.stderr)
     if not args.quiet:
         for line in scenario_warnings(s, n):
             print(f"warning: {line}", file=sys.stderr)
@@ -108,7 +124,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     if args.noise:
         log.meta["noise_file"] = str(args.noise)
     figures = figure_writer(log, not args.no_figures, args.animate, args.quiet)
-    folder = results.write_run(log, out, force=args.force, also=figures)
+    folder = results.write_run(log, staging.out, also=figures, staging=staging)
     if not args.quiet:
         print_summary(log, results.metrics(log), folder)
         drawn = [n for n, on in (("figure.png", not args.no_figures), ("top_view.png", not args.no_figures),

@@ -56,7 +56,7 @@ from vsmpc.sweep.spec import (
     parse_set,
     parse_solvers,
 )
-from vsmpc.sweep.store import _Appender, _locked, _rewrite, _row_key, load_rows, prepare
+from vsmpc.sweep.store import _Appender, _locked, _rewrite, _row_key, check_folder, load_rows, prepare
 
 __all__ = [
     "FORMAT",
@@ -126,8 +126,10 @@ def run_sweep(
     engine: LocalPool | DaskEngine = (DaskEngine(scheduler) if scheduler is not None
                                       else LocalPool(workers, timeout))
     try:
-        prepare(out, sweep)
-        with _locked(out):
+        check_folder(out)
+        out.mkdir(parents=True, exist_ok=True)
+        with _locked(out):  # before sweep.json is written: two sweeps started together cannot mix
+            prepare(out, sweep)
             return _run_locked(sweep, out, tasks, engine, run, progress, retry_errors, summarise)
     finally:
         engine.close()
@@ -167,11 +169,13 @@ def _run_locked(
             ran += 1
             if progress is not None:
                 progress(total - len(todo) + ran, total, row)
-    finally:
-        appender.close()
+    finally:  # stop the engine first: a writer error (a full disk) must not leave workers running
         close = getattr(rows_iter, "close", None)
-        if close is not None:
-            close()
+        try:
+            if close is not None:
+                close()
+        finally:
+            appender.close()
     order = {t.key: i for i, t in enumerate(tasks)}
     rows.sort(key=lambda r: order.get(_row_key(r), len(order)))
     outcome = Outcome(rows=rows, ran=ran, skipped=total - len(todo))

@@ -5,6 +5,7 @@ from __future__ import annotations
 import contextlib
 import functools
 import itertools
+import math
 import multiprocessing
 import os
 import signal
@@ -96,6 +97,7 @@ class WorkerDied(RuntimeError):
 def _worker_main(conn: Any, fn: Callable[[Task], dict[str, Any]]) -> None:
     """A local worker: receive a task, send its row, until told to stop or the parent goes away."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C goes to the process group; the parent handles it
+    signal.signal(signal.SIGTERM, _quiet_exit)  # a terminated sweep: no traceback from its workers
     while True:
         try:
             task = conn.recv()
@@ -103,7 +105,15 @@ def _worker_main(conn: Any, fn: Callable[[Task], dict[str, Any]]) -> None:
             return
         if task is None:
             return
-        conn.send(fn(task))
+        row = fn(task)
+        try:
+            conn.send(row)
+        except (BrokenPipeError, EOFError, OSError):  # the parent is gone
+            return
+
+
+def _quiet_exit(signum: int, frame: Any) -> None:
+    os._exit(128 + signum)
 
 
 @dataclass
@@ -112,6 +122,10 @@ class _Slot:
     conn: Any
     task: Task | None = None
     started: float = 0.0
+
+
+MAX_TIMEOUT = 7 * 24 * 3600.0
+"""Longest ``--timeout`` [s]: a week."""
 
 
 class LocalPool:
@@ -130,8 +144,8 @@ class LocalPool:
         self.workers = (os.cpu_count() or 1) if workers is None else workers
         if self.workers < 1:
             raise InputError("--workers", self.workers, "must be >= 1")
-        if timeout is not None and not timeout > 0:
-            raise InputError("--timeout", timeout, "must be > 0 seconds")
+        if timeout is not None and not (timeout > 0 and math.isfinite(timeout) and timeout <= MAX_TIMEOUT):
+            raise InputError("--timeout", timeout, f"must be > 0 and at most {MAX_TIMEOUT:g} seconds")
         self.timeout = timeout
 
     def close(self) -> None:
@@ -230,6 +244,17 @@ class LocalPool:
                 slot.conn.close()
 
 
+def check_address(address: str) -> None:
+    """A scheduler address ``tcp://HOST:PORT`` (or ``tls://``, ``inproc://``), checked before connecting."""
+    import re
+
+    m = re.fullmatch(r"(tcp|tls)://([A-Za-z0-9.\-]+|\[[0-9a-fA-F:]+\]):(\d{1,5})", address)
+    if address.startswith("inproc://"):
+        return
+    if m is None or not 0 < int(m.group(3)) < 65536:
+        raise InputError("--scheduler", address, "expected tcp://HOST:PORT (PORT 1-65535)")
+
+
 class DaskEngine:
     """An existing Dask distributed cluster (``vsmpc[dask]``): connects on creation."""
 
@@ -238,9 +263,11 @@ class DaskEngine:
             from distributed import Client
         except ImportError:
             raise InputError("--scheduler", address, "needs Dask: pip install 'vsmpc[dask]'") from None
+        if isinstance(address, str):
+            check_address(address)
         try:
             self.client = Client(address, timeout="10s", set_as_default=False)
-        except (OSError, TimeoutError, ValueError) as exc:
+        except Exception as exc:  # distributed raises many kinds; any of them means no cluster
             raise InputError("--scheduler", address, f"cannot connect: {type(exc).__name__}: {exc}") from None
 
     def close(self) -> None:

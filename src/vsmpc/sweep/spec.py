@@ -44,6 +44,10 @@ def _no_duplicates(option: str, values: Sequence[Any]) -> None:
         seen.append(v)
 
 
+MAX_SEEDS = 10**6
+"""Most seeds in one sweep (a million runs: about 3.5 h of the paper's scenario on 2 cores)."""
+
+
 def parse_seeds(text: str) -> tuple[int, ...]:
     """``0:500`` (start:stop, stop excluded), ``3``, ``0,4,9`` or a mix (``0:10,20:30``)."""
     seeds: list[int] = []
@@ -57,11 +61,17 @@ def parse_seeds(text: str) -> tuple[int, ...]:
         elif len(bounds) == 2:
             if bounds[1] <= bounds[0]:
                 raise InputError("--seeds", tok, "empty range: STOP must be > START (STOP is excluded)")
+            if len(seeds) + bounds[1] - bounds[0] > MAX_SEEDS:
+                raise InputError("--seeds", tok, f"at most {MAX_SEEDS} seeds in one sweep")
             seeds.extend(range(bounds[0], bounds[1]))
         else:
             raise InputError("--seeds", tok, "expected an integer or a range START:STOP")
+    if len(seeds) > MAX_SEEDS:
+        raise InputError("--seeds", text[:40], f"at most {MAX_SEEDS} seeds in one sweep")
     if any(s < 0 for s in seeds):
         raise InputError("--seeds", min(seeds), "seeds must be >= 0")
+    if any(s >= 2**63 for s in seeds):
+        raise InputError("--seeds", max(seeds), "seeds must be < 2**63")
     _no_duplicates("--seeds", seeds)
     return tuple(seeds)
 
@@ -261,6 +271,7 @@ class Sweep:
     def tasks(self) -> list[Task]:
         """Every run, cells in order and seeds in order within each (all cells validated first)."""
         from vsmpc.horizon import resolve
+        from vsmpc.validation import check_runnable
 
         out: list[Task] = []
         for cell in self.cells():
@@ -271,6 +282,7 @@ class Sweep:
             s = s.with_(horizon=cell["horizon"])
             n = resolve(s)
             controller = cell.get("controller", "mpc")
+            check_runnable(s, n, self.steps or s.steps, cell["solver"] if controller == "mpc" else "dp")
             out.extend(Task(cell, seed, s, n, cell["solver"], self.steps, controller) for seed in self.seeds)
         return out
 

@@ -12,6 +12,7 @@ from typing import Any
 
 from vsmpc.atomic import fsync_dir, write_bytes
 from vsmpc.errors import InputError
+from vsmpc.results import dumps
 from vsmpc.sweep.spec import FORMAT, RESULTS_FILE, SETTINGS_FILE, Sweep, cell_key
 
 
@@ -22,11 +23,20 @@ def _first_difference(old: dict[str, Any], new: dict[str, Any]) -> str:
     return "?"
 
 
-def prepare(out: Path, sweep: Sweep) -> None:
-    """Create ``out`` with ``sweep.json``, or check that its settings are ``sweep``'s."""
-    settings = sweep.settings()
+def check_folder(out: Path) -> None:
+    """Refuse, before anything is written, an ``out`` that is a file or a non-empty non-sweep folder."""
+    if out.is_symlink():
+        raise InputError("--out", str(out), "is a symbolic link (give the folder itself)")
     if out.exists() and not out.is_dir():
         raise InputError("--out", str(out), "exists and is not a folder")
+    if out.exists() and not (out / SETTINGS_FILE).exists() and any(not f.name.startswith(".") for f in out.iterdir()):
+        raise InputError("--out", str(out), f"folder is not empty and has no {SETTINGS_FILE}: not a sweep folder")
+
+
+def prepare(out: Path, sweep: Sweep) -> None:
+    """Create ``sweep.json`` in ``out``, or check that its settings are ``sweep``'s (under the lock)."""
+    settings = sweep.settings()
+    check_folder(out)
     path = out / SETTINGS_FILE
     if path.exists():
         try:
@@ -87,12 +97,14 @@ class _Appender:
         self.f = open(path, "ab")  # closed by close()
 
     def append(self, row: dict[str, Any]) -> None:
-        self.f.write(json.dumps(row, separators=(",", ":")).encode() + b"\n")
+        self.f.write(dumps(row, separators=(",", ":")).encode() + b"\n")
         self.f.flush()
         os.fsync(self.f.fileno())
 
     def close(self) -> None:
-        self.f.close()
+        """Close the file; a second error here (the disk that failed the append) is not raised again."""
+        with contextlib.suppress(OSError):
+            self.f.close()
 
 
 @contextlib.contextmanager
@@ -116,5 +128,5 @@ def _locked(out: Path) -> Iterator[None]:
 
 
 def _rewrite(out: Path, rows: list[dict[str, Any]]) -> None:
-    write_bytes(out / RESULTS_FILE, b"".join(json.dumps(row, separators=(",", ":")).encode() + b"\n" for row in rows))
+    write_bytes(out / RESULTS_FILE, b"".join(dumps(row, separators=(",", ":")).encode() + b"\n" for row in rows))
     fsync_dir(out)
