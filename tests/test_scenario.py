@@ -150,9 +150,9 @@ def test_a_trajectory_built_in_code_is_validated():
 
 
 from hypothesis import given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
 
 from vsmpc.scenario import MAX_SPEED, MIN_SIGMA  # noqa: E402
-from hypothesis import strategies as st  # noqa: E402
 
 
 @settings(max_examples=150, deadline=None)

@@ -169,6 +169,8 @@ MAX_LENGTH = 1e6
 """Largest magnitude of a position, size, tolerance or field-of-view bound [m]."""
 MAX_SPEED = 1e3
 """Largest magnitude of a velocity, velocity bound or noise level σ [m/s]."""
+MIN_SPEED = 1e-6
+"""Smallest magnitude of a camera velocity bound [m/s]."""
 MAX_ANGULAR = 1e3
 """Largest angular speed or frequency of a trajectory [rad/s]; the smallest non-zero one is 1e-6."""
 MAX_TIME = 1e9
@@ -205,11 +207,12 @@ def check_number(field: str, value: Any, *, positive: bool = False, limit: float
         raise InputError(field, value, "must be finite")
     if positive and value <= 0:
         raise InputError(field, value, "must be > 0")
-    if limit is not None and abs(value) > limit:
-        raise InputError(field, value, f"must be between {-limit:g} and {limit:g}" if not positive
-                         else f"must be <= {limit:g}")
     if minimum is not None and value < minimum:
         raise InputError(field, value, f"must be >= {minimum:g}")
+    if limit is not None and abs(value) > limit:
+        low = minimum if minimum is not None else 0.0 if positive else -limit
+        problem = f"must be <= {limit:g}" if low >= 0 else f"must be between {low:g} and {limit:g}"
+        raise InputError(field, value, problem)
     return value
 
 
@@ -251,7 +254,8 @@ def _check_trajectory(field: str, traj: Any) -> None:
         elif isinstance(value, (int, float)) and not isinstance(value, bool):
             kind = _TRAJECTORY_KEYS.get(key, "length")
             lo, hi = _RANGES[kind]
-            v = check_number(path, value, positive=key in _POSITIVE_TRAJECTORY_KEYS, limit=hi, minimum=lo)
+            positive = key in _POSITIVE_TRAJECTORY_KEYS
+            v = check_number(path, value, positive=positive, limit=hi, minimum=None if positive else lo)
             if kind == "angular" and v != 0 and abs(v) < 1e-6:
                 raise InputError(path, v, "must be 0 or at least 1e-6 rad/s in magnitude")
 
@@ -280,11 +284,11 @@ def _check_fields(s: Scenario) -> None:
     sv = s.solver
     if sv.penalty_weight != "auto":
         check_number("solver.penalty_weight", sv.penalty_weight, positive=True, limit=1e12)
-    check_number("solver.cobyla_max_time", sv.cobyla_max_time, limit=3600.0)
+    check_number("solver.cobyla_max_time", sv.cobyla_max_time, minimum=0.0, limit=3600.0)
     check_integer("solver.cobyla_max_eval", sv.cobyla_max_eval, minimum=1, maximum=10**7)
     check_number("solver.cobyla_xtol_rel", sv.cobyla_xtol_rel, positive=True, limit=1.0)
     check_number("solver.cobyla_xtol_abs", sv.cobyla_xtol_abs, positive=True, limit=MAX_SPEED)
-    check_number("solver.cobyla_watchdog", sv.cobyla_watchdog, limit=3600.0)
+    check_number("solver.cobyla_watchdog", sv.cobyla_watchdog, minimum=0.0, limit=3600.0)
     if not isinstance(s.estimator, EstimatorSettings):
         raise InputError("estimator", s.estimator, "expected an EstimatorSettings")
     if not isinstance(s.estimator.kind, str) or not s.estimator.kind:
@@ -316,10 +320,10 @@ def validate(s: Scenario) -> Scenario:
         raise InputError("simulation.steps", s.steps, f"must be <= {MAX_STEPS}")
     for axis, a in enumerate("xy"):
         lo, hi = s.camera.velocity_min[axis], s.camera.velocity_max[axis]
-        if not lo < 0:  # the camera must be able to move both ways on each axis
-            raise InputError(f"camera.velocity_min[{axis}]", lo, "must be < 0")
-        if not hi > 0:
-            raise InputError(f"camera.velocity_max[{axis}]", hi, "must be > 0")
+        if not lo <= -MIN_SPEED:  # the camera must be able to move both ways on each axis
+            raise InputError(f"camera.velocity_min[{axis}]", lo, f"must be < 0 (at most -{MIN_SPEED:g})")
+        if not hi >= MIN_SPEED:
+            raise InputError(f"camera.velocity_max[{axis}]", hi, f"must be > 0 (at least {MIN_SPEED:g})")
         lo, hi = s.sensor.fov_min[axis], s.sensor.fov_max[axis]
         if lo >= hi:
             raise InputError(f"sensor.fov_min[{axis}]", lo, f"must be < fov_max[{axis}] = {hi} ({a} axis)")
@@ -337,10 +341,6 @@ def validate(s: Scenario) -> Scenario:
         )
     if s.tolerance.delta_minus == 0 and s.tolerance.delta_plus == 0:
         raise InputError("tolerance.delta_minus", 0.0, "delta_minus and delta_plus cannot both be 0")
-    if s.solver.cobyla_watchdog < 0:
-        raise InputError("solver.cobyla_watchdog", s.solver.cobyla_watchdog, "must be >= 0 (0: no watchdog)")
-    if s.solver.cobyla_max_time < 0:
-        raise InputError("solver.cobyla_max_time", s.solver.cobyla_max_time, "must be >= 0 (0: no time cap)")
     if isinstance(s.horizon, int) and not (1 <= s.horizon <= MAX_HORIZON):
         raise InputError("simulation.horizon", s.horizon, f"must be between 1 and {MAX_HORIZON}")
     return s

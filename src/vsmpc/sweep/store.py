@@ -29,7 +29,8 @@ def check_folder(out: Path) -> None:
         raise InputError("--out", str(out), "is a symbolic link (give the folder itself)")
     if out.exists() and not out.is_dir():
         raise InputError("--out", str(out), "exists and is not a folder")
-    if out.exists() and not (out / SETTINGS_FILE).exists() and any(not f.name.startswith(".") for f in out.iterdir()):
+    names = {f.name for f in out.iterdir()} if out.exists() else set()  # one listing: a consistent view
+    if SETTINGS_FILE not in names and any(not n.startswith(".") for n in names):
         raise InputError("--out", str(out), f"folder is not empty and has no {SETTINGS_FILE}: not a sweep folder")
 
 
