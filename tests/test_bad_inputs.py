@@ -50,3 +50,23 @@ def test_malformed_input_is_one_clear_line(case, tmp_path, capsys, monkeypatch):
         assert list(tmp_path.iterdir()) == []
     else:
         assert _listing(target) == before
+
+
+SCENARIO_CASES = [c for c in CASES if c.get("file", "").endswith(".toml") and c["command"] == "run"]
+
+
+@pytest.mark.parametrize("case", SCENARIO_CASES, ids=lambda c: c["file"])
+def test_sweep_and_horizon_refuse_what_run_refuses(case, tmp_path, capsys):
+    """One validator for every command: a scenario file `run` refuses, `sweep` refuses too (before
+    writing anything), and `horizon` too unless only a run's size is the problem."""
+    out = tmp_path / "s"
+    assert main(["sweep", str(BAD / case["file"]), "--seeds", "0:2", "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1 and "Traceback" not in err, err
+    assert not out.exists()
+    rc = main(["horizon", str(BAD / case["file"])])
+    err = capsys.readouterr().err
+    if "would need about" in case["expect"]:
+        assert rc == 0
+    else:
+        assert rc == 2 and len(err.strip().splitlines()) == 1 and "Traceback" not in err, err

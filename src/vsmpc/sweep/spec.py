@@ -46,6 +46,8 @@ def _no_duplicates(option: str, values: Sequence[Any]) -> None:
 
 MAX_SEEDS = 10**6
 """Most seeds in one sweep (a million runs: about 3.5 h of the paper's scenario on 2 cores)."""
+MAX_RUNS = 10**6
+"""Most runs (cells × seeds) in one sweep: its rows are kept in memory (about 2 KB each)."""
 
 
 def parse_seeds(text: str) -> tuple[int, ...]:
@@ -274,7 +276,11 @@ class Sweep:
         from vsmpc.validation import check_runnable
 
         out: list[Task] = []
-        for cell in self.cells():
+        cells = self.cells()
+        if len(cells) * len(self.seeds) > MAX_RUNS:
+            raise InputError("--seeds", f"{len(cells)} cells x {len(self.seeds)} seeds",
+                             f"at most {MAX_RUNS} runs in one sweep")
+        for cell in cells:
             s = self.scenario
             for name, value in cell.items():
                 if name not in ("horizon", "solver", "controller"):
