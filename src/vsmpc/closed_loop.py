@@ -34,7 +34,6 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from vsmpc import dynamics
 from vsmpc.backends import DEFAULT_SOLVER
 from vsmpc.controllers import Controller, Observation, SelectionPolicy, make_controller
 from vsmpc.errors import InputError
@@ -108,7 +107,7 @@ class ClosedLoop:
         k_steps = s.steps if steps is None else steps
         if isinstance(k_steps, bool) or not isinstance(k_steps, (int, np.integer)) or k_steps < 1:
             raise InputError("steps", k_steps, "must be an integer >= 1")
-        check_runnable(s, int(n), int(k_steps), solver if controller in (None, "mpc") else "dp")
+        desired = check_runnable(s, int(n), int(k_steps), solver if controller in (None, "mpc") else "dp")
         self.scenario = s
         self.horizon = int(n)
         self.steps = int(k_steps)
@@ -124,7 +123,7 @@ class ClosedLoop:
             self.controller: Controller = make_controller(controller or "mpc", s, self.horizon, solver, selection)
         else:
             self.controller = controller
-        self.desired = dynamics.desired_table(tuple(r.trajectory for r in s.robots), s.tau, self.steps + self.horizon)
+        self.desired = desired
         """r_i*(t_k) for k = 0 … K+N−1 [m], (K+N, N_r, 2): sampled once, shared by the MPC and the robots."""
         self.seed = seed
         self.noise: Noise | None = None

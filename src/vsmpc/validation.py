@@ -13,6 +13,7 @@ same inputs with the same message:
 from __future__ import annotations
 
 import numpy as np
+from numpy.typing import NDArray
 
 from vsmpc.errors import InputError
 from vsmpc.scenario import MAX_HORIZON, Scenario
@@ -32,8 +33,9 @@ def run_memory(n_robots: int, steps: int, horizon: int, solver: str = "dp") -> i
     return 2 * per_step * (steps + horizon) + _SOLVER_BYTES_PER_N2.get(solver, 800) * horizon**2 + 400 * horizon
 
 
-def check_runnable(s: Scenario, horizon: int, steps: int, solver: str = "dp") -> None:
-    """Raise InputError, naming the field, if a run of ``s`` at N = ``horizon`` for K = ``steps`` cannot run."""
+def check_runnable(s: Scenario, horizon: int, steps: int, solver: str = "dp") -> NDArray[np.float64]:
+    """Raise InputError, naming the field, if a run of ``s`` at N = ``horizon`` for K = ``steps`` cannot run;
+    else return the desired paths r_i*(t_k), k = 0 … K+N−1, (K+N, N_r, 2), which it had to check."""
     from vsmpc import dynamics
     from vsmpc.horizon import report
     from vsmpc.uncertainty import thresholds
@@ -58,3 +60,4 @@ def check_runnable(s: Scenario, horizon: int, steps: int, solver: str = "dp") ->
         i = int(np.flatnonzero(bad)[0])
         raise InputError(f"robots[{i}].trajectory", s.robots[i].trajectory.kind,
                          "gives positions that are not finite over the run")
+    return table
