@@ -53,8 +53,8 @@ class State:
 class RecordingController(MPCController):
     """An :class:`MPCController` that keeps the arguments and the plan of every step."""
 
-    def __init__(self, scenario: Scenario, horizon: int, solver: str = "dp") -> None:
-        super().__init__(scenario, horizon, solver)
+    def __init__(self, scenario: Scenario, horizon: int, solver: str = "dp", selection: Any = None) -> None:
+        super().__init__(scenario, horizon, solver, selection=selection)
         self.states: list[State] = []
 
     def plan(self, obs: Observation, target: int) -> Solution:
@@ -78,13 +78,14 @@ def record(
     budget: float | None = None,
     min_states: int = 3,
     solver: str = "dp",
+    selection: Any = None,
 ) -> list[State]:
     """The states of a real closed loop of ``scenario`` at horizon N (one per step), with ``solver``.
 
     With ``budget`` [s] the loop is cut after the first step (at least ``min_states``) that ends past
     the budget; the first steps are kept.
     """
-    ctrl = RecordingController(scenario, horizon, solver)
+    ctrl = RecordingController(scenario, horizon, solver, selection)
     start = time.perf_counter()
 
     def progress(k: int) -> None:

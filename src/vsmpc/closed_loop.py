@@ -120,6 +120,8 @@ class ClosedLoop:
         else:
             self.estimator = estimator
         if controller is None or isinstance(controller, str):
+            if selection is None and (controller or "mpc") == "mpc" and s.controller.selection != "paper":
+                selection = s.controller.selection  # the scenario's [controller] selection, for the MPC
             self.controller: Controller = make_controller(controller or "mpc", s, self.horizon, solver, selection)
         else:
             self.controller = controller
@@ -204,6 +206,7 @@ class ClosedLoop:
         self.world.advance(k, uc, ui)
         self.estimator.propagate(uc, ui)
         log["uncertainty_predicted"][k], log["selected"][k], log["u_camera"][k] = obs.uncertainty_predicted, j, uc
+        log["search"][k] = sol is not None and self.controller.searching
         self.k += 1
         if self.done:
             self._obs = None
@@ -264,4 +267,5 @@ def _empty_log(steps: int, n_robots: int) -> dict[str, NDArray[Any]]:
         "objective": np.empty(k),
         "violation": np.empty(k),
         "iterations": np.empty(k, dtype=np.int64),
+        "search": np.empty(k, dtype=bool),
     }

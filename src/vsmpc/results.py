@@ -81,6 +81,9 @@ def metrics(log: RunLog) -> dict[str, Any]:
         "status_counts": faults,
         "max_violation": float(np.nanmax(a["violation"])) if np.any(np.isfinite(a["violation"])) else None,
         "camera_distance": travel,
+        "search_steps": int(np.count_nonzero(a["search"])) if "search" in a else 0,
+        "search_phases": int(np.count_nonzero(np.diff(a["search"].astype(np.int8), prepend=0) == 1))
+        if "search" in a else 0,
         "wall_time": log.wall_time,
     }
 
@@ -312,6 +315,7 @@ def check_run_arrays(arrays: dict[str, NDArray[Any]], n_robots: int, where: str)
         "uncertainty_predicted": ((k, nt), "f"), "covariance": ((k, nt, 2, 2), "f"), "threshold": ((nt,), "f"),
         "n_min": ((nt,), "f"), "selected": ((k,), "i"), "seen": ((k, nt), "b"), "solve_time": ((k,), "f"),
         "solver_status": ((k,), "i"), "objective": ((k,), "n"), "violation": ((k,), "n"), "iterations": ((k,), "i"),
+        "search": ((k,), "b"),
     }
     for name, a in arrays.items():
         if name not in shapes:

@@ -67,6 +67,7 @@ SCHEMA: dict[str, tuple[str, str]] = {
     "objective": ("(K,)", "J of (14) at the plan [m²]"),
     "violation": ("(K,)", "L1 violation of the boxes (21) at the plan [m]"),
     "iterations": ("(K,) int", "solver iterations or evaluations"),
+    "search": ("(K,) bool", "the MPC flew a search around the selected target's model ([controller] search)"),
 }
 """Every array of ``run.npz``: name → (shape, meaning). Target axes: 0 the camera/landmark, i robot i."""
 

@@ -125,6 +125,23 @@ class EstimatorSettings:
 
 
 @dataclass(frozen=True)
+class ControllerSettings:
+    """The MPC controller's choices beyond the paper (:mod:`vsmpc.controllers`).
+
+    Attributes:
+        selection: the selection policy: ``"paper"`` (rule (20)), ``"lookahead"``, ``"round-robin"``
+            or ``"greedy"``.
+        search: search around the selected target's model when the camera sits on it for
+            ``search_after`` steps without seeing it (:mod:`vsmpc.controllers.search`).
+        search_after: M, those steps.
+    """
+
+    selection: str = "paper"
+    search: bool = False
+    search_after: int = 2
+
+
+@dataclass(frozen=True)
 class Scenario:
     """A whole scenario: camera, landmark m [m], sensor, tolerances, robots, timing.
 
@@ -145,6 +162,7 @@ class Scenario:
     robots: tuple[Robot, ...]
     solver: SolverSettings = field(default_factory=SolverSettings)
     estimator: EstimatorSettings = field(default_factory=EstimatorSettings)
+    controller: ControllerSettings = field(default_factory=ControllerSettings)
 
     def __post_init__(self) -> None:
         validate(self)
@@ -289,6 +307,14 @@ def _check_fields(s: Scenario) -> None:
     check_number("solver.cobyla_xtol_rel", sv.cobyla_xtol_rel, positive=True, limit=1.0)
     check_number("solver.cobyla_xtol_abs", sv.cobyla_xtol_abs, positive=True, limit=MAX_SPEED)
     check_number("solver.cobyla_watchdog", sv.cobyla_watchdog, minimum=0.0, limit=3600.0)
+    c = s.controller
+    if not isinstance(c, ControllerSettings):
+        raise InputError("controller", c, "expected a ControllerSettings")
+    if not isinstance(c.selection, str) or not c.selection:
+        raise InputError("controller.selection", c.selection, "expected the name of a selection policy")
+    if not isinstance(c.search, bool):
+        raise InputError("controller.search", c.search, "expected true or false")
+    check_integer("controller.search_after", c.search_after, minimum=1, maximum=10**6)
     if not isinstance(s.estimator, EstimatorSettings):
         raise InputError("estimator", s.estimator, "expected an EstimatorSettings")
     if not isinstance(s.estimator.kind, str) or not s.estimator.kind:

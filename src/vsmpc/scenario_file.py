@@ -17,6 +17,7 @@ import numpy as np
 from vsmpc.errors import InputError
 from vsmpc.scenario import (
     Camera,
+    ControllerSettings,
     EstimatorSettings,
     Robot,
     Scenario,
@@ -226,6 +227,20 @@ def from_dict(data: dict[str, Any], name: str = "scenario") -> Scenario:
         estimator = EstimatorSettings(kind=kind)
         est.finish()
 
+    controller = ControllerSettings()
+    if root.has("controller"):
+        ct = root.table("controller")
+        selection = ct.raw("selection", controller.selection)
+        from vsmpc.controllers import SELECTIONS  # the registry names the known policies
+
+        SELECTIONS.get(selection)
+        search = ct.raw("search", controller.search)
+        if not isinstance(search, bool):
+            raise InputError("controller.search", search, "expected true or false")
+        controller = ControllerSettings(selection=selection, search=search,
+                                        search_after=ct.integer("search_after", controller.search_after, minimum=1))
+        ct.finish()
+
     entries = root.raw("robots")
     if not isinstance(entries, list):
         raise InputError("robots", entries, "expected an array of tables [[robots]]")
@@ -260,6 +275,7 @@ def from_dict(data: dict[str, Any], name: str = "scenario") -> Scenario:
             robots=tuple(robots),
             solver=solver,
             estimator=estimator,
+            controller=controller,
     )
 
 
@@ -306,6 +322,8 @@ def to_dict(s: Scenario) -> dict[str, Any]:
             "cobyla_watchdog": s.solver.cobyla_watchdog,
         },
         "estimator": {"kind": s.estimator.kind},
+        "controller": {"selection": s.controller.selection, "search": s.controller.search,
+                       "search_after": s.controller.search_after},
         "robots": [
             {"position": list(r.position), "sigma": r.sigma, "gain": r.gain, "trajectory": r.trajectory.to_dict()}
             for r in s.robots

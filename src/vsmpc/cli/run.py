@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
 from collections.abc import Callable
 from pathlib import Path
@@ -15,7 +16,7 @@ from vsmpc.horizon import report
 
 def register(sub: argparse._SubParsersAction) -> None:
     from vsmpc.backends import BACKENDS, DEFAULT_SOLVER
-    from vsmpc.controllers import CONTROLLERS
+    from vsmpc.controllers import CONTROLLERS, SELECTIONS
     from vsmpc.estimators import ESTIMATORS
 
     run = sub.add_parser(
@@ -35,6 +36,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     run.add_argument("--estimator", default=None, choices=ESTIMATORS.names(),
                      help="paper: the paper's scalar uncertainties; kalman: a joint Kalman filter "
                      "(default: the scenario's [estimator] kind, paper)")
+    run.add_argument("--selection", default=None, choices=SELECTIONS.names(),
+                     help="the MPC's selection policy: paper (rule (20)), lookahead, round-robin, greedy "
+                     "(default: the scenario's [controller] selection, paper)")
+    run.add_argument("--search", default=None, choices=("on", "off"),
+                     help="search around the target's model after a miss (default: the scenario's, off)")
     run.add_argument("--seed", type=int, default=0, help="seed of numpy.random.default_rng for all noise")
     run.add_argument("--steps", type=int, default=None, help="number of steps K (default: the scenario's)")
     run.add_argument("--noise", type=Path, default=None,
@@ -88,6 +94,13 @@ def cmd_run(args: argparse.Namespace) -> int:
     s = load_scenario(args.scenario, args.horizon)
     if args.estimator is not None:
         s = s.with_(estimator=EstimatorSettings(kind=args.estimator))
+    if args.selection is not None or args.search is not None:
+        if args.controller != "mpc":
+            raise InputError("--selection" if args.selection is not None else "--search", args.selection or args.search,
+                             f"applies to the MPC controller, not to --controller {args.controller}")
+        s = s.with_(controller=dataclasses.replace(
+            s.controller, selection=args.selection or s.controller.selection,
+            search=s.controller.search if args.search is None else args.search == "on"))
     n = resolve(s)
     steps = s.steps if args.steps is None else args.steps
     if steps < 1:

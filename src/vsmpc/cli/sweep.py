@@ -45,6 +45,11 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg,
     p.add_argument("--estimator", default=None, metavar="E[,E...]",
                    help="estimators to sweep: paper, kalman (the same as --set estimator.kind=E1,E2; "
                         "default: the scenario's)")
+    p.add_argument("--selection", default=None, metavar="P[,P...]",
+                   help="the MPC's selection policies to sweep: paper, lookahead, round-robin, greedy "
+                        "(the same as --set controller.selection=P1,P2)")
+    p.add_argument("--search", default=None, metavar="on|off[,...]",
+                   help="sweep the search on a miss: on, off, or on,off (the same as --set controller.search=...)")
     p.add_argument("--set", action="append", default=[], metavar="FIELD=V1[,V2...]", dest="sets",
                    help="sweep a scenario field, dotted as in the TOML file with list indices "
                         "(robots.0.sigma=0.05,0.09; camera.sigma=0.07; sensor.fov_max.0=0.1); repeatable")
@@ -72,11 +77,20 @@ def build_sweep(args: argparse.Namespace) -> Any:
     horizons = parse_horizons(args.horizon) if args.horizon is not None else ()
     solvers = parse_solvers(args.solver)
     texts = list(args.sets)
-    if args.estimator is not None:
-        if any(text.partition("=")[0].strip() == "estimator.kind" for text in texts):
-            raise InputError("--estimator", args.estimator, "give the estimators once: --estimator or "
-                             "--set estimator.kind, not both")
-        texts.append(f"estimator.kind={args.estimator}")
+    search = None
+    if args.search is not None:
+        words = [w.strip() for w in args.search.split(",")]
+        if not words or any(w not in ("on", "off") for w in words):
+            raise InputError("--search", args.search, "expected on, off or on,off")
+        search = ",".join("true" if w == "on" else "false" for w in words)
+    for option, field, value in (("--estimator", "estimator.kind", args.estimator),
+                                 ("--selection", "controller.selection", args.selection),
+                                 ("--search", "controller.search", search)):
+        if value is None:
+            continue
+        if any(text.partition("=")[0].strip() == field for text in texts):
+            raise InputError(option, value, f"give it once: {option} or --set {field}, not both")
+        texts.append(f"{field}={value}")
     sets = tuple(parse_set(text, s) for text in texts)
     controllers = parse_controllers(args.controller)
     return Sweep(scenario=s, seeds=seeds, horizons=horizons, solvers=solvers, sets=sets, steps=args.steps,

@@ -18,6 +18,7 @@ from collections.abc import Callable
 from vsmpc.backends import DEFAULT_SOLVER
 from vsmpc.controllers.base import Controller, Observation, SelectionPolicy, shift
 from vsmpc.controllers.full_speed import FullSpeedController
+from vsmpc.controllers.lookahead import LookaheadSelection
 from vsmpc.controllers.mpc import MPCController
 from vsmpc.controllers.selection import GreedySelection, PaperSelection, RoundRobinSelection
 from vsmpc.registry import Registry
@@ -26,11 +27,12 @@ from vsmpc.scenario import Scenario
 SelectionFactory = Callable[[Scenario], SelectionPolicy]
 ControllerFactory = Callable[[Scenario, int, str, "SelectionPolicy | None"], Controller]
 
-SELECTIONS: Registry[SelectionFactory] = Registry("selection policy", "selection")
+SELECTIONS: Registry[SelectionFactory] = Registry("selection policy", "controller.selection")
 """Selection policies by name: a factory from the scenario."""
 SELECTIONS.register("paper", lambda s: PaperSelection())
 SELECTIONS.register("round-robin", lambda s: RoundRobinSelection())
 SELECTIONS.register("greedy", lambda s: GreedySelection())
+SELECTIONS.register("lookahead", LookaheadSelection)
 
 CONTROLLERS: Registry[ControllerFactory] = Registry("controller", "controller")
 """Camera controllers by name: a factory ``(scenario, horizon, solver, selection) -> Controller``."""
@@ -64,6 +66,7 @@ __all__ = [
     "Controller",
     "FullSpeedController",
     "GreedySelection",
+    "LookaheadSelection",
     "MPCController",
     "Observation",
     "PaperSelection",

@@ -86,6 +86,11 @@ class Controller(Protocol):
     def name(self) -> str: ...
     @property
     def solver(self) -> str: ...
+    @property
+    def searching(self) -> bool:
+        """Whether the last :meth:`plan` flew a search (:mod:`vsmpc.controllers.search`) rather than
+        to the target's model."""
+        ...
 
     def reset(self) -> None:
         """Forget any state (previous plan, policy state): a new run."""

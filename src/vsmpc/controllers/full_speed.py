@@ -24,6 +24,8 @@ FloatArray = NDArray[np.float64]
 class FullSpeedController:
     """Fly at full speed to the target its selection policy picks."""
 
+    searching = False
+
     def __init__(self, scenario: Scenario, selection: SelectionPolicy) -> None:
         self.selection = selection
         self.name = self.solver = selection.name

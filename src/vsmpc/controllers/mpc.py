@@ -27,6 +27,7 @@ from numpy.typing import NDArray
 
 from vsmpc.backends import DEFAULT_SOLVER, SECOND_EXACT, make_backend
 from vsmpc.controllers.base import Observation, SelectionPolicy, shift
+from vsmpc.controllers.search import Search
 from vsmpc.controllers.selection import PaperSelection
 from vsmpc.problem import MPCProblem, StepData
 from vsmpc.scenario import Scenario
@@ -66,6 +67,9 @@ class MPCController:
         self.selection: SelectionPolicy = selection if selection is not None else PaperSelection()
         self._retry_choice = retry
         self._retry: Backend | None = None  # built on the first failure
+        self.search = Search(scenario, after=scenario.controller.search_after) if scenario.controller.search else None
+        """The search on a miss (None: the paper's controller, no search)."""
+        self.searching = False
         self._pred = np.empty((self.problem.horizon, self.problem.n_robots, 2))
         self.previous: FloatArray | None = None
 
@@ -92,6 +96,9 @@ class MPCController:
 
     def reset(self) -> None:
         self.previous = None
+        self.searching = False
+        if self.search is not None:
+            self.search.reset()
         self.backend.reset()
         if self._retry is not None:
             self._retry.reset()
@@ -103,6 +110,11 @@ class MPCController:
     def plan(self, obs: Observation, target: int) -> Solution:
         """Solve the MPC with the tight box (δ⁻) on ``target`` and δ⁺ on the others, (22)."""
         p = self.problem
+        if self.search is not None:
+            offset = self.search.offset(obs, target)
+            self.searching = offset is not None
+            if offset is not None:
+                obs = Search.shifted(obs, target, offset)
         start = time.perf_counter()
         sol: Solution | None = None
         data: StepData | None = None

@@ -1,0 +1,103 @@
+"""A search on a miss: when the target is not where its model says (beyond the paper).
+
+The paper's scheme has no answer when the camera arrives on the selected target's model and does
+not see the target: it waits there while the error grows. With ``[controller] search = true`` the
+MPC controller, after ``search_after`` steps sitting on the model (the camera model within half
+the field of view of where the target would be seen) without a sighting, sweeps an expanding
+square of cells around the model. The cells are 90 % of the field of view apart, ring after
+ring, out to ``reach`` standard deviations of the target's uncertainty (√p_j), and at least one
+ring. The MPC flies the search through its boxes: each cell is given to it as the target's model
+shifted by the cell's offset (for the landmark, the camera model shifted the other way). The
+search ends when the target is seen, or when the last cell is reached; then the camera waits on
+the model again and may search again. The search only moves where the MPC aims; the models, the
+estimator and the robots are untouched. Off by default, so the paper's runs stay the paper's.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+from numpy.typing import NDArray
+
+from vsmpc.controllers.base import Observation
+from vsmpc.scenario import Scenario
+
+FloatArray = NDArray[np.float64]
+
+
+def square_rings(rings: int) -> FloatArray:
+    """Offsets of an expanding square in cell units, ring 1 … ``rings`` (8r cells each, the nearest
+    first), (M, 2)."""
+    out = []
+    for r in range(1, rings + 1):
+        side = range(-r, r + 1)
+        ring = [(r, y) for y in side] + [(x, r) for x in reversed(side)][1:] \
+            + [(-r, y) for y in reversed(side)][1:] + [(x, -r) for x in side][1:-1]
+        out.extend(sorted(ring, key=lambda c: c[0] ** 2 + c[1] ** 2))  # the nearest cells of a ring first
+    return np.array(out, dtype=float).reshape(-1, 2)
+
+
+class Search:
+    """The search state of one run (see the module docstring)."""
+
+    def __init__(self, scenario: Scenario, after: int = 2, reach: float = 3.0) -> None:
+        s = scenario
+        self.after, self.reach = after, reach
+        fov_min, fov_max = np.array(s.sensor.fov_min), np.array(s.sensor.fov_max)
+        self.half_view = (fov_max - fov_min) / 2
+        self.centre = (fov_min + fov_max) / 2
+        self.cell = 0.9 * (fov_max - fov_min)
+        self.landmark = np.array(s.landmark, dtype=float)
+        self.reset()
+
+    def reset(self) -> None:
+        self.target: int | None = None
+        self.waiting = 0
+        self.cells: FloatArray | None = None
+        self.index = 0
+        self.phases = 0
+
+    @property
+    def active(self) -> bool:
+        return self.cells is not None
+
+    def place(self, obs: Observation, target: int) -> FloatArray:
+        """Where the camera model must be to see ``target`` by its model."""
+        if target == 0:
+            return np.asarray(self.landmark + self.centre, dtype=np.float64)
+        return np.asarray(obs.robots_model[target - 1] - self.centre, dtype=np.float64)
+
+    def offset(self, obs: Observation, target: int) -> FloatArray | None:
+        """The offset [m] of the cell to fly to from the target's model, or None when not searching."""
+        if target != self.target or obs.seen[target]:
+            self.target, self.waiting, self.cells = target, 0, None
+            if obs.seen[target]:
+                return None
+        place = self.place(obs, target)
+        if self.cells is None:
+            on = bool(np.all(np.abs(obs.camera_model - place) <= self.half_view))
+            self.waiting = self.waiting + 1 if on else 0
+            if self.waiting < self.after:
+                return None
+            radius = self.reach * math.sqrt(float(obs.uncertainty[target]))
+            rings = max(1, math.ceil(radius / float(np.min(self.cell))))
+            self.cells, self.index = square_rings(rings) * self.cell, 0
+            self.phases += 1
+        while self.index < len(self.cells) and np.all(
+                np.abs(obs.camera_model - (place + self.cells[self.index])) <= self.half_view / 2):
+            self.index += 1
+        if self.index >= len(self.cells):
+            self.cells, self.waiting = None, 0
+            return None
+        return np.asarray(self.cells[self.index], dtype=np.float64)
+
+    @staticmethod
+    def shifted(obs: Observation, target: int, offset: FloatArray) -> Observation:
+        """The observation the MPC is given to fly to the target's model plus ``offset``."""
+        if target == 0:
+            return dataclasses.replace(obs, camera_model=obs.camera_model - offset)
+        robots = obs.robots_model.copy()
+        robots[target - 1] += offset
+        return dataclasses.replace(obs, robots_model=robots)

@@ -1,0 +1,73 @@
+"""Selection policies and the search on a miss against round-robin, on paired runs: the README's table.
+
+Usage: first, per scenario, two sweeps on the same seeds (300–499: seeds 0–299 tuned the policy)::
+
+    vsmpc sweep SCENARIO --seeds 300:500 --selection paper,lookahead --search off,on --out DIR/SCENARIO-mpc
+    vsmpc sweep SCENARIO --seeds 300:500 --controller round-robin --out DIR/SCENARIO-rr
+
+then ``python studies/compare_selection.py DIR paper three-robots patrol crowd``. Per scenario and
+policy: strict and success with 95 % Wilson intervals, the median camera path with a
+distribution-free 95 % interval, the mean number of search phases; paired against round-robin on
+the same seeds: McNemar's exact test on strict and on success, Wilcoxon's signed-rank test on the path.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from compare_estimators import mcnemar, quantile_ci
+from scipy.stats import wilcoxon
+
+from vsmpc.stats import wilson
+from vsmpc.sweep import load_rows
+
+
+def _rows(folder: Path) -> dict[str, dict[int, dict[str, Any]]]:
+    out: dict[str, dict[int, dict[str, Any]]] = {}
+    for r in load_rows(folder, repair=False):
+        if r["status"] != "ok":
+            continue
+        c = r["cell"]
+        if "controller" in c:
+            label = c["controller"]
+        else:
+            label = c["controller.selection"] + (" + search" if c["controller.search"] else "")
+        out.setdefault(label, {})[int(r["seed"])] = r["metrics"]
+    return out
+
+
+def table(root: Path, scenarios: list[str]) -> str:
+    lines = ["| scenario | policy | strict [95 % CI] | success [95 % CI] | camera path median [CI] (m) | "
+             "searches/run | paired p vs round-robin: strict / success / path |", "|" + "---|" * 7]
+    for name in scenarios:
+        data = _rows(root / f"{name}-mpc") | _rows(root / f"{name}-rr")
+        rr = data["round-robin"]
+        for label in ("paper", "paper + search", "lookahead", "lookahead + search", "round-robin"):
+            runs = data[label]
+            seeds = sorted(set(runs) & set(rr))
+            k = len(seeds)
+            strict = np.array([runs[s]["strict"] for s in seeds])
+            success = np.array([runs[s]["success"] for s in seeds])
+            path = np.array([runs[s]["camera_distance"] for s in seeds])
+            searches = np.mean([runs[s].get("search_phases", 0) for s in seeds])
+            med, lo, hi = quantile_ci(path, 0.5)
+            if label == "round-robin":
+                tests = ""
+            else:
+                rs = np.array([rr[s]["strict"] for s in seeds])
+                ru = np.array([rr[s]["success"] for s in seeds])
+                rp = np.array([rr[s]["camera_distance"] for s in seeds])
+                tests = f"{mcnemar(strict, rs):.2g} / {mcnemar(success, ru):.2g} / {wilcoxon(path, rp).pvalue:.2g}"
+            sl, sh = wilson(int(strict.sum()), k)
+            ul, uh = wilson(int(success.sum()), k)
+            lines.append(f"| {name} | {label} | {strict.mean():.3f} [{sl:.3f}, {sh:.3f}] | "
+                         f"{success.mean():.3f} [{ul:.3f}, {uh:.3f}] | {med:.1f} [{lo:.1f}, {hi:.1f}] | "
+                         f"{searches:.2f} | {tests} |")
+    return "\n".join(lines)
+
+
+if __name__ == "__main__":
+    print(table(Path(sys.argv[1]), sys.argv[2:]))

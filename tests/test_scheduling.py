@@ -1,0 +1,159 @@
+"""Scheduling beyond rule (20): the look-ahead policy, the search on a miss, their settings."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import vsmpc
+from vsmpc.cli import main
+from vsmpc.controllers import LookaheadSelection, Observation
+from vsmpc.controllers.lookahead import transit_steps
+from vsmpc.controllers.search import Search, square_rings
+from vsmpc.errors import InputError
+from vsmpc.noise import draw_noise
+from vsmpc.results import metrics
+from vsmpc.scenario_file import from_dict, load, to_dict
+
+
+def _obs(camera, robots, seen, p=None, k=0) -> Observation:
+    n = len(seen)
+    p = np.full(n, 1e-4) if p is None else np.asarray(p, dtype=float)
+    return Observation(k, np.asarray(camera, dtype=float), np.asarray(robots, dtype=float), p, p,
+                       np.full(n, 5e-4), np.asarray(seen, dtype=bool), np.zeros((22, n - 1, 2)))
+
+
+def test_square_rings_are_rings_nearest_cells_first():
+    one = square_rings(1)
+    assert len(one) == 8 and set(map(tuple, one)) == {(x, y) for x in (-1, 0, 1) for y in (-1, 0, 1)} - {(0, 0)}
+    assert np.all(np.abs(one[:4]).sum(axis=1) == 1)  # the four edge neighbours before the corners
+    two = square_rings(2)
+    assert len(two) == 24 and np.all(np.abs(two[8:]).max(axis=1) == 2)
+
+
+def test_search_starts_after_m_steps_on_the_model_and_walks_the_cells():
+    s = vsmpc.paper_scenario()
+    search = Search(s, after=3)
+    robots = np.array([[0.5, 0.7], [1.0, 0.7]])
+    on = robots[0]  # the camera model where robot 1 would be seen (centred field of view)
+    seen = [False, False, False]
+    offsets = [search.offset(_obs(on, robots, seen), 1) for _ in range(3)]
+    assert offsets[:2] == [None, None] and offsets[2] is not None and search.phases == 1
+    first = offsets[2]
+    assert np.allclose(first, square_rings(1)[0] * search.cell)
+    # the camera reaches the first cell: the next one is asked for
+    nxt = search.offset(_obs(on + first, robots, seen), 1)
+    assert nxt is not None and np.allclose(nxt, square_rings(1)[1] * search.cell)
+    # seen: the search ends and forgets its state
+    assert search.offset(_obs(on + first, robots, [False, True, False]), 1) is None and not search.active
+    # away from the model, nothing starts
+    far = Search(s, after=1)
+    assert far.offset(_obs([0.0, 0.0], robots, seen), 1) is None and not far.active
+
+
+def test_search_shifts_only_what_the_mpc_aims_at():
+    obs = _obs([0.7, 0.6], [[0.5, 0.7], [1.0, 0.7]], [False, False, False])
+    off = np.array([0.1, -0.2])
+    r = Search.shifted(obs, 2, off)
+    assert np.allclose(r.robots_model[1], [1.1, 0.5]) and np.array_equal(r.robots_model[0], obs.robots_model[0])
+    assert np.allclose(obs.robots_model[1], [1.0, 0.7])  # the loop's observation is untouched
+    lm = Search.shifted(obs, 0, off)
+    assert np.allclose(lm.camera_model, [0.6, 0.8])
+
+
+def test_a_robot_that_jumped_is_found_by_the_search_and_not_without_it():
+    """Robot 1 is pushed 0.25 m off its model at step 60 (a huge noise draw); the model does not
+    know. Without the search the camera waits on the model; with it, it finds the robot."""
+    s = vsmpc.paper_scenario()
+    noise = draw_noise(0, s.steps, s.n_robots)
+    robots = noise.robots.copy()
+    robots[60, 0] = [0.25 / (s.tau * s.robots[0].sigma), 0.0]
+    noise = dataclasses.replace(noise, robots=robots)
+    runs = {}
+    for search in (False, True):
+        sc = s.with_(controller=dataclasses.replace(s.controller, search=search))
+        runs[search] = vsmpc.simulate(sc, noise=noise, selection="round-robin")
+    seen_after = {k: np.flatnonzero(v["seen"][61:, 1]) for k, v in runs.items()}
+    assert runs[True]["search"].any() and not runs[False]["search"].any()
+    assert seen_after[True].size and (not seen_after[False].size or seen_after[True][0] < seen_after[False][0])
+    m = metrics(runs[True])
+    assert m["search_phases"] >= 1 and m["search_steps"] >= m["search_phases"]
+
+
+def test_lookahead_meets_the_deadlines_where_rule_20_does_not():
+    """three-robots, seeds 300-309 (not used for tuning): the look-ahead policy is strict in every
+    run and flies less than round-robin; rule (20) is not strict in most."""
+    s = load("three-robots")
+    la = [metrics(vsmpc.simulate(s, seed=seed, selection="lookahead")) for seed in range(300, 310)]
+    rr = [metrics(vsmpc.simulate(s, seed=seed, controller="round-robin")) for seed in range(300, 310)]
+    paper = [metrics(vsmpc.simulate(s, seed=seed)) for seed in range(300, 310)]
+    assert sum(m["strict"] for m in la) >= 9 and sum(m["strict"] for m in paper) <= 8
+    assert np.median([m["camera_distance"] for m in la]) < np.median([m["camera_distance"] for m in rr])
+
+
+def test_lookahead_keeps_its_target_until_seen():
+    s = vsmpc.paper_scenario()
+    policy = LookaheadSelection(s)
+    robots = np.array([[0.5, 0.7], [1.0, 0.7]])
+    j = policy.select(_obs([0.7, 0.6], robots, [False, False, False], p=[2.5e-5, 3e-4, 2.5e-5]))
+    assert policy.select(_obs([0.7, 0.6], robots, [False, False, False], p=[2.9e-4, 2.5e-5, 2.5e-5])) == j
+
+
+def test_transit_steps_from_a_log():
+    sel = np.array([0, 0, 1, 1, 1, 2, 2])
+    seen = np.zeros((7, 3), dtype=bool)
+    seen[4, 1] = seen[5, 2] = True
+    assert transit_steps(sel, seen) == [2, 0]
+
+
+def test_controller_table_in_scenario_files_and_its_errors():
+    d = to_dict(vsmpc.paper_scenario())
+    assert d["controller"] == {"selection": "paper", "search": False, "search_after": 2}
+    d["controller"] = {"selection": "lookahead", "search": True}
+    s = from_dict(d)
+    assert s.controller.selection == "lookahead" and s.controller.search
+    loop = vsmpc.ClosedLoop(s, steps=3)
+    assert loop.controller.selection.name == "lookahead" and loop.controller.search is not None
+    for bad, field in (({"selection": "tsp"}, "controller.selection"), ({"search": "yes"}, "controller.search"),
+                       ({"search_after": 0}, "controller.search_after")):
+        d["controller"] = bad
+        with pytest.raises(InputError, match=field.replace(".", r"\.")):
+            from_dict(d)
+
+
+def test_defaults_are_the_paper_controller():
+    s = vsmpc.paper_scenario()
+    loop = vsmpc.ClosedLoop(s, steps=3)
+    assert loop.controller.selection.name == "paper" and loop.controller.search is None
+    log = vsmpc.simulate(s, steps=40)
+    assert not log["search"].any()
+
+
+def test_run_and_sweep_take_selection_and_search(tmp_path, capsys):
+    out = tmp_path / "run"
+    assert main(["run", "--selection", "lookahead", "--search", "on", "--steps", "40", "--out", str(out),
+                 "--no-figures", "--quiet"]) == 0
+    doc = json.loads((out / "summary.json").read_text())
+    assert doc["scenario"]["controller"]["selection"] == "lookahead" and doc["scenario"]["controller"]["search"]
+    assert "search_phases" in doc["metrics"]
+    assert main(["run", "--selection", "lookahead", "--controller", "round-robin", "--out", str(tmp_path / "x")]) == 2
+    assert "applies to the MPC controller" in capsys.readouterr().err
+    sweep = tmp_path / "sweep"
+    assert main(["sweep", "--seeds", "0:2", "--steps", "30", "--selection", "paper,lookahead", "--search", "off,on",
+                 "--workers", "1", "--quiet", "--out", str(sweep)]) == 0
+    rows = [json.loads(line) for line in (sweep / "results.jsonl").read_text().splitlines()]
+    cells = {(r["cell"]["controller.selection"], r["cell"]["controller.search"]) for r in rows}
+    assert cells == {("paper", False), ("paper", True), ("lookahead", False), ("lookahead", True)}
+    assert main(["sweep", "--seeds", "0:2", "--search", "maybe", "--out", str(tmp_path / "y")]) == 2
+    assert main(["sweep", "--seeds", "0:2", "--selection", "paper", "--set", "controller.selection=lookahead",
+                 "--out", str(tmp_path / "z")]) == 2
+    assert not (tmp_path / "y").exists() and not (tmp_path / "z").exists()
+
+
+def test_scenario_toml_documents_the_controller_table():
+    text = (Path(__file__).parents[1] / "scenarios" / "paper.toml").read_text()
+    assert "[controller]" in text and "lookahead" in text and "search" in text
