@@ -41,7 +41,7 @@ uncertainty-driven tolerance constraints decides where it flies. Every command d
 paper's scenario (Sect. IV-A); pass a TOML file (see scenarios/paper.toml) to change it.
 
 examples:
-  vsmpc run                          # the paper's scenario, N = 22, exact QP, seed 0
+  vsmpc run                          # the paper's scenario, N = 22, exact solver (dp), seed 0
   vsmpc run --horizon 1 --seed 3     # the paper's Fig. 4 setting
   vsmpc run --solver cobyla          # the paper's solver (NLopt COBYLA, 40 ms cap)
   vsmpc horizon                      # Nmin_j, p_max_j, d_max, N from (27), check (28)
