@@ -68,6 +68,18 @@ class _Table:
             raise InputError(name, value, "expected a pair [x, y]")
         return (_number(f"{name}[0]", value[0]), _number(f"{name}[1]", value[1]))
 
+    def registered(self, key: str, default: str, registry: Any) -> str:
+        """A name that ``registry`` knows (its InputError names the field when it does not)."""
+        value = self.raw(key, default)
+        registry.get(value)
+        return str(value)
+
+    def boolean(self, key: str, default: bool) -> bool:
+        value = self.raw(key, default)
+        if not isinstance(value, bool):
+            raise InputError(self._key(key), value, "expected true or false")
+        return value
+
     def table(self, key: str) -> _Table:
         return _Table(self.raw(key), self._key(key))
 
@@ -217,28 +229,23 @@ def from_dict(data: dict[str, Any], name: str = "scenario") -> Scenario:
         )
         sol.finish()
 
+    from vsmpc.controllers import SELECTIONS  # the registries name the known kinds
+    from vsmpc.estimators import ESTIMATORS
+
     estimator = EstimatorSettings()
     if root.has("estimator"):
         est = root.table("estimator")
-        kind = est.raw("kind", estimator.kind)
-        from vsmpc.estimators import ESTIMATORS  # the registry names the known kinds
-
-        ESTIMATORS.get(kind)
-        estimator = EstimatorSettings(kind=kind)
+        estimator = EstimatorSettings(kind=est.registered("kind", estimator.kind, ESTIMATORS))
         est.finish()
 
     controller = ControllerSettings()
     if root.has("controller"):
         ct = root.table("controller")
-        selection = ct.raw("selection", controller.selection)
-        from vsmpc.controllers import SELECTIONS  # the registry names the known policies
-
-        SELECTIONS.get(selection)
-        search = ct.raw("search", controller.search)
-        if not isinstance(search, bool):
-            raise InputError("controller.search", search, "expected true or false")
-        controller = ControllerSettings(selection=selection, search=search,
-                                        search_after=ct.integer("search_after", controller.search_after, minimum=1))
+        controller = ControllerSettings(
+            selection=ct.registered("selection", controller.selection, SELECTIONS),
+            search=ct.boolean("search", controller.search),
+            search_after=ct.integer("search_after", controller.search_after, minimum=1),
+        )
         ct.finish()
 
     entries = root.raw("robots")

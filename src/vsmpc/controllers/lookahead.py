@@ -78,11 +78,6 @@ class LookaheadSelection:
         """Where the camera must be to see each target, (N_r+1, 2) [m]."""
         return np.concatenate([(self.landmark + self.centre)[None], obs.robots_model - self.centre])
 
-    def legs(self, a: FloatArray, b: FloatArray) -> FloatArray:
-        """Leg times [steps] from the points ``a`` (…, 2) to ``b`` (…, 2)."""
-        reach = np.maximum(np.abs(b - a) - self.half_view, 0.0)  # in view once within half the field of view
-        return np.asarray(np.max(reach / self.step_length, axis=-1) + self.settle, dtype=np.float64)
-
     def select(self, obs: Observation) -> int:
         if self.target is not None and not obs.seen[self.target]:
             return self.target  # keep the chosen target until it is seen
@@ -118,7 +113,9 @@ class LookaheadSelection:
 @jit
 def _legs(here: FloatArray, places: FloatArray, half_view: FloatArray, step: FloatArray,
           settle: float) -> tuple[FloatArray, FloatArray]:
-    """:meth:`LookaheadSelection.legs` from the camera to every target, (n,), and between targets, (n, n)."""
+    """Leg times [steps] from the camera to every target, (n,), and between targets, (n, n): per axis the
+    distance until the target is within half the field of view, over the step length, the slower
+    axis, plus ``settle``."""
     n = places.shape[0]
     first = np.empty(n)
     between = np.empty((n, n))
