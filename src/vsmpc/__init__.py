@@ -20,7 +20,8 @@ from vsmpc.scenario_file import load
 from vsmpc.simulation import simulate
 from vsmpc.vehicles import CAMERA_MODELS, ROBOT_MODELS
 
-__version__ = "0.1.0"
+__version__ = "0.2.0"
+"""The version: the one place it is written (pyproject.toml reads it from here)."""
 __all__ = [
     "BACKENDS",
     "CAMERA_MODELS",

@@ -37,7 +37,9 @@ class Noise:
 
 
 def draw_noise(seed: int, steps: int, n_robots: int) -> Noise:
-    """The common random numbers, from ``numpy.random.default_rng(seed)``."""
+    """The common random numbers, from ``numpy.random.default_rng(seed)``; ``seed`` an integer 0 … 2**63 − 1."""
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or not 0 <= seed < 2**63:
+        raise InputError("seed", seed, "must be an integer from 0 to 2**63 - 1")
     rng = np.random.default_rng(seed)
     camera = rng.standard_normal((steps, 2))
     robots = rng.standard_normal((steps, n_robots, 2))

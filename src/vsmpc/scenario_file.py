@@ -8,6 +8,7 @@ types, NaN/inf, out-of-range values, malformed trajectory entries.
 
 from __future__ import annotations
 
+import difflib
 import tomllib
 from pathlib import Path
 from typing import Any, Literal
@@ -286,17 +287,30 @@ def from_dict(data: dict[str, Any], name: str = "scenario") -> Scenario:
     )
 
 
+PACKAGED = Path(__file__).parent / "scenarios"
+"""The scenario files that come with vsmpc (``vsmpc scenarios`` lists them)."""
+
+
+def packaged_names() -> list[str]:
+    """The names of the packaged scenarios (``paper``, ``three-robots``, …), sorted."""
+    return sorted(f.stem for f in PACKAGED.glob("*.toml"))
+
+
 def load(path: str | Path) -> Scenario:
     """Load a scenario from a TOML file (or the name of a packaged one, e.g. ``paper``)."""
     p = Path(path)
     if not p.exists() and not p.suffix:
-        packaged = Path(__file__).parent / "scenarios" / f"{p.name}.toml"
+        packaged = PACKAGED / f"{p.name}.toml"
         if packaged.exists():
             p = packaged
     try:
         text = p.read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError) as exc:
-        raise InputError("scenario", str(path), f"cannot read file: {exc.__class__.__name__}") from None
+        hint = ""
+        if not p.exists() and not p.suffix:
+            close = difflib.get_close_matches(p.name.replace("_", "-"), packaged_names(), n=1)
+            hint = f"; did you mean {close[0]!r}?" if close else f"; packaged scenarios: {', '.join(packaged_names())}"
+        raise InputError("scenario", str(path), f"cannot read file: {exc.__class__.__name__}{hint}") from None
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:

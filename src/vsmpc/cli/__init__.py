@@ -18,7 +18,8 @@ from typing import Any
 from vsmpc.cli.common import Parser
 from vsmpc.errors import InputError
 
-COMMAND_MODULES = ("vsmpc.cli.run", "vsmpc.cli.figures", "vsmpc.cli.sweep", "vsmpc.cli.consistency")
+COMMAND_MODULES = ("vsmpc.cli.run", "vsmpc.cli.figures", "vsmpc.cli.sweep", "vsmpc.cli.consistency",
+                   "vsmpc.cli.scenarios")
 
 FLAGS = {name: f"--{name}" for name in ("horizon", "steps", "solver", "controller", "noise", "seed")}
 # (estimator.kind is a scenario field: its errors keep that name, which --estimator also sets)
