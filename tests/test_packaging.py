@@ -38,3 +38,55 @@ def test_scenarios_lists_and_copies_without_overwriting(tmp_path, capsys):
     assert main(["scenarios", "--copy", "crowd", str(tmp_path)]) == 0  # a folder: NAME.toml inside it
     assert (tmp_path / "crowd.toml").exists()
     assert main(["scenarios", "--copy", "crowd", str(tmp_path / "no" / "x.toml")]) == 2
+
+
+def test_help_texts_say_each_default_once():
+    import argparse
+
+    from vsmpc.cli import build_parser
+
+    parser = build_parser()
+    sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    for name, command in sub.choices.items():
+        formatter = command._get_formatter()
+        for action in command._actions:
+            text = (formatter._get_help_string(action) or "").replace("%(default)s", str(action.default))
+            assert text.count("(default") <= 1 and text.count("default:") <= 1, (name, action.dest, text)
+
+
+def test_compare_writes_next_to_its_runs(tmp_path, monkeypatch):
+    run = tmp_path / "runs" / "a"
+    assert main(["run", "--steps", "20", "--out", str(run), "--no-figures", "--quiet"]) == 0
+    elsewhere = tmp_path / "cwd"
+    elsewhere.mkdir()
+    monkeypatch.chdir(elsewhere)
+    assert main(["compare", str(run), str(run)]) == 0
+    assert (tmp_path / "runs" / "compare-a-vs-a.png").exists() and list(elsewhere.iterdir()) == []
+
+
+def test_many_targets_keep_distinct_colours_and_two_digit_labels():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from vsmpc.plotting import RunView, paper_figure, target_color
+
+    assert len({target_color(j) for j in range(28)}) == 28
+    s = load("crowd")
+    log = vsmpc.simulate(s, steps=20)
+    fig = paper_figure(RunView.from_log(log))
+    labels = [t.get_text() for ax in fig.axes for t in (ax.get_legend().get_texts() if ax.get_legend() else [])]
+    assert "$p_{10}$ robot 10" in labels
+    assert any(ax.get_ylabel() == "robot 10, $r_{10}-c$ [m]" for ax in fig.axes)
+
+
+def test_the_summary_explains_violation_and_warns_on_failures(capsys):
+    from vsmpc.cli.run import print_summary
+    from vsmpc.results import metrics
+
+    log = vsmpc.simulate(vsmpc.paper_scenario(), steps=50)
+    m = metrics(log)
+    m["status_counts"] = dict(m["status_counts"], VIOLATION=30, FALLBACK=10)
+    print_summary(log, m, Path("runs/x"))
+    captured = capsys.readouterr()
+    assert "VIOLATION 30: steps whose plan cannot reach" in captured.out
+    assert "warning: the solver failed on 10 of 50 steps (20%)" in captured.err

@@ -37,8 +37,12 @@ __all__ = ["REQUIRED", "RunView", "compare_figure", "paper_figure", "top_view_fi
 FOV_COLOR = "orange"
 DESIRED_COLOR = "green"
 CAMERA_COLOR = "darkorange"
-_TARGET_COLORS = ("black", "magenta", "cyan", "tab:purple", "tab:brown", "tab:olive", "tab:pink", "tab:gray")
-_ROBOT_PATH_COLORS = ("tab:red", "tab:blue", "tab:purple", "tab:brown", "tab:olive", "tab:pink", "tab:gray")
+_TAB20 = ("#1f77b4", "#aec7e8", "#ff7f0e", "#ffbb78", "#2ca02c", "#98df8a", "#d62728", "#ff9896", "#9467bd",
+          "#c5b0d5", "#8c564b", "#c49c94", "#e377c2", "#f7b6d2", "#7f7f7f", "#c7c7c7", "#bcbd22", "#dbdb8d",
+          "#17becf", "#9edae5")
+"""matplotlib's tab20: distinct colours for targets beyond the first eight (up to 28 in all)."""
+_TARGET_COLORS = ("black", "magenta", "cyan", "tab:purple", "tab:brown", "tab:olive", "tab:pink", "tab:gray", *_TAB20)
+_ROBOT_PATH_COLORS = ("tab:red", "tab:blue", "tab:purple", "tab:brown", "tab:olive", "tab:pink", "tab:gray", *_TAB20)
 
 DPI = 100
 """Resolution of the saved PNGs [pixels per inch]; sizes below are in inches."""
@@ -130,7 +134,7 @@ def plot_robot(ax: Axes, run: RunView, i: int) -> list[Artist]:
     out += _bounds(ax, run, i)
     out += mark_seen(ax, run, i)
     _ylim(ax, run, s, s_star)
-    ax.set_ylabel(f"robot {i}, $r_{i}-c$ [m]")
+    ax.set_ylabel(f"robot {i}, $r_{{{i}}}-c$ [m]")
     return out
 
 
@@ -171,7 +175,7 @@ def plot_uncertainty(ax: Axes, run: RunView, log_scale: bool = True) -> list[Art
     targets = list(range(p.shape[1]))
     out = shade_selected(ax, run, targets, alpha=0.10)
     for j in targets:
-        out += ax.plot(t, p[:, j], color=target_color(j), lw=1.3, label=f"$p_{j}$ {target_name(j)}")
+        out += ax.plot(t, p[:, j], color=target_color(j), lw=1.3, label=f"$p_{{{j}}}$ {target_name(j)}")
         out.append(ax.axhline(th[j], color=target_color(j), lw=1.0, ls="--", label=f"$p_{{max{j}}}$"))
         out += mark_seen(ax, run, j, y=0.03 + 0.05 * j, label="")
     if log_scale:
@@ -243,7 +247,7 @@ def plot_top_view(ax: Axes, run: RunView) -> list[Artist]:
                        label="desired $r_i^*$" if i == 0 else None)
     for i in range(run.n_robots):
         col = robot_color(i)
-        out += ax.plot(*a["robots"][:, i].T, color=col, lw=1.2, label=f"robot {i + 1} real $r_{i + 1}$")
+        out += ax.plot(*a["robots"][:, i].T, color=col, lw=1.2, label=f"robot {i + 1} real $r_{{{i + 1}}}$")
         out += ax.plot(*a["robots_model"][:, i].T, color=col, lw=1.0, ls="--", alpha=0.8,
                        label=f"robot {i + 1} model $r_{{{i + 1}m}}$")
         out += ax.plot(*a["robots"][0, i], "o", color=col, markersize=5)

@@ -8,6 +8,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 from vsmpc.atomic import write_with
+from vsmpc.cli.common import DefaultsFormatter
 from vsmpc.errors import InputError
 
 
@@ -28,7 +29,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         description="Animate the top view of a run: camera and field of view, robots real and model, desired "
         "points, landmark, the selected target, p_j/p_max_j bars. GIF by Pillow; .mp4 needs ffmpeg "
         "(pip install imageio-ffmpeg, or ffmpeg on PATH).",
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+        formatter_class=DefaultsFormatter,
     )
     anim.add_argument("run_dir", type=Path, metavar="RUN_DIR", help="a run folder written by `vsmpc run`")
     anim.add_argument("--out", type=Path, default=None, help="output .gif or .mp4 (default: RUN_DIR/animation.gif)")
@@ -46,7 +47,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     cmp.add_argument("run_a", type=Path, metavar="RUN_A")
     cmp.add_argument("run_b", type=Path, metavar="RUN_B")
-    cmp.add_argument("--out", type=Path, default=None, help="output PNG (default: compare-<A>-vs-<B>.png here)")
+    cmp.add_argument("--out", type=Path, default=None,
+                     help="output PNG (default: compare-<A>-vs-<B>.png next to RUN_A)")
     cmp.set_defaults(func=cmd_compare)
 
 
@@ -104,7 +106,8 @@ def cmd_compare(args: argparse.Namespace) -> int:
     from vsmpc import plotting
 
     runs = [plotting.RunView.from_folder(args.run_a), plotting.RunView.from_folder(args.run_b)]
-    out = args.out or Path(f"compare-{args.run_a.resolve().name}-vs-{args.run_b.resolve().name}.png")
+    a, b = args.run_a.resolve(), args.run_b.resolve()
+    out = args.out or a.parent / f"compare-{a.name}-vs-{b.name}.png"  # next to the runs
     _write_atomic(out, lambda p: plotting.save(plotting.compare_figure(runs), p))
     print(f"wrote {out}")
     return 0

@@ -9,7 +9,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from vsmpc.cli.common import add_scenario_argument, horizon_arg, load_scenario
+from vsmpc.cli.common import DefaultsFormatter, add_scenario_argument, horizon_arg, load_scenario
 from vsmpc.errors import InputError
 from vsmpc.horizon import report
 
@@ -23,7 +23,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         "run",
         help="simulate the closed loop, print a summary, write a run folder",
         description="Simulate the closed loop of the paper and write OUT/run.npz and OUT/summary.json.",
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+        formatter_class=DefaultsFormatter,
     )
     add_scenario_argument(run)
     run.add_argument("--horizon", type=horizon_arg, default=None,
@@ -200,9 +200,24 @@ def print_summary(log: Any, m: dict[str, Any], folder: Path) -> None:
         ed = f"{m['tracking_error_desired'][j - 1]:.4f}" if j else "-"
         print(f"{name:<18}{en:>16}{ed:>16}{m['steps_seen'][j]:>12}{m['visits'][j]:>8}"
               f"{m['max_uncertainty_ratio'][j]:>13.3f}")
-    faults = ", ".join(f"{k} {v}" for k, v in m["status_counts"].items() if v) or "none"
+    counts = m["status_counts"]
+    faults = ", ".join(f"{k} {v}" for k, v in counts.items() if v) or "none"
     print(f"solve time: median {m['solve_time_median'] * 1e6:.0f} us, p99 {m['solve_time_p99'] * 1e6:.0f} us, "
           f"max {m['solve_time_max'] * 1e6:.0f} us; status flags: {faults}")
+    if counts.get("VIOLATION"):
+        print(f"  (VIOLATION {counts['VIOLATION']}: steps whose plan cannot reach the selected target's box (21) "
+              "within the horizon, so the exact penalty returns the least violation: normal in transit, not an error)")
+    steps = int(log.arrays["t"].size)
+    failed = counts.get("FALLBACK", 0)
+    if failed > FAILURE_WARNING * steps:
+        print(f"warning: the solver failed on {failed} of {steps} steps ({failed / steps:.0%}); those steps flew the "
+              "previous plan (see status flags)", file=sys.stderr)
+    if m.get("search_phases"):
+        print(f"search on a miss: {m['search_phases']} phases, {m['search_steps']} steps")
     print(f"wrote {folder}/run.npz, {folder}/summary.json")
+
+
+FAILURE_WARNING = 0.10
+"""Share of fallback steps past which ``vsmpc run`` warns that the solver failed."""
 
 
