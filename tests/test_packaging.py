@@ -90,3 +90,12 @@ def test_the_summary_explains_violation_and_warns_on_failures(capsys):
     captured = capsys.readouterr()
     assert "VIOLATION 30: steps whose plan cannot reach" in captured.out
     assert "warning: the solver failed on 10 of 50 steps (20%)" in captured.err
+
+
+def test_piped_output_gets_a_progress_line(tmp_path, monkeypatch, capsys):
+    import vsmpc.progress as prog
+
+    monkeypatch.setattr(prog, "PERIOD", 0.0)  # a line at every update
+    assert main(["run", "--steps", "5", "--out", str(tmp_path / "r"), "--no-figures"]) == 0
+    err = capsys.readouterr().err  # pytest's capture is not a terminal
+    assert "paper N=22 dp: 5/5 steps (100%)" in err and "\r" not in err

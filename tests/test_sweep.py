@@ -368,13 +368,27 @@ def test_cli_sweep_resume_and_refuse_other_settings(tmp_path: Path, capsys: pyte
     assert "0 runs now, 8 already done" in capsys.readouterr().out
     assert (out / RESULTS_FILE).read_bytes() == before
     # different settings are refused, and nothing is written
-    for changed in (["--seeds", "0:3"], ["--horizon", "1,5,10"], ["--steps", "31"],
+    for changed in (["--seeds", "1:3"], ["--horizon", "1,5,10"], ["--steps", "31"],
                     ["--set", "camera.sigma=0.05"], ["--solver", "cobyla"]):
         args = [*base, *changed]
         assert main(args) == 2
         err = capsys.readouterr().err
         assert "holds a sweep with different settings" in err and "--out" in err
         assert (out / RESULTS_FILE).read_bytes() == before
+
+
+def test_a_sweep_is_extended_with_more_seeds_without_recomputing(tmp_path: Path,
+                                                                  capsys: pytest.CaptureFixture[str]) -> None:
+    """More seeds in the same command: only the new seeds run, and the rows equal a fresh sweep's."""
+    base = ["sweep", "--horizon", "5", "--steps", "30", "--workers", "1", "--quiet"]
+    out, fresh = tmp_path / "grow", tmp_path / "fresh"
+    assert main([*base, "--seeds", "0:2", "--out", str(out)]) == 0
+    first = (out / RESULTS_FILE).read_bytes()
+    assert main([*base, "--seeds", "0:4", "--out", str(out)]) == 0
+    assert (out / RESULTS_FILE).read_bytes().startswith(first)  # the old rows are kept as they were
+    assert main([*base, "--seeds", "0:4", "--out", str(fresh)]) == 0
+    assert compared(file_rows(out)) == compared(file_rows(fresh))
+    assert json.loads((out / "sweep.json").read_text())["settings"]["seeds"] == [0, 1, 2, 3]
 
 
 def test_not_a_sweep_folder_is_refused(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:

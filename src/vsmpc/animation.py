@@ -13,7 +13,6 @@ from __future__ import annotations
 import math
 import shutil
 import subprocess
-import sys
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -180,10 +179,9 @@ def animate(
     steps = frame_steps(run.steps, stride)
     anim = TopViewAnimator(run, dpi=dpi)
 
-    from tqdm import tqdm
+    from vsmpc.progress import progress as progress_bar
 
-    with tqdm(total=len(steps), desc=f"animate {out.name}", unit="frame", disable=None if progress else True,
-              leave=False, file=sys.stderr) as bar:
+    with progress_bar(len(steps), f"animate {out.name}", "frame", enabled=progress) as bar:
 
         def render(k: int) -> None:
             anim.draw(k)

@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 from pathlib import Path
 from typing import Any
 
@@ -36,11 +35,10 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg,
 
 
 def cmd_consistency(args: argparse.Namespace) -> int:
-    from tqdm import tqdm
-
     from vsmpc import consistency
     from vsmpc.atomic import write_with
     from vsmpc.errors import InputError
+    from vsmpc.progress import progress
     from vsmpc.stats import target_names, write_csv
     from vsmpc.sweep import SETTINGS_FILE, Sweep, cell_key, load_rows
     from vsmpc.sweep.engines import run_log
@@ -65,8 +63,7 @@ def cmd_consistency(args: argparse.Namespace) -> int:
         raise InputError("SWEEP_DIR", str(folder), "has no finished runs")
     names = target_names(sweep.scenario.n_robots + 1)
     results = []
-    with tqdm(total=sum(len(g) for g in by_cell.values()), unit="run", desc="consistency", file=sys.stderr,
-              disable=True if args.quiet else None) as bar:
+    with progress(sum(len(g) for g in by_cell.values()), "consistency", "run", enabled=not args.quiet) as bar:
         for tasks in by_cell.values():
             series = []
             for task in tasks:

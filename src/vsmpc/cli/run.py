@@ -128,10 +128,9 @@ def _run(args: argparse.Namespace, s: Any, n: int, steps: int, noise: Any, label
         for line in scenario_warnings(s, n):
             print(f"warning: {line}", file=sys.stderr)
 
-    from tqdm import tqdm
+    from vsmpc.progress import progress
 
-    with tqdm(total=steps, desc=f"{s.name} N={n} {label}", unit="step", disable=None if not args.quiet else True,
-              leave=False, file=sys.stderr) as bar:
+    with progress(steps, f"{s.name} N={n} {label}", "step", enabled=not args.quiet) as bar:
         log = simulate(s, horizon=n, solver=args.solver, seed=args.seed, steps=steps, noise=noise,
                        controller=args.controller, progress=lambda _k: bar.update(1))
     if args.noise:

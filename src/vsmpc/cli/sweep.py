@@ -98,9 +98,8 @@ def build_sweep(args: argparse.Namespace) -> Any:
 
 
 def cmd_sweep(args: argparse.Namespace) -> int:
-    from tqdm import tqdm
-
     from vsmpc.errors import InputError
+    from vsmpc.progress import progress as progress_bar
     from vsmpc.stats import format_table
     from vsmpc.sweep import SweepAborted, run_sweep
 
@@ -113,8 +112,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     def progress(done: int, total: int, row: dict[str, Any] | None) -> None:
         nonlocal bar, errors
         if bar is None:
-            bar = tqdm(total=total, initial=done, unit="run", desc="sweep", file=sys.stderr,
-                       disable=True if args.quiet else None, smoothing=0.05)
+            bar = progress_bar(total, "sweep", "run", enabled=not args.quiet, initial=done)
             if done and not args.quiet:
                 print(f"resuming {args.out}: {done} of {total} runs already done", file=sys.stderr)
             return

@@ -7,8 +7,9 @@ gives the same noise in every cell (docs/interpretation.md §10), so cells are p
 The sweep folder ``DIR`` holds:
 
 - ``sweep.json``: the settings (base scenario, parameters and their values, seeds, steps). Running
-  again into ``DIR`` resumes the sweep if the settings are the same and refuses (InputError, exit 2)
-  if they differ. The engine and the number of workers are not settings: they do not change results.
+  again into ``DIR`` resumes the sweep if the settings are the same, extends it if only seeds were
+  added (the old rows stay, the new seeds run), and refuses (InputError, exit 2) any other change.
+  The engine and the number of workers are not settings: they do not change results.
 - ``results.jsonl``: one JSON object per finished run, appended by the main process as the run
   finishes, flushed and fsynced. On resume, rows already there are skipped (key: cell and seed), a
   half-written last line (a kill during the write) is discarded, and no row is ever written twice.

@@ -34,6 +34,12 @@ def check_folder(out: Path) -> None:
         raise InputError("--out", str(out), f"folder is not empty and has no {SETTINGS_FILE}: not a sweep folder")
 
 
+def _extends(old: dict[str, Any], new: dict[str, Any]) -> bool:
+    """Whether ``new`` is ``old`` with more seeds (every old seed kept, every other setting equal)."""
+    rest = {k: v for k, v in old.items() if k != "seeds"}
+    return rest == {k: v for k, v in new.items() if k != "seeds"} and set(old["seeds"]) < set(new["seeds"])
+
+
 def prepare(out: Path, sweep: Sweep) -> None:
     """Create ``sweep.json`` in ``out``, or check that its settings are ``sweep``'s (under the lock)."""
     settings = sweep.settings()
@@ -44,13 +50,20 @@ def prepare(out: Path, sweep: Sweep) -> None:
             old = json.loads(path.read_text(encoding="utf-8"))["settings"]
         except (OSError, ValueError, KeyError, TypeError) as exc:
             raise InputError("--out", str(out), f"cannot read {SETTINGS_FILE}: {type(exc).__name__}") from None
-        if old != settings:
-            raise InputError(
-                "--out", str(out),
-                f"holds a sweep with different settings ({_first_difference(old, settings)} differ); "
-                "run the same command to resume it, or use another folder",
-            )
-        return
+        if old == settings:
+            return
+        if _extends(old, settings):  # the same sweep with more seeds: keep its rows, run the new seeds
+            doc = json.loads(path.read_text(encoding="utf-8"))
+            doc["settings"] = settings
+            doc.setdefault("extended", []).append(time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()))
+            write_bytes(path, (json.dumps(doc, indent=1) + "\n").encode())
+            fsync_dir(out)
+            return
+        raise InputError(
+            "--out", str(out),
+            f"holds a sweep with different settings ({_first_difference(old, settings)} differ); "
+            "run the same command to resume it (more seeds extend it), or use another folder",
+        )
     if out.exists() and any(not f.name.startswith(".") for f in out.iterdir()):  # our temporary files are hidden
         raise InputError("--out", str(out), f"folder is not empty and has no {SETTINGS_FILE}: not a sweep folder")
     out.mkdir(parents=True, exist_ok=True)
