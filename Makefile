@@ -23,7 +23,7 @@ run: $(STAMP_RUN)
 	$(BIN)/vsmpc run --out runs/paper --force
 
 test: $(STAMP_DEV)
-	$(BIN)/ruff check src tests benchmarks studies
+	$(BIN)/ruff check src tests benchmarks studies examples
 	$(BIN)/mypy
 	$(BIN)/python -m pytest -q
 
@@ -31,7 +31,7 @@ bench: $(STAMP_DEV)
 	$(BIN)/python benchmarks/run_all.py
 
 lint: $(STAMP_DEV)
-	$(BIN)/ruff check src tests benchmarks studies
+	$(BIN)/ruff check src tests benchmarks studies examples
 	$(BIN)/mypy
 
 clean:

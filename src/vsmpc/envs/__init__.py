@@ -1,0 +1,27 @@
+"""Gymnasium environments of the closed loop (``pip install 'vsmpc[gym]'``), registered on import.
+
+- ``vsmpc/TargetSelection-v0`` (:class:`TargetSelectionEnv`): the action is the target to select
+  this step, ``Discrete(N_r + 1)`` (0 the landmark, i robot i); the MPC flies the camera. With rule
+  (20) as the policy and the same seed it reproduces ``vsmpc run`` bit for bit.
+- ``vsmpc/CameraVelocity-v0`` (:class:`CameraVelocityEnv`): the action is the camera velocity
+  [m/s], within the bounds (16).
+
+Both take ``scenario=`` (any :class:`~vsmpc.scenario.Scenario`; the paper's by default),
+``horizon=``, ``solver=`` and ``steps=``. Observations, reward and termination are documented on
+:class:`VsmpcEnv`. ``reset(seed=s)`` draws the noise of seed s exactly as ``vsmpc run --seed s``
+(the package's common random numbers); ``reset()`` without a seed draws a new seed from the
+environment's own generator.
+"""
+
+from __future__ import annotations
+
+import gymnasium
+
+from vsmpc.envs.core import CameraVelocityEnv, TargetSelectionEnv, VsmpcEnv
+
+__all__ = ["CameraVelocityEnv", "TargetSelectionEnv", "VsmpcEnv"]
+
+for _id, _entry in (("vsmpc/TargetSelection-v0", "vsmpc.envs.core:TargetSelectionEnv"),
+                    ("vsmpc/CameraVelocity-v0", "vsmpc.envs.core:CameraVelocityEnv")):
+    if _id not in gymnasium.registry:
+        gymnasium.register(id=_id, entry_point=_entry)
