@@ -435,3 +435,15 @@ def test_any_value_in_any_field_is_exit_2_or_a_finite_run(path, value, tmp_path_
         with np.load(folder / "run" / "run.npz") as f:
             for name in ("camera", "robots", "uncertainty", "u_camera"):
                 assert np.all(np.isfinite(f[name])), name
+
+
+def test_a_full_disk_during_run_is_exit_1_one_line_and_leaves_nothing(tmp_path, monkeypatch, capsys):
+    import vsmpc.results as results
+
+    def full(*args: Any, **kwargs: Any) -> None:
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(results.np, "savez_compressed", full)
+    assert main(["run", "--steps", "5", "--out", str(tmp_path / "r"), "--no-figures", "--quiet"]) == 1
+    _one_line(capsys.readouterr().err)
+    assert list(tmp_path.iterdir()) == []

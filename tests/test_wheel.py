@@ -1,0 +1,49 @@
+"""The package as a user gets it: the sdist carries its tests, the wheel installs and runs elsewhere."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import tarfile
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).parents[1]
+
+
+@pytest.fixture(scope="module")
+def dist(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    out = tmp_path_factory.mktemp("dist")
+    subprocess.run([sys.executable, "-m", "build", "--sdist", "--wheel", "-o", str(out), str(ROOT)], check=True,
+                   capture_output=True, timeout=600)
+    return out
+
+
+@pytest.mark.slow
+def test_the_sdist_carries_what_its_tests_need(dist):
+    (sdist,) = dist.glob("vsmpc-*.tar.gz")
+    with tarfile.open(sdist) as tar:
+        names = {n.split("/", 1)[1] for n in tar.getnames() if "/" in n}
+    for needed in ("tests/conftest.py", "tests/helpers.py", "tests/data/bad/manifest.toml", "scenarios/paper.toml",
+                   "src/vsmpc/scenarios/paper.toml", "LICENSE", "CITATION.cff", "CHANGELOG.md", "Makefile"):
+        assert needed in names, needed
+    assert not any("__pycache__" in n or n.endswith((".nbi", ".nbc")) for n in names)
+
+
+@pytest.mark.slow
+def test_the_wheel_installs_in_a_fresh_venv_and_runs_from_another_folder(dist, tmp_path):
+    (wheel,) = dist.glob("vsmpc-*.whl")
+    venv = tmp_path / "venv"
+    subprocess.run([sys.executable, "-m", "venv", str(venv)], check=True, timeout=300)
+    pip = [str(venv / "bin" / "python"), "-m", "pip", "install", "--quiet", str(wheel)]
+    subprocess.run(pip, check=True, timeout=900, capture_output=True)
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    run = subprocess.run([str(venv / "bin" / "vsmpc"), "run", "paper", "--steps", "20", "--no-figures", "--out",
+                          "out"], cwd=elsewhere, capture_output=True, text=True, timeout=600)
+    assert run.returncode == 0, run.stderr
+    assert (elsewhere / "out" / "summary.json").exists() and "success" in run.stdout
+    listed = subprocess.run([str(venv / "bin" / "vsmpc"), "scenarios"], cwd=elsewhere, capture_output=True,
+                            text=True, timeout=300)
+    assert "three-robots" in listed.stdout
