@@ -4,8 +4,9 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP_RUN := $(VENV)/.stamp-run
 STAMP_DEV := $(VENV)/.stamp-dev
+STAMP_DOCS := $(VENV)/.stamp-docs
 
-.PHONY: run test bench figures lint clean
+.PHONY: run test bench figures lint clean docs
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -23,16 +24,24 @@ run: $(STAMP_RUN)
 	$(BIN)/vsmpc run --out runs/paper --force
 
 test: $(STAMP_DEV)
-	$(BIN)/ruff check src tests benchmarks studies examples
+	$(BIN)/ruff check src tests benchmarks studies examples docs
 	$(BIN)/mypy
 	$(BIN)/python -m pytest -q
+
+$(STAMP_DOCS): pyproject.toml | $(BIN)/python
+	$(BIN)/python -m pip install --quiet -e '.[dev,dask,docs]'
+	touch $@ $(STAMP_DEV) $(STAMP_RUN)
+
+# the documentation site: API reference from the docstrings, tutorials executed (docs/_build/html)
+docs: $(STAMP_DOCS)
+	$(BIN)/python -m sphinx -b html -q docs docs/_build/html
 
 bench: $(STAMP_DEV)
 	$(BIN)/python benchmarks/run_all.py
 
 lint: $(STAMP_DEV)
-	$(BIN)/ruff check src tests benchmarks studies examples
+	$(BIN)/ruff check src tests benchmarks studies examples docs
 	$(BIN)/mypy
 
 clean:
-	rm -rf $(VENV) runs .pytest_cache .mypy_cache .ruff_cache
+	rm -rf $(VENV) runs .pytest_cache .mypy_cache .ruff_cache docs/_build docs/generated docs/sg_execution_times.rst

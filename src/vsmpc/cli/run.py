@@ -110,8 +110,8 @@ def cmd_run(args: argparse.Namespace) -> int:
     check_runnable(s, n, steps, args.solver if args.controller == "mpc" else "dp")
     noise = load_noise(args.noise, steps, s.n_robots) if args.noise else None
     staging = results.Staging(out, args.force)
-    staging.open()  # the folder's place is checked writable before the simulation, not after it
-    try:
+    try:  # open inside the try: a SIGTERM right after the temporary folder is made must remove it too
+        staging.open()  # the folder's place is checked writable before the simulation, not after it
         return _run(args, s, n, steps, noise, label, staging)
     finally:
         staging.discard()

@@ -1,0 +1,24 @@
+"""The documentation's tutorials run (a short version of each: VSMPC_SMOKE=1); `make docs` runs them whole."""
+
+from __future__ import annotations
+
+import runpy
+from pathlib import Path
+
+import pytest
+
+TUTORIALS = sorted((Path(__file__).parents[1] / "docs" / "tutorials").glob("t*_*.py"))
+
+
+def test_there_are_five_tutorials():
+    assert [p.name[:2] for p in TUTORIALS] == ["t1", "t2", "t3", "t4", "t5"]
+
+
+@pytest.mark.parametrize("path", TUTORIALS, ids=lambda p: p.stem)
+def test_tutorial_runs(path, monkeypatch, capsys):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    monkeypatch.setenv("VSMPC_SMOKE", "1")
+    runpy.run_path(str(path), run_name="__main__")
+    assert capsys.readouterr().out.strip()  # every tutorial prints what it measured
