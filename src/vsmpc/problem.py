@@ -82,7 +82,7 @@ def penalty_weight(s: Scenario, horizon: int) -> float:
     """W of the exact L1 penalty (docs/interpretation.md §7), when the scenario says ``"auto"``.
 
     A box multiplier of the hard problem holds back at most the whole cost gradient along the
-    horizon chain, Σ_n |∂J/∂c_n| ≤ 2 (N_r+1) N D, with D a bound on the distance between the
+    horizon chain, ``Σ_n |∂J/∂c_n|`` ≤ 2 (N_r+1) N D, with D a bound on the distance between the
     camera and the mean of the targets. We take D as the extent of the scenario (camera, landmark,
     desired paths over the run) plus the widest box, and W = max(1e3, 2 · 2 (N_r+1) N D): twice
     that bound, and never below 1e3, enough for the paper's scenario. A test checks the soft and hard QPs agree.

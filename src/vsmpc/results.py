@@ -1,8 +1,8 @@
 """Metrics of a run and its folder: ``run.npz`` (arrays) and ``summary.json`` (settings, metrics).
 
 Definitions (docs/interpretation.md §9):
-- tracking error of robot i: max over the run of |r_i − r_i,nominal| (nominal closed loop: law (8)
-  with a perfect model and no noise), and of |r_i − r_i*| (the desired path; never small, the law
+- tracking error of robot i: max over the run of ``|r_i − r_i,nominal|`` (nominal closed loop: law (8)
+  with a perfect model and no noise), and of ``|r_i − r_i*|`` (the desired path; never small, the law
   has no feed-forward and lags a 0.2 m/s circle by ~0.14 m);
 - a run **succeeds** when every robot stays within 0.1 m of its nominal loop and
   max_t p_j/p_max_j < 3 for every target j; it is **strict** when moreover p_j ≤ p_max_j

@@ -21,7 +21,7 @@ measure is the worst of those boxes per step.
 Why DAQP. We measured, on this problem at N = 22 (2 robots, zero-width selected box, 2-core
 machine): DAQP's ``daqp.solve`` 155 µs per axis with setup, DAQP's reusable ``daqp.Model``
 15 µs per axis warm-started from the previous active set, Clarabel 400 µs, all three at the same
-optimum (|Δx| ≤ 3e-12). Active-set is exact (no tolerance-limited iterate), and DAQP keeps the
+optimum (``|Δx|`` ≤ 3e-12). Active-set is exact (no tolerance-limited iterate), and DAQP keeps the
 factorisation and active set between calls, which an MPC whose data move a little each step
 rewards. The slacks make H singular; DAQP's proximal mode (``eps_prox = -1``, automatic) solves
 such QPs exactly. Tests cross-check the solutions against Clarabel.

@@ -17,7 +17,7 @@ holds both axes (column 0 x, column 1 y).
   P + N Q, i.e. + N τ² σ_c² for the landmark and + N τ² (σ_c² + σ_i²) for robot i.
 - Thresholds keep the meaning of (23)–(26): Nmin_j of (25)–(26) unchanged, and p_max_j = σ_s² +
   Nmin_j × (the per-step growth of target j's variance): σ_s² + Nmin_0 τ² σ_c² for the landmark
-  (as the paper), σ_s² + Nmin_i τ² (σ_c² + σ_i²) = σ_s² + δ⁻²/9 for robot i (|δ⁻| at 3σ of the
+  (as the paper), σ_s² + Nmin_i τ² (σ_c² + σ_i²) = σ_s² + δ⁻²/9 for robot i (``|δ⁻|`` at 3σ of the
   relative error, the premise of (25)).
 - Initial state: the models start at the real start positions, P(t_0) = σ_s² I (the paper's
   p_j(t_0) = σ_s²).
