@@ -6,7 +6,7 @@ STAMP_RUN := $(VENV)/.stamp-run
 STAMP_DEV := $(VENV)/.stamp-dev
 STAMP_DOCS := $(VENV)/.stamp-docs
 
-.PHONY: run test bench figures lint clean docs
+.PHONY: run test bench figures lint clean docs test-lowest
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -36,6 +36,14 @@ $(STAMP_DOCS): pyproject.toml | $(BIN)/python
 docs: $(STAMP_DOCS)
 	$(BIN)/python -m sphinx -b html -q docs docs/_build/html
 
+# the tests against the lowest declared versions (constraints-lowest.txt), in a venv of their own
+LOWEST := .venv-lowest
+test-lowest:
+	$(PYTHON) -m venv $(LOWEST)
+	$(LOWEST)/bin/python -m pip install --quiet --upgrade pip
+	$(LOWEST)/bin/python -m pip install --quiet -c constraints-lowest.txt -e '.[dev,dask]'
+	$(LOWEST)/bin/python -m pytest -q -p no:cacheprovider
+
 bench: $(STAMP_DEV)
 	$(BIN)/python benchmarks/run_all.py
 
@@ -44,4 +52,4 @@ lint: $(STAMP_DEV)
 	$(BIN)/mypy
 
 clean:
-	rm -rf $(VENV) runs .pytest_cache .mypy_cache .ruff_cache docs/_build docs/generated docs/sg_execution_times.rst
+	rm -rf $(VENV) .venv-lowest runs .pytest_cache .mypy_cache .ruff_cache docs/_build docs/generated docs/sg_execution_times.rst

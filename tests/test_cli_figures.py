@@ -24,8 +24,8 @@ def test_run_writes_both_figures_by_default(run_dir):
     names = {p.name for p in run_dir.iterdir()}
     assert {"figure.png", "top_view.png", "run.npz", "summary.json"} <= names
     assert not any(n.startswith(".") for n in names)
-    with Image.open(run_dir / "figure.png") as im:
-        assert im.size == (1000, 920)
+    with Image.open(run_dir / "figure.png") as im:  # 10 × 9.2 in at 100 dpi; matplotlib versions round ±1 px
+        assert abs(im.size[0] - 1000) <= 1 and abs(im.size[1] - 920) <= 1
 
 
 def test_run_no_figures_writes_no_png(tmp_path):

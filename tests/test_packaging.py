@@ -99,3 +99,15 @@ def test_piped_output_gets_a_progress_line(tmp_path, monkeypatch, capsys):
     assert main(["run", "--steps", "5", "--out", str(tmp_path / "r"), "--no-figures"]) == 0
     err = capsys.readouterr().err  # pytest's capture is not a terminal
     assert "paper N=22 dp: 5/5 steps (100%)" in err and "\r" not in err
+
+
+def test_the_lowest_constraints_pin_exactly_the_declared_minimums():
+    import re
+
+    project = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]
+    declared = dict(re.fullmatch(r"([a-z0-9_-]+)>=([0-9.]+)", d).groups() for d in project["dependencies"])
+    pinned = dict(line.split("==") for line in (ROOT / "constraints-lowest.txt").read_text().splitlines()
+                  if line and not line.startswith("#"))
+    assert set(pinned) == set(declared)
+    assert all(tuple(map(int, pinned[k].split("."))) == tuple(map(int, (declared[k] + ".0.0").split(".")[:3]))
+               for k in declared)

@@ -59,8 +59,9 @@ def test_write_figures_pngs_have_expected_size_and_content(run, tmp_path):
     assert [p.name for p in paths] == ["figure.png", "top_view.png"]
     fig_px, top_px = pixels(paths[0]), pixels(paths[1])
     w, h = PANEL_SIZE
-    assert fig_px.shape[:2] == (round(h * 4 * DPI), round(w * DPI))  # 2 robots + landmark + uncertainty
-    assert top_px.shape[:2] == (round(TOP_VIEW_SIZE[1] * DPI), round(TOP_VIEW_SIZE[0] * DPI))
+    # 2 robots + landmark + uncertainty panels; matplotlib versions round the pixel size ±1
+    assert np.allclose(fig_px.shape[:2], (h * 4 * DPI, w * DPI), atol=1)
+    assert np.allclose(top_px.shape[:2], (TOP_VIEW_SIZE[1] * DPI, TOP_VIEW_SIZE[0] * DPI), atol=1)
     for px in (fig_px, top_px):
         assert px.var() > 100.0  # not blank
         assert len(np.unique(px.reshape(-1, 3), axis=0)) > 50  # many colours drawn
