@@ -47,3 +47,15 @@ def test_the_wheel_installs_in_a_fresh_venv_and_runs_from_another_folder(dist, t
     listed = subprocess.run([str(venv / "bin" / "vsmpc"), "scenarios"], cwd=elsewhere, capture_output=True,
                             text=True, timeout=300)
     assert "three-robots" in listed.stdout
+    # the sdist's tests run against the installed wheel
+    (sdist,) = dist.glob("vsmpc-*.tar.gz")
+    with tarfile.open(sdist) as tar:
+        tar.extractall(tmp_path / "sdist", filter="data")
+    (src,) = (tmp_path / "sdist").iterdir()
+    subprocess.run([str(venv / "bin" / "python"), "-m", "pip", "install", "--quiet", "pytest", "hypothesis"],
+                   check=True, timeout=600, capture_output=True)
+    tests = subprocess.run([str(venv / "bin" / "python"), "-m", "pytest", "-q", "-p", "no:cacheprovider",
+                            "tests/test_scenario.py", "tests/test_bad_inputs.py", "tests/test_trajectories.py"],
+                           cwd=src, capture_output=True, text=True, timeout=900)
+    assert tests.returncode == 0, tests.stdout[-2000:]
+    assert "passed" in tests.stdout
