@@ -120,8 +120,6 @@ class ClosedLoop:
         else:
             self.estimator = estimator
         if controller is None or isinstance(controller, str):
-            if selection is None and (controller or "mpc") == "mpc" and s.controller.selection != "paper":
-                selection = s.controller.selection  # the scenario's [controller] selection, for the MPC
             self.controller: Controller = make_controller(controller or "mpc", s, self.horizon, solver, selection)
         else:
             self.controller = controller

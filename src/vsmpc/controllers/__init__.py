@@ -36,7 +36,14 @@ SELECTIONS.register("lookahead", LookaheadSelection)
 
 CONTROLLERS: Registry[ControllerFactory] = Registry("controller", "controller")
 """Camera controllers by name: a factory ``(scenario, horizon, solver, selection) -> Controller``."""
-CONTROLLERS.register("mpc", lambda s, n, solver, sel: MPCController(s, n, solver, selection=sel))
+def _mpc(s: Scenario, n: int, solver: str, sel: SelectionPolicy | None) -> Controller:
+    """The MPC with ``sel``, else the scenario's ``[controller] selection`` (rule (20) by default)."""
+    if sel is None and s.controller.selection != "paper":
+        sel = make_selection(s.controller.selection, s)
+    return MPCController(s, n, solver, selection=sel)
+
+
+CONTROLLERS.register("mpc", _mpc)
 CONTROLLERS.register("round-robin", lambda s, n, solver, sel: FullSpeedController(s, sel or RoundRobinSelection()))
 CONTROLLERS.register("greedy", lambda s, n, solver, sel: FullSpeedController(s, sel or GreedySelection()))
 

@@ -20,6 +20,7 @@ from typing import Protocol
 import numpy as np
 from numpy.typing import NDArray
 
+from vsmpc.scenario import Scenario
 from vsmpc.solution import Solution
 
 FloatArray = NDArray[np.float64]
@@ -108,3 +109,33 @@ class Controller(Protocol):
 def shift(plan: FloatArray) -> FloatArray:
     """The plan one step later: drop the applied velocity, repeat the last one."""
     return np.concatenate([plan[1:], plan[-1:]], axis=0)
+
+
+@dataclass(frozen=True, eq=False)
+class Viewpoints:
+    """Where the camera model must be to see each target by its model, through the centre of the
+    field of view: c = m + (s_min + s_max)/2 for the landmark, c = r_jm − (s_min + s_max)/2 for robot j.
+
+    Attributes:
+        centre: (s_min + s_max)/2 [m], (2,).
+        half_view: (s_max − s_min)/2 [m], (2,): a target is in view within this of its viewpoint.
+        landmark: the landmark's viewpoint m + centre [m], (2,).
+    """
+
+    centre: FloatArray
+    half_view: FloatArray
+    landmark: FloatArray
+
+    @classmethod
+    def from_scenario(cls, s: Scenario) -> Viewpoints:
+        lo, hi = np.array(s.sensor.fov_min, dtype=float), np.array(s.sensor.fov_max, dtype=float)
+        centre = (lo + hi) / 2
+        return cls(centre, (hi - lo) / 2, np.array(s.landmark, dtype=float) + centre)
+
+    def all(self, obs: Observation) -> FloatArray:
+        """Every target's viewpoint, (N_r+1, 2) [m]."""
+        return np.concatenate([self.landmark[None], obs.robots_model - self.centre])
+
+    def of(self, obs: Observation, target: int) -> FloatArray:
+        """Target ``target``'s viewpoint, (2,) [m]."""
+        return self.landmark if target == 0 else np.asarray(obs.robots_model[target - 1] - self.centre)

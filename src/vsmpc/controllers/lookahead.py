@@ -35,7 +35,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from vsmpc.compiled import jit
-from vsmpc.controllers.base import Observation
+from vsmpc.controllers.base import Observation, Viewpoints
 from vsmpc.scenario import Scenario
 from vsmpc.uncertainty import sigmas
 
@@ -65,34 +65,29 @@ class LookaheadSelection:
         """g_j: growth of p_j per step, (18) [m²]."""
         self.step_length = s.tau * np.minimum(-np.array(s.camera.velocity_min), np.array(s.camera.velocity_max))
         """The distance the camera surely covers per step, per axis [m]."""
-        self.centre = (np.array(s.sensor.fov_min) + np.array(s.sensor.fov_max)) / 2
-        self.half_view = (np.array(s.sensor.fov_max) - np.array(s.sensor.fov_min)) / 2
-        self.landmark = np.array(s.landmark, dtype=float)
+        self.views = Viewpoints.from_scenario(s)
         self.target: int | None = None
         self._perm_cache: dict[int, NDArray[np.int64]] = {}
 
     def reset(self) -> None:
         self.target = None
 
-    def places(self, obs: Observation) -> FloatArray:
-        """Where the camera must be to see each target, (N_r+1, 2) [m]."""
-        return np.concatenate([(self.landmark + self.centre)[None], obs.robots_model - self.centre])
-
     def select(self, obs: Observation) -> int:
         if self.target is not None and not obs.seen[self.target]:
             return self.target  # keep the chosen target until it is seen
+        v = self.views
+        legs = _legs(obs.camera_model, v.all(obs), v.half_view, self.step_length, self.settle)  # once a step
         for alpha in (self.alpha, 1.0):  # the margin α < 1 first; if nothing meets it, the thresholds themselves
-            choice = self._choose(obs, alpha)
+            choice = self._choose(obs, alpha, *legs)
             if choice[1]:
                 break
         self.target = choice[0]
         return self.target
 
-    def _choose(self, obs: Observation, alpha: float) -> tuple[int, bool]:
-        """(the target to select, whether some order meets every deadline) with deadlines at α·p_max_j."""
+    def _choose(self, obs: Observation, alpha: float, first: FloatArray, between: FloatArray) -> tuple[int, bool]:
+        """(the target to select, whether some order meets every deadline) with deadlines at α·p_max_j,
+        given the leg times from the camera (``first``) and between targets (``between``)."""
         deadline = (alpha * obs.thresholds - obs.uncertainty) / self.growth
-        places = self.places(obs)
-        first, between = _legs(obs.camera_model, places, self.half_view, self.step_length, self.settle)
         by_deadline = np.argsort(deadline, kind="stable")
         if self.target is not None:
             by_deadline = by_deadline[by_deadline != self.target]

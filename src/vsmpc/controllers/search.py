@@ -21,7 +21,7 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-from vsmpc.controllers.base import Observation
+from vsmpc.controllers.base import Observation, Viewpoints
 from vsmpc.scenario import Scenario
 
 FloatArray = NDArray[np.float64]
@@ -45,11 +45,9 @@ class Search:
     def __init__(self, scenario: Scenario, after: int = 2, reach: float = 3.0) -> None:
         s = scenario
         self.after, self.reach = after, reach
-        fov_min, fov_max = np.array(s.sensor.fov_min), np.array(s.sensor.fov_max)
-        self.half_view = (fov_max - fov_min) / 2
-        self.centre = (fov_min + fov_max) / 2
-        self.cell = 0.9 * (fov_max - fov_min)
-        self.landmark = np.array(s.landmark, dtype=float)
+        self.views = Viewpoints.from_scenario(s)
+        self.half_view = self.views.half_view
+        self.cell = 0.9 * 2 * self.half_view
         self.reset()
 
     def reset(self) -> None:
@@ -63,19 +61,13 @@ class Search:
     def active(self) -> bool:
         return self.cells is not None
 
-    def place(self, obs: Observation, target: int) -> FloatArray:
-        """Where the camera model must be to see ``target`` by its model."""
-        if target == 0:
-            return np.asarray(self.landmark + self.centre, dtype=np.float64)
-        return np.asarray(obs.robots_model[target - 1] - self.centre, dtype=np.float64)
-
     def offset(self, obs: Observation, target: int) -> FloatArray | None:
         """The offset [m] of the cell to fly to from the target's model, or None when not searching."""
         if target != self.target or obs.seen[target]:
             self.target, self.waiting, self.cells = target, 0, None
             if obs.seen[target]:
                 return None
-        place = self.place(obs, target)
+        place = self.views.of(obs, target)
         if self.cells is None:
             on = bool(np.all(np.abs(obs.camera_model - place) <= self.half_view))
             self.waiting = self.waiting + 1 if on else 0
