@@ -275,17 +275,11 @@ def test_cold_start_with_the_landmark_first_reaches_it(solver):
 
 
 def test_dp_refuses_a_camera_it_cannot_solve():
-    s = vsmpc.paper_scenario()
-    cam = SingleIntegrator.from_scenario(s)
-
-    class Other:  # another camera model with the same interface
-        name, tau, velocity_min, velocity_max, start = "double-integrator", cam.tau, cam.velocity_min, \
-            cam.velocity_max, cam.start
-        step, positions = cam.step, cam.positions
-
-    other = Other()
+    s = vsmpc.load("agile-uav")
     with pytest.raises(InputError, match=r"solver: .*single-integrator camera only.*double-integrator"):
-        DPBackend(MPCProblem(s, 22, camera=other))
+        DPBackend(MPCProblem(s, 22))
+    with pytest.raises(InputError, match=r"solver: .*fixed altitude only"):
+        DPBackend(MPCProblem(vsmpc.load("altitude"), 22))
 
 
 _THREADS_SCRIPT = """

@@ -159,28 +159,51 @@ def test_estimator_conformance(name):
     assert np.array_equal(est.camera_model, cam.start)
 
 
+MODEL_SCENARIOS = {"single-integrator": "paper", "double-integrator": "agile-uav", "point": "paper",
+                   "unicycle": "unicycles"}
+"""A packaged scenario for every vehicle model (a new model needs one here, which the test asks for)."""
+
+
 @pytest.mark.parametrize("name", CAMERA_MODELS.names())
 def test_camera_model_conformance(name):
-    s = vsmpc.paper_scenario()
+    s = vsmpc.load(MODEL_SCENARIOS[name])
     cam = CAMERA_MODELS.get(name)(s)
     assert cam.name == name and cam.velocity_min.shape == cam.velocity_max.shape == (2,)
-    u = np.random.default_rng(0).uniform(-1, 1, (7, 2))
-    path = cam.positions(cam.start, u)
-    x = cam.start
-    for k in range(7):  # the MPC's prediction is the model stepped N times
-        x = cam.step(x, u[k])
+    assert cam.command_min.shape == cam.command_max.shape == (2,)
+    u = np.random.default_rng(0).uniform(-1, 1, (7, 2))  # within the bounds, and v stays within (16)
+    v0 = cam.start_velocity
+    path = cam.positions(cam.start, u, v0)
+    x, v = cam.start, v0
+    for k in range(7):  # the MPC's prediction is the model stepped N times through its actuator
+        applied, v, command = cam.actuate(v, u[k])
+        assert np.array_equal(command, u[k])
+        x = cam.step(x, applied)
         assert np.allclose(path[k], x, atol=1e-12)
     assert not np.allclose(cam.step(cam.start, u[0], np.ones(2)), cam.step(cam.start, u[0]))
+    # a command beyond every bound is clipped so that the velocity state stays within (16)
+    applied, v_next, command = cam.actuate(v0, np.array([1e6, -1e6]))
+    assert np.all(command <= cam.command_max) and np.all(command >= cam.command_min)
+    assert np.all(applied <= cam.velocity_max) and np.all(applied >= cam.velocity_min)
+    if v_next is not None:
+        assert np.all(v_next <= cam.velocity_max) and np.all(v_next >= cam.velocity_min)
 
 
 @pytest.mark.parametrize("name", ROBOT_MODELS.names())
 def test_robot_model_conformance(name):
-    s = vsmpc.paper_scenario()
+    s = vsmpc.load(MODEL_SCENARIOS[name])
     rob = ROBOT_MODELS.get(name)(s)
     assert rob.name == name and rob.start.shape == (s.n_robots, 2) and rob.gains.shape == (s.n_robots,)
     desired = np.repeat(rob.start[None] + 0.1, 50, axis=0)
     nominal = rob.nominal(desired)
     assert nominal.shape == desired.shape and np.array_equal(nominal[0], rob.start)
     assert np.linalg.norm(nominal[-1] - desired[-1]) < np.linalg.norm(nominal[0] - desired[0])  # tracks
-    u = rob.control(desired[0], rob.start)
-    assert u.shape == (s.n_robots, 2) and np.allclose(rob.step(rob.start, u), nominal[1])
+    heading = rob.start_heading if rob.has_heading else None
+    u = rob.control(desired[0], rob.start, heading)
+    assert u.shape == (s.n_robots, 2) and np.allclose(rob.step(rob.start, u, headings=heading), nominal[1])
+    noise = rob.scale_noise(np.ones((1, s.n_robots, 2)))[0]
+    assert not np.allclose(rob.step(rob.start, u, noise, headings=heading), nominal[1])
+    # the predictor is the model stepped N times under the law
+    window = np.repeat(desired[:1], 5, axis=0)
+    pred = rob.predictor(5)(rob.start, window, None, heading) if rob.has_heading else rob.predictor(5)(rob.start,
+                                                                                                        window)
+    assert np.allclose(pred, nominal[1:6], atol=1e-12)

@@ -127,7 +127,10 @@ class TopViewAnimator:
         self.cam.set_data([a["camera"][k, 0]], [a["camera"][k, 1]])
         self.cam_model.set_data([a["camera_model"][k, 0]], [a["camera_model"][k, 1]])
         self.desired.set_data(*a["robots_desired"][k].T)
-        self.fov.set_xy(tuple(a["camera"][k] + np.asarray(run.fov_min)))
+        fmin, fmax = run.fov_at(k)  # the view grows and shrinks with a chosen altitude
+        self.fov.set_xy(tuple(a["camera"][k] + fmin))
+        self.fov.set_width(float(fmax[0] - fmin[0]))
+        self.fov.set_height(float(fmax[1] - fmin[1]))
         j = int(a["selected"][k])
         target = a["landmark"] if j == 0 else a["robots_model"][k, j - 1]
         self.ring.set_data([target[0]], [target[1]])

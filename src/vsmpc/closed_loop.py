@@ -42,7 +42,7 @@ from vsmpc.horizon import resolve
 from vsmpc.noise import Noise, draw_noise
 from vsmpc.runlog import RunLog
 from vsmpc.scenario import Scenario
-from vsmpc.sensing import SquareCamera
+from vsmpc.sensing import AltitudeCamera, sensor_model
 from vsmpc.solution import Solution
 from vsmpc.validation import check_runnable
 from vsmpc.vehicles import camera_model, robot_model
@@ -113,7 +113,8 @@ class ClosedLoop:
         self.steps = int(k_steps)
         self.camera_vehicle = camera_model(s)
         self.robot_vehicles = robot_model(s)
-        self.world = World(s, self.camera_vehicle, self.robot_vehicles, SquareCamera.from_scenario(s))
+        self.sensor = sensor_model(s)
+        self.world = World(s, self.camera_vehicle, self.robot_vehicles, self.sensor)
         if estimator is None or isinstance(estimator, str):
             name = s.estimator.kind if estimator is None else estimator
             self.estimator: Estimator = make_estimator(name, s, self.camera_vehicle, self.robot_vehicles)
@@ -154,7 +155,10 @@ class ClosedLoop:
         self.estimator.reset()
         self.controller.reset()
         self.k = 0
-        self._log = _empty_log(self.steps, self.scenario.n_robots)
+        v0 = self.camera_vehicle.start_velocity
+        self.camera_velocity = None if v0 is None else v0.copy()
+        """v(t_k) [m/s] of a double-integrator camera (a known state), else None."""
+        self._log = _empty_log(self.steps, self.scenario.n_robots, self._extras())
         self._wall = 0.0
         start = time.perf_counter()
         self._observe()
@@ -168,9 +172,27 @@ class ClosedLoop:
         log["camera"][k], log["camera_model"][k] = self.world.camera, est.camera_model
         log["robots"][k], log["robots_model"][k] = self.world.robots, est.robots_model
         log["uncertainty"][k], log["seen"][k], log["covariance"][k] = est.uncertainty, seen, est.covariance
+        if "robots_heading" in log:
+            log["robots_heading"][k] = self.world.headings
+        if "camera_velocity" in log:
+            log["camera_velocity"][k] = self.camera_velocity
+        if "altitude" in log:
+            log["altitude"][k] = self.world.altitude
         predicted = est.predict(self.horizon)
         self._obs = Observation(k, est.camera_model, est.robots_model, est.uncertainty, predicted,
-                                est.thresholds, seen, self.desired[k : k + self.horizon])
+                                est.thresholds, seen, self.desired[k : k + self.horizon],
+                                self.camera_velocity, est.robots_heading, self.world.altitude)
+
+    def _extras(self) -> tuple[str, ...]:
+        """The log arrays the models beyond the paper's add (none for the paper's)."""
+        extras = []
+        if self.camera_velocity is not None:
+            extras += ["camera_velocity", "camera_acceleration"]
+        if self.robot_vehicles.has_heading:
+            extras += ["robots_heading", "robots_input"]
+        if isinstance(self.sensor, AltitudeCamera):
+            extras += ["altitude", "climb_rate"]
+        return tuple(extras)
 
     # ------------------------------------------------------------------ one step
     def step(self, *, target: int | None = None, velocity: Any = None) -> StepRecord:
@@ -192,16 +214,29 @@ class ClosedLoop:
             j = self.controller.select(obs) if target is None else target
             sol = self.controller.plan(obs, j)
             uc = sol.u[0]
+            if self.camera_velocity is not None:  # a double integrator: the plan is accelerations
+                uc, self.camera_velocity, accel = self.camera_vehicle.actuate(self.camera_velocity, uc)
+                log["camera_acceleration"][k] = accel
             log["solve_time"][k], log["solver_status"][k], log["iterations"][k] = sol.solve_time, sol.status, \
                 sol.iterations
             log["objective"][k], log["violation"][k] = sol.objective, sol.violation
         else:
             j = NO_TARGET if target is None else target
+            if self.camera_velocity is not None:
+                raise InputError("velocity", velocity, "a double-integrator camera takes its plan's accelerations; "
+                                 "step(target=...) flies to a target")
             uc = self._check_velocity(velocity)
             log["solve_time"][k], log["solver_status"][k], log["iterations"][k] = 0.0, 0, 0
             log["objective"][k], log["violation"][k] = np.nan, np.nan
-        ui = self.robot_vehicles.control(self.desired[k], obs.robots_model)  # law (8)
-        self.world.advance(k, uc, ui)
+        ui = self.robot_vehicles.control(self.desired[k], obs.robots_model, obs.robots_heading)  # law (8)
+        altitude = None
+        if isinstance(self.sensor, AltitudeCamera):
+            assert self.world.altitude is not None
+            w = 0.0 if sol is None or sol.climb is None else float(sol.climb[0])
+            altitude, log["climb_rate"][k] = self.sensor.climb(self.world.altitude, w)
+        if "robots_input" in log:
+            log["robots_input"][k] = ui
+        self.world.advance(k, uc, ui, altitude)
         self.estimator.propagate(uc, ui)
         log["uncertainty_predicted"][k], log["selected"][k], log["u_camera"][k] = obs.uncertainty_predicted, j, uc
         log["search"][k] = sol is not None and self.controller.searching
@@ -247,8 +282,17 @@ class ClosedLoop:
                       wall_time=self._wall, controller=c.name)
 
 
-def _empty_log(steps: int, n_robots: int) -> dict[str, NDArray[Any]]:
+_EXTRA_SHAPES: dict[str, tuple[int | str, ...]] = {"camera_velocity": (2,), "camera_acceleration": (2,), "robots_heading": ("nr",),
+                 "robots_input": ("nr", 2), "altitude": (), "climb_rate": ()}
+
+
+def _empty_log(steps: int, n_robots: int, extras: tuple[str, ...] = ()) -> dict[str, NDArray[Any]]:
     k, nr = steps, n_robots
+    more = {name: np.empty((k, *(nr if d == "nr" else int(d) for d in _EXTRA_SHAPES[name]))) for name in extras}
+    return {**_base_log(k, nr), **more}
+
+
+def _base_log(k: int, nr: int) -> dict[str, NDArray[Any]]:
     return {
         "camera": np.empty((k, 2)),
         "camera_model": np.empty((k, 2)),

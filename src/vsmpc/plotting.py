@@ -229,10 +229,12 @@ def visit_starts(seen: NDArray[np.bool_]) -> NDArray[np.int64]:
     return np.flatnonzero(visit_start_mask(seen))
 
 
-def fov_square(run: RunView, c: NDArray[np.float64], **kw: Any) -> Rectangle:
-    """The field of view [c + s_min, c + s_max] in the world frame, for the camera at c [m]."""
-    lo = c + np.asarray(run.fov_min)
-    w, h = np.asarray(run.fov_max) - np.asarray(run.fov_min)
+def fov_square(run: RunView, c: NDArray[np.float64], k: int | None = None, **kw: Any) -> Rectangle:
+    """The field of view [c + s_min, c + s_max] in the world frame, for the camera at c [m] (at step
+    ``k``'s altitude when the MPC chose it)."""
+    fmin, fmax = (np.asarray(run.fov_min), np.asarray(run.fov_max)) if k is None else run.fov_at(k)
+    lo = c + fmin
+    w, h = fmax - fmin
     return Rectangle((float(lo[0]), float(lo[1])), float(w), float(h), fill=False, **kw)
 
 
@@ -257,11 +259,25 @@ def plot_top_view(ax: Axes, run: RunView) -> list[Artist]:
     out += ax.plot(*a["landmark"], "*", color="black", markersize=13, label="landmark $m$")
     for j in range(a["seen"].shape[1]):
         for n, k in enumerate(visit_starts(a["seen"][:, j])):
-            out.append(ax.add_patch(fov_square(run, a["camera"][k], edgecolor=target_color(j), lw=0.9, alpha=0.8,
+            out.append(ax.add_patch(fov_square(run, a["camera"][k], k, edgecolor=target_color(j), lw=0.9, alpha=0.8,
                                                label=f"field of view, {target_name(j)} seen" if n == 0 else None)))
+    if "robots_heading" in a:
+        out += plot_headings(ax, run)
     ax.set_aspect("equal", adjustable="datalim")
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
+    return out
+
+
+def plot_headings(ax: Axes, run: RunView, every: int = 25) -> list[Artist]:
+    """Arrows of the unicycles' headings θ_i along their real paths, every ``every`` steps."""
+    a, out = run.arrays, list[Artist]()
+    k = np.arange(0, run.steps, every)
+    for i in range(run.n_robots):
+        p, th = a["robots"][k, i], a["robots_heading"][k, i]
+        out.append(ax.quiver(p[:, 0], p[:, 1], np.cos(th), np.sin(th), color=robot_color(i), angles="xy",
+                             scale_units="xy", scale=20.0, width=0.004, alpha=0.9,
+                             label="heading $\\theta_i$" if i == 0 else None))
     return out
 
 
@@ -337,6 +353,7 @@ def save(fig: Figure, path: str | Path) -> Path:
 
 
 def write_figures(run: RunView, folder: str | Path) -> list[Path]:
-    """Write ``figure.png`` (paper's Fig. 4/5) and ``top_view.png`` into ``folder``; returns the paths."""
+    """Write ``figure.png`` (paper's Fig. 4/5) and ``top_view.png`` into ``folder``; returns the paths.
+    (``vehicles.png``, of the models beyond the paper, is :func:`vsmpc.vehicle_plots.write_vehicle_figure`.)"""
     folder = Path(folder)
     return [save(paper_figure(run), folder / "figure.png"), save(top_view_figure(run), folder / "top_view.png")]

@@ -24,7 +24,7 @@ from numpy.typing import NDArray
 from vsmpc import dynamics
 from vsmpc.scenario import Scenario
 from vsmpc.uncertainty import tolerances
-from vsmpc.vehicles import CameraModel, PointRobots, RobotModel, SingleIntegrator
+from vsmpc.vehicles import CameraModel, RobotModel, SingleIntegrator, camera_model, robot_model
 
 FloatArray = NDArray[np.float64]
 
@@ -48,6 +48,10 @@ class StepData:
             each (±inf with a single target).
         others_active: per axis, whether some non-selected (δ⁺) box can cut the camera's
             reachable set; when not, the backends drop those boxes exactly.
+        camera_velocity: v(t_k) [m/s], (2,), of a double-integrator camera, else None.
+        altitude: h(t_k) [m] of a camera whose altitude the MPC chooses, else None. The boxes
+            ``lower``/``upper`` are then those at the pinhole's nominal altitude H0 (the
+            scenario's ``altitude``); at h_n they widen by k (h_n − H0) on each side.
     """
 
     k: int
@@ -61,6 +65,35 @@ class StepData:
     others_lower: FloatArray
     others_upper: FloatArray
     others_active: NDArray[np.bool_]
+    camera_velocity: FloatArray | None = None
+    altitude: float | None = None
+
+
+@dataclass(frozen=True)
+class AltitudeAxis:
+    """The altitude as a decision variable of the MPC (:class:`~vsmpc.scenario_models.Pinhole`).
+
+    Attributes:
+        k: the half field of view per metre of altitude, (size/2)/f per axis, (2,).
+        nominal: H0, the altitude of the scenario's field of view [m].
+        minimum, maximum: h_min, h_max [m]; climb_rate: |w| bound [m/s].
+        weight: w_h of the cost term w_h Σ_n (h_n − h_min)².
+    """
+
+    k: FloatArray
+    nominal: float
+    minimum: float
+    maximum: float
+    climb_rate: float
+    weight: float
+
+    @classmethod
+    def of(cls, s: Scenario) -> AltitudeAxis | None:
+        pin = s.sensor.pinhole
+        if pin is None or not pin.altitude_control:
+            return None
+        return cls(np.array(pin.half_view_per_metre), pin.altitude, pin.altitude_min, pin.altitude_max,
+                   pin.climb_rate, pin.altitude_weight)
 
 
 @dataclass(frozen=True)
@@ -125,15 +158,16 @@ class MPCProblem:
     ) -> None:
         s = scenario
         self.scenario = s
-        self.camera: CameraModel = camera if camera is not None else SingleIntegrator.from_scenario(s)
+        self.camera: CameraModel = camera if camera is not None else camera_model(s)
         """The camera's vehicle model: its bounds (16) and its positions over the horizon (4)."""
         self.horizon = n = int(horizon)
         self.tau = s.tau
         self.n_robots = s.n_robots
         self.n_targets = s.n_robots + 1
         self.landmark = np.array(s.landmark, dtype=float)
-        self.u_min = self.camera.velocity_min
-        self.u_max = self.camera.velocity_max
+        self.u_min = self.camera.command_min
+        """Bounds of the decision variables [m/s, or m/s² for a double integrator], (2,)."""
+        self.u_max = self.camera.command_max
         self.fov_min = np.array(s.sensor.fov_min, dtype=float)
         self.fov_max = np.array(s.sensor.fov_max, dtype=float)
         self.delta_minus = s.tolerance.delta_minus
@@ -147,20 +181,35 @@ class MPCProblem:
         self._lm_lo = self.landmark + self.fov_min
         self._lm_hi = self.landmark + self.fov_max
         self._lm_sq = n * float(np.dot(self.landmark, self.landmark))
-        self.robots: RobotModel = robots if robots is not None else PointRobots.from_scenario(s)
+        self.robots: RobotModel = robots if robots is not None else robot_model(s)
         """The robots' vehicle model: their predicted models over the horizon under their law."""
         self._predict = self.robots.predictor(n)
+        self.altitude = AltitudeAxis.of(s)
+        """The altitude as a decision variable, or None (the paper's fixed field of view)."""
+        self.general = not isinstance(self.camera, SingleIntegrator) or self.altitude is not None
+        """True when the camera is not the paper's single integrator at a fixed altitude: only the
+        dense QP (:mod:`vsmpc.backends.qp_dense`) solves such a problem."""
 
     # ------------------------------------------------------------------ prediction
     def predict_robots(self, robots_model: FloatArray, desired_window: FloatArray,
-                       out: FloatArray | None = None) -> FloatArray:
+                       out: FloatArray | None = None, headings: FloatArray | None = None) -> FloatArray:
         """r_im(t_{k+1..k+N}), (N, N_r, 2), from r_im(t_k) (N_r, 2) and r*(t_{k..k+N−1}) (the robot
-        model's), written into ``out`` when given."""
-        return self._predict(robots_model, desired_window, out)
+        model's; unicycles also need their headings θ_i(t_k)), written into ``out`` when given."""
+        if headings is None:
+            return self._predict(robots_model, desired_window, out)
+        return self._predict(robots_model, desired_window, out, headings)
 
-    def camera_positions(self, camera_model: FloatArray, u: FloatArray) -> FloatArray:
-        """c_m(t_{k+1..k+N}) = A c_m(t_k) + B u, eqs (4), (7); ``u`` (N, 2) → (N, 2)."""
-        return self.camera.positions(camera_model, u)
+    def camera_positions(self, camera_model: FloatArray, u: FloatArray,
+                         velocity: FloatArray | None = None) -> FloatArray:
+        """c_m(t_{k+1..k+N}) = A c_m(t_k) + B u, eqs (4), (7); ``u`` (N, 2) → (N, 2) (``velocity``
+        v(t_k) for a double integrator)."""
+        if velocity is None:
+            return self.camera.positions(camera_model, u)
+        return self.camera.positions(camera_model, u, velocity)
+
+    def altitudes(self, h0: float, climb: FloatArray) -> FloatArray:
+        """h(t_{k+1..k+N}) = h(t_k) + τ Σ w, (N,)."""
+        return h0 + self.tau * np.cumsum(climb)
 
     # ------------------------------------------------------------------ step vectors
     def update(
@@ -170,9 +219,12 @@ class MPCProblem:
         robots_model: FloatArray,
         selected: int,
         desired_window: FloatArray,
+        headings: FloatArray | None = None,
+        camera_velocity: FloatArray | None = None,
+        altitude: float | None = None,
     ) -> StepData:
         """The vectors of step k for the selected target (20), with tolerances (22)."""
-        pred = self.predict_robots(robots_model, desired_window)
+        pred = self.predict_robots(robots_model, desired_window, headings=headings)
         n = self.horizon
         delta = tolerances(selected, self.n_targets, self.delta_minus, self.delta_plus)  # (22)
         # boxes (21) as bounds on c_n: landmark m + s_min − δ_0 ≤ c_n ≤ m + s_max + δ_0,
@@ -194,6 +246,8 @@ class MPCProblem:
             lo_o = np.delete(lower, selected, axis=0).max(axis=0)
             hi_o = np.delete(upper, selected, axis=0).min(axis=0)
             active = ((lo_o > camera_model + self._reach_lo) | (hi_o < camera_model + self._reach_hi)).any(axis=0)
+            if self.general:  # the reachable set above is the single integrator's at a fixed view
+                active = np.ones(2, dtype=bool)
         else:
             lo_o, hi_o = np.full((n, 2), -np.inf), np.full((n, 2), np.inf)
             active = np.zeros(2, dtype=bool)
@@ -209,9 +263,25 @@ class MPCProblem:
             others_lower=lo_o,
             others_upper=hi_o,
             others_active=active,
+            camera_velocity=None if camera_velocity is None else np.asarray(camera_velocity, dtype=float),
+            altitude=altitude,
         )
 
-    def fast_evaluate(self, data: StepData, c: FloatArray) -> tuple[float, float]:
+    def widening(self, data: StepData, climb: FloatArray | None) -> FloatArray | None:
+        """k (h_n − H0), (N, 2): how much every box widens on each side at the planned altitudes."""
+        if self.altitude is None or climb is None or data.altitude is None:
+            return None
+        h = self.altitudes(data.altitude, climb)
+        return (h - self.altitude.nominal)[:, None] * self.altitude.k[None]
+
+    def altitude_cost(self, data: StepData, climb: FloatArray | None) -> float:
+        """w_h Σ_n (h_n − h_min)², the cost of the altitude (0 at a fixed altitude)."""
+        if self.altitude is None or climb is None or data.altitude is None:
+            return 0.0
+        h = self.altitudes(data.altitude, climb)
+        return float(self.altitude.weight * np.sum((h - self.altitude.minimum) ** 2))
+
+    def fast_evaluate(self, data: StepData, c: FloatArray, climb: FloatArray | None = None) -> tuple[float, float]:
         """(J, L1 violation of (21)) of the camera positions ``c`` (N, 2) from the step's vectors.
 
         J = Σ_axes ½ 2(N_r+1) |c|² + linear·c + constant, and the violation of the non-selected
@@ -221,22 +291,40 @@ class MPCProblem:
         """
         obj = 0.5 * self.hessian * _dot(c, c) + _dot(data.linear, c) + data.constant
         sel = data.selected
-        viol = float(np.maximum(data.lower[sel] - c, 0.0).sum() + np.maximum(c - data.upper[sel], 0.0).sum())
+        wide = self.widening(data, climb)
+        if wide is not None:
+            obj += self.altitude_cost(data, climb)
+            lo_all, hi_all = data.lower - wide[None], data.upper + wide[None]
+        else:
+            lo_all, hi_all = data.lower, data.upper
+        viol = float(np.maximum(lo_all[sel] - c, 0.0).sum() + np.maximum(c - hi_all[sel], 0.0).sum())
         if data.others_active.any():
-            lo, hi = np.delete(data.lower, sel, axis=0), np.delete(data.upper, sel, axis=0)
+            lo, hi = np.delete(lo_all, sel, axis=0), np.delete(hi_all, sel, axis=0)
             ex = np.maximum(lo - c, 0.0) + np.maximum(c - hi, 0.0)
             viol += float(ex[..., data.others_active].sum())
         return obj, viol
 
     # ------------------------------------------------------------------ residuals
-    def evaluate(self, data: StepData, u: FloatArray) -> Evaluation:
-        """J (14), L1 box violation (21) and velocity-bound violation (16) of the plan ``u`` (N, 2)."""
-        c = self.camera_positions(data.camera_model, u)
+    def evaluate(self, data: StepData, u: FloatArray, climb: FloatArray | None = None) -> Evaluation:
+        """J (14), L1 box violation (21) and bound violation (16) of the plan ``u`` (N, 2) (and of the
+        climb rates ``climb`` (N,) when the MPC chooses the altitude)."""
+        c = self.camera_positions(data.camera_model, u, data.camera_velocity)
         objective = float(
             np.sum((c - self.landmark) ** 2) + np.sum((data.robots_pred - c[:, None, :]) ** 2)
-        )
-        excess = np.maximum(data.lower - c[None], 0.0) + np.maximum(c[None] - data.upper, 0.0)
+        ) + self.altitude_cost(data, climb)
+        wide = self.widening(data, climb)
+        lo, hi = (data.lower, data.upper) if wide is None else (data.lower - wide[None], data.upper + wide[None])
+        excess = np.maximum(lo - c[None], 0.0) + np.maximum(c[None] - hi, 0.0)
         bound = float(max(np.max(self.u_min - u, initial=0.0), np.max(u - self.u_max, initial=0.0)))
+        if data.camera_velocity is not None:  # the double integrator's velocity bounds (16)
+            v = self.camera.velocities(data.camera_velocity, u)  # type: ignore[attr-defined]
+            bound = max(bound, float(np.max(self.camera.velocity_min - v, initial=0.0)),
+                        float(np.max(v - self.camera.velocity_max, initial=0.0)))
+        if climb is not None and self.altitude is not None and data.altitude is not None:
+            h = self.altitudes(data.altitude, climb)
+            a = self.altitude
+            bound = max(bound, float(np.max(np.abs(climb), initial=0.0)) - a.climb_rate,
+                        float(np.max(a.minimum - h, initial=0.0)), float(np.max(h - a.maximum, initial=0.0)))
         return Evaluation(
             objective=objective,
             violation=float(excess.sum()),

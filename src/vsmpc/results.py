@@ -315,7 +315,9 @@ def check_run_arrays(arrays: dict[str, NDArray[Any]], n_robots: int, where: str)
         "uncertainty_predicted": ((k, nt), "f"), "covariance": ((k, nt, 2, 2), "f"), "threshold": ((nt,), "f"),
         "n_min": ((nt,), "f"), "selected": ((k,), "i"), "seen": ((k, nt), "b"), "solve_time": ((k,), "f"),
         "solver_status": ((k,), "i"), "objective": ((k,), "n"), "violation": ((k,), "n"), "iterations": ((k,), "i"),
-        "search": ((k,), "b"),
+        "search": ((k,), "b"), "camera_velocity": ((k, 2), "f"), "camera_acceleration": ((k, 2), "f"),
+        "robots_heading": ((k, nr), "f"), "robots_input": ((k, nr, 2), "f"), "altitude": ((k,), "f"),
+        "climb_rate": ((k,), "f"),
     }
     for name, a in arrays.items():
         if name not in shapes:

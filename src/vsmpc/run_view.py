@@ -34,6 +34,8 @@ class RunView:
         fov_min, fov_max: s_min, s_max of the field of view, camera frame [m].
         delta_plus, delta_minus: δ⁺ and δ⁻ of (22) [m].
         title: a short label (``paper N=22 qp seed 0``).
+        view_per_metre: k = (size/2)/f per axis when the MPC chose the altitude (the field of view
+            at step k is then ±k h(t_k)), else None.
     """
 
     arrays: Mapping[str, NDArray[Any]]
@@ -42,6 +44,9 @@ class RunView:
     delta_plus: float
     delta_minus: float
     title: str = ""
+    view_per_metre: tuple[float, float] | None = None
+    scenario: Any = None
+    """The run's :class:`~vsmpc.scenario.Scenario` when known (the vehicle panels draw its bounds)."""
 
     @property
     def n_robots(self) -> int:
@@ -62,7 +67,7 @@ class RunView:
         who = getattr(log, "controller", "mpc")
         title = f"{s.name}  N = {log.horizon}  {log.solver if who == 'mpc' else who}  seed {log.seed}"
         return cls(log.arrays, tuple(s.sensor.fov_min), tuple(s.sensor.fov_max),
-                   s.tolerance.delta_plus, s.tolerance.delta_minus, title)
+                   s.tolerance.delta_plus, s.tolerance.delta_minus, title, _view_per_metre(s), s)
 
     @classmethod
     def from_folder(cls, folder: str | Path) -> RunView:
@@ -89,4 +94,16 @@ class RunView:
         who = doc.get("solver") if who == "mpc" else who
         title = f"{s.name}  N = {doc.get('horizon')}  {who}  seed {doc.get('seed')}"
         return cls(arrays, s.sensor.fov_min, s.sensor.fov_max,
-                   s.tolerance.delta_plus, s.tolerance.delta_minus, title)
+                   s.tolerance.delta_plus, s.tolerance.delta_minus, title, _view_per_metre(s), s)
+
+    def fov_at(self, k: int) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """(s_min, s_max) at step k [m]: the scenario's, or ±k h(t_k) at a chosen altitude."""
+        if self.view_per_metre is not None and "altitude" in self.arrays:
+            half = np.asarray(self.view_per_metre) * float(self.arrays["altitude"][k])
+            return -half, half
+        return np.asarray(self.fov_min, dtype=float), np.asarray(self.fov_max, dtype=float)
+
+
+def _view_per_metre(s: Any) -> tuple[float, float] | None:
+    pin = s.sensor.pinhole
+    return pin.half_view_per_metre if pin is not None and pin.altitude_control else None

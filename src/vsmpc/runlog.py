@@ -52,7 +52,8 @@ SCHEMA: dict[str, tuple[str, str]] = {
     "robots_model": ("(K, N_r, 2)", "robot models r_im after the step's correction [m]"),
     "robots_desired": ("(K, N_r, 2)", "desired positions r_i*(t_k) [m]"),
     "robots_nominal": ("(K, N_r, 2)", "the nominal closed loop: law (8), perfect model, no noise [m]"),
-    "u_camera": ("(K, 2)", "applied camera velocity [m/s]"),
+    "u_camera": ("(K, 2)", "applied camera velocity [m/s] (a double integrator's mean velocity over the step, "
+                 "v + τ/2 a)"),
     "uncertainty": ("(K, N_r+1)", "p_j after the step's correction [m²]"),
     "uncertainty_predicted": ("(K, N_r+1)", "p_j(t_{k+N}) predicted by the estimator, (19) [m²]"),
     "covariance": ("(K, N_r+1, 2, 2)", "marginal covariance of the camera model (0) and of each robot model after "
@@ -68,6 +69,12 @@ SCHEMA: dict[str, tuple[str, str]] = {
     "violation": ("(K,)", "L1 violation of the boxes (21) at the plan [m]"),
     "iterations": ("(K,) int", "solver iterations or evaluations"),
     "search": ("(K,) bool", "the MPC flew a search around the selected target's model ([controller] search)"),
+    "camera_velocity": ("(K, 2)", "double-integrator camera only: its velocity state v(t_k) [m/s]"),
+    "camera_acceleration": ("(K, 2)", "double-integrator camera only: the acceleration applied over step k [m/s²]"),
+    "robots_heading": ("(K, N_r)", "unicycle robots only: real headings θ_i(t_k) [rad] (known on board)"),
+    "robots_input": ("(K, N_r, 2)", "unicycle robots only: the inputs (v [m/s], ω [rad/s]) of step k"),
+    "altitude": ("(K,)", "altitude chosen by the MPC only: the camera's altitude h(t_k) [m]"),
+    "climb_rate": ("(K,)", "altitude chosen by the MPC only: the climb rate applied over step k [m/s]"),
 }
 """Every array of ``run.npz``: name → (shape, meaning). Target axes: 0 the camera/landmark, i robot i."""
 

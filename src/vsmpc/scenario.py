@@ -21,6 +21,21 @@ from dataclasses import dataclass, field, replace
 from typing import Any, Literal
 
 from vsmpc.errors import InputError
+from vsmpc.limits import (  # re-exported: the ranges and checks of every scenario number
+    _RANGES,
+    MAX_HORIZON,
+    MAX_LENGTH,
+    MAX_ROBOTS,
+    MAX_SPEED,
+    MAX_STEPS,
+    MAX_TAU,
+    MIN_SIGMA,
+    MIN_SPEED,
+    MIN_TAU,
+    check_integer,
+    check_number,
+)
+from vsmpc.scenario_models import DoubleIntegrator, Pinhole, Unicycle, check_models
 from vsmpc.trajectories import Circle, Trajectory
 
 Vec2 = tuple[float, float]
@@ -35,12 +50,17 @@ class Camera:
         velocity_min: lower velocity bound u_c⁻ per axis [m/s], eq. (16).
         velocity_max: upper velocity bound u_c⁺ per axis [m/s], eq. (16).
         sigma: σ_c, std. dev. of the velocity noise n_c per axis [m/s], eq. (2).
+        model: ``"single-integrator"`` (the paper's, velocity input) or ``"double-integrator"``
+            (acceleration input, :class:`~vsmpc.scenario_models.DoubleIntegrator`).
+        double_integrator: the double integrator's settings (None for the single integrator).
     """
 
     position: Vec2
     velocity_min: Vec2
     velocity_max: Vec2
     sigma: float
+    model: str = "single-integrator"
+    double_integrator: DoubleIntegrator | None = None
 
 
 @dataclass(frozen=True)
@@ -53,12 +73,17 @@ class Robot:
         sigma: σ_i, std. dev. of the velocity noise n_i per axis [m/s].
         gain: k of the tracking law u_i = k (r_i* − r_im), eq. (8) [1/s].
         trajectory: the desired trajectory r_i*(t).
+        model: ``"point"`` (the paper's) or ``"unicycle"`` (:class:`~vsmpc.scenario_models.Unicycle`;
+            ``sigma`` is then σ_v, the noise on the forward speed).
+        unicycle: the unicycle's settings (None for a point robot).
     """
 
     position: Vec2
     sigma: float
     gain: float
     trajectory: Trajectory
+    model: str = "point"
+    unicycle: Unicycle | None = None
 
 
 @dataclass(frozen=True)
@@ -69,11 +94,20 @@ class Sensor:
         fov_min: s_min, lower corner of the visibility range in the camera frame [m].
         fov_max: s_max, upper corner [m].
         sigma: σ_s, std. dev. of the measurement noise n_s per axis [m].
+        pinhole: the pinhole camera these three derive from (``[sensor] model = "pinhole"``), or
+            None for the paper's square sensor (:class:`~vsmpc.scenario_models.Pinhole`).
     """
 
     fov_min: Vec2
     fov_max: Vec2
     sigma: float
+    pinhole: Pinhole | None = None
+
+    @classmethod
+    def from_pinhole(cls, pinhole: Pinhole) -> Sensor:
+        """The square sensor a pinhole camera gives at its (start) altitude."""
+        lo, hi = pinhole.fov(pinhole.altitude)
+        return cls(fov_min=lo, fov_max=hi, sigma=pinhole.sigma(pinhole.altitude), pinhole=pinhole)
 
 
 @dataclass(frozen=True)
@@ -177,72 +211,8 @@ class Scenario:
 
 
 _NAME = re.compile(r"[A-Za-z0-9._-]{1,64}")
-MAX_HORIZON = 10_000
-MAX_ROBOTS = 200
-"""Most robots a scenario may have. The benchmarks go to 100 (a ``dp`` step at N = 400 takes 2–3 ms)."""
-MAX_STEPS = 10_000_000
 
 
-MAX_LENGTH = 1e6
-"""Largest magnitude of a position, size, tolerance or field-of-view bound [m]."""
-MAX_SPEED = 1e3
-"""Largest magnitude of a velocity, velocity bound or noise level σ [m/s]."""
-MIN_SPEED = 1e-6
-"""Smallest magnitude of a camera velocity bound [m/s]."""
-MAX_ANGULAR = 1e3
-"""Largest angular speed or frequency of a trajectory [rad/s]; the smallest non-zero one is 1e-6."""
-MAX_TIME = 1e9
-"""Largest waypoint time [s]."""
-MIN_TAU, MAX_TAU = 1e-4, 10.0
-"""Range of the sampling period τ [s]."""
-MAX_PHASE = 1e6
-"""Largest magnitude of a phase [rad]."""
-MIN_SIGMA = 1e-9
-"""Smallest noise level σ [m/s or m]: below it, variances p_j (≈ σ²) underflow the thresholds' precision."""
-_RANGES: dict[str, tuple[float, float]] = {
-    "length": (-MAX_LENGTH, MAX_LENGTH),
-    "speed": (-MAX_SPEED, MAX_SPEED),
-    "angular": (-MAX_ANGULAR, MAX_ANGULAR),
-    "time": (0.0, MAX_TIME),
-    "phase": (-MAX_PHASE, MAX_PHASE),
-}
-
-
-def check_number(field: str, value: Any, *, positive: bool = False, limit: float | None = None,
-                 minimum: float | None = None) -> float:
-    """A real number, finite (and > 0 if ``positive``, abs(v) ≤ ``limit``, v ≥ ``minimum``), as ``float``;
-    else InputError naming ``field``.
-
-    The one rule for every number of a scenario, shared by the TOML reader and :func:`validate`.
-    """
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise InputError(field, value, "expected a number")
-    try:
-        value = float(value)
-    except OverflowError:  # an integer beyond the float range
-        raise InputError(field, f"{str(value)[:20]}…", "too large") from None
-    if not math.isfinite(value):
-        raise InputError(field, value, "must be finite")
-    if positive and value <= 0:
-        raise InputError(field, value, "must be > 0")
-    if minimum is not None and value < minimum:
-        raise InputError(field, value, f"must be >= {minimum:g}")
-    if limit is not None and abs(value) > limit:
-        low = minimum if minimum is not None else 0.0 if positive else -limit
-        problem = f"must be <= {limit:g}" if low >= 0 else f"must be between {low:g} and {limit:g}"
-        raise InputError(field, value, problem)
-    return value
-
-
-def check_integer(field: str, value: Any, *, minimum: int | None = None, maximum: int | None = None) -> int:
-    """An integer (not a bool), at least ``minimum`` and at most ``maximum``; else InputError naming ``field``."""
-    if isinstance(value, bool) or not isinstance(value, int):
-        raise InputError(field, value, "expected an integer")
-    if minimum is not None and value < minimum:
-        raise InputError(field, value, f"must be >= {minimum}")
-    if maximum is not None and value > maximum:
-        raise InputError(field, value if value < 10**20 else f"{str(value)[:20]}…", f"must be <= {maximum}")
-    return value
 
 
 def _check_pair(field: str, value: Any, limit: float = MAX_LENGTH) -> None:
@@ -338,6 +308,7 @@ def validate(s: Scenario) -> Scenario:
     (``robots[1].sigma``).
     """
     _check_fields(s)
+    check_models(s)
     if len(s.robots) == 0:
         raise InputError("robots", [], "at least one robot is needed")
     if len(s.robots) > MAX_ROBOTS:

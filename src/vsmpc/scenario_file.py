@@ -29,6 +29,14 @@ from vsmpc.scenario import (
     check_integer,
     check_number,
 )
+from vsmpc.scenario_models import (
+    CAMERA_KINDS,
+    ROBOT_KINDS,
+    SENSOR_KINDS,
+    DoubleIntegrator,
+    Pinhole,
+    Unicycle,
+)
 from vsmpc.trajectories import Circle, Line, Lissajous, Static, Trajectory, Waypoints, phase_through
 
 
@@ -75,6 +83,13 @@ class _Table:
         registry.get(value)
         return str(value)
 
+    def choice(self, key: str, default: str, known: tuple[str, ...]) -> str:
+        """One of the names ``known`` (InputError naming the field and the known names)."""
+        value = self.raw(key, default)
+        if value not in known:
+            raise InputError(self._key(key), value, f"unknown model (known: {', '.join(known)})")
+        return str(value)
+
     def boolean(self, key: str, default: bool) -> bool:
         value = self.raw(key, default)
         if not isinstance(value, bool):
@@ -93,6 +108,7 @@ class _Table:
 _number = check_number
 
 
+_UNICYCLE_KEYS = ("offset", "speed_max", "turn_rate_max", "sigma_turn", "heading")
 KINDS = ("circle", "line", "waypoints", "lissajous", "static")
 
 
@@ -189,11 +205,19 @@ def from_dict(data: dict[str, Any], name: str = "scenario") -> Scenario:
     sim.finish()
 
     cam = root.table("camera")
+    camera_kind = cam.choice("model", "single-integrator", CAMERA_KINDS)
+    double = None
+    if camera_kind == "double-integrator" or cam.has("acceleration_min") or cam.has("acceleration_max"):
+        double = DoubleIntegrator(acceleration_min=cam.vec2("acceleration_min"),
+                                  acceleration_max=cam.vec2("acceleration_max"),
+                                  velocity=cam.vec2("velocity", [0.0, 0.0]))
     camera = Camera(
         position=cam.vec2("position"),
         velocity_min=cam.vec2("velocity_min"),
         velocity_max=cam.vec2("velocity_max"),
         sigma=cam.number("sigma", positive=True),
+        model=camera_kind,
+        double_integrator=double,
     )
     cam.finish()
 
@@ -202,11 +226,30 @@ def from_dict(data: dict[str, Any], name: str = "scenario") -> Scenario:
     lm.finish()
 
     sen = root.table("sensor")
-    sensor = Sensor(
-        fov_min=sen.vec2("fov_min"),
-        fov_max=sen.vec2("fov_max"),
-        sigma=sen.number("sigma", positive=True),
-    )
+    if sen.choice("model", "square", SENSOR_KINDS) == "pinhole":
+        for derived in ("fov_min", "fov_max", "sigma"):
+            if sen.has(derived):
+                raise InputError(f"sensor.{derived}", sen.data[derived], "is derived from the pinhole camera "
+                                 "(altitude, focal_length, image_size, pixel_sigma): leave it out")
+        control = sen.boolean("altitude_control", False)
+        need: Any = ... if control else 0.0
+        sensor = Sensor.from_pinhole(Pinhole(
+            altitude=sen.number("altitude", positive=True),
+            focal_length=sen.number("focal_length", positive=True),
+            image_size=sen.vec2("image_size"),
+            pixel_sigma=sen.number("pixel_sigma", positive=True),
+            altitude_control=control,
+            altitude_min=sen.number("altitude_min", need),
+            altitude_max=sen.number("altitude_max", need),
+            climb_rate=sen.number("climb_rate", need),
+            altitude_weight=sen.number("altitude_weight", 1.0),
+        ))
+    else:
+        sensor = Sensor(
+            fov_min=sen.vec2("fov_min"),
+            fov_max=sen.vec2("fov_max"),
+            sigma=sen.number("sigma", positive=True),
+        )
     sen.finish()
 
     tol = root.table("tolerance")
@@ -258,12 +301,22 @@ def from_dict(data: dict[str, Any], name: str = "scenario") -> Scenario:
         given = rt.vec2("position") if rt.has("position") else None
         trajectory = _trajectory(rt.table("trajectory"), given)
         start = trajectory.position(np.zeros(1))[0]
+        robot_kind = rt.choice("model", "point", ROBOT_KINDS)
+        unicycle = None
+        if robot_kind == "unicycle" or any(rt.has(k) for k in _UNICYCLE_KEYS):
+            unicycle = Unicycle(offset=rt.number("offset", positive=True),
+                                speed_max=rt.number("speed_max", positive=True),
+                                turn_rate_max=rt.number("turn_rate_max", positive=True),
+                                sigma_turn=rt.number("sigma_turn", positive=True),
+                                heading=rt.number("heading") if rt.has("heading") else None)
         robots.append(
             Robot(
                 position=given if given is not None else (float(start[0]), float(start[1])),
                 sigma=rt.number("sigma", positive=True),
                 gain=rt.number("gain", positive=True),
                 trajectory=trajectory,
+                model=robot_kind,
+                unicycle=unicycle,
             )
         )
         rt.finish()
@@ -321,8 +374,11 @@ def load(path: str | Path) -> Scenario:
 
 
 def to_dict(s: Scenario) -> dict[str, Any]:
-    """The scenario as the tables of a TOML file (``from_dict(to_dict(s)) == s``)."""
-    return {
+    """The scenario as the tables of a TOML file (``from_dict(to_dict(s)) == s``).
+
+    The keys of the models beyond the paper's appear only when a model is chosen, so the paper's
+    scenario gives the same tables as before they existed (a sweep folder's settings still match)."""
+    out: dict[str, Any] = {
         "name": s.name,
         "simulation": {"tau": s.tau, "steps": s.steps, "horizon": s.horizon},
         "camera": {
@@ -346,7 +402,33 @@ def to_dict(s: Scenario) -> dict[str, Any]:
         "controller": {"selection": s.controller.selection, "search": s.controller.search,
                        "search_after": s.controller.search_after},
         "robots": [
-            {"position": list(r.position), "sigma": r.sigma, "gain": r.gain, "trajectory": r.trajectory.to_dict()}
+            {"position": list(r.position), "sigma": r.sigma, "gain": r.gain, "trajectory": r.trajectory.to_dict(),
+             **_unicycle_dict(r.unicycle)}
             for r in s.robots
         ],
     }
+    di = s.camera.double_integrator
+    if s.camera.model != "single-integrator" or di is not None:
+        out["camera"]["model"] = s.camera.model
+        if di is not None:
+            out["camera"].update(acceleration_min=list(di.acceleration_min), acceleration_max=list(di.acceleration_max),
+                                 velocity=list(di.velocity))
+    pin = s.sensor.pinhole
+    if pin is not None:
+        out["sensor"] = {"model": "pinhole", "altitude": pin.altitude, "focal_length": pin.focal_length,
+                         "image_size": list(pin.image_size), "pixel_sigma": pin.pixel_sigma,
+                         "altitude_control": pin.altitude_control, "altitude_weight": pin.altitude_weight}
+        if pin.altitude_control:
+            out["sensor"].update(altitude_min=pin.altitude_min, altitude_max=pin.altitude_max,
+                                 climb_rate=pin.climb_rate)
+    return out
+
+
+def _unicycle_dict(u: Unicycle | None) -> dict[str, Any]:
+    if u is None:
+        return {}
+    out: dict[str, Any] = {"model": "unicycle", "offset": u.offset, "speed_max": u.speed_max,
+                           "turn_rate_max": u.turn_rate_max, "sigma_turn": u.sigma_turn}
+    if u.heading is not None:
+        out["heading"] = u.heading
+    return out

@@ -36,10 +36,15 @@ class Measurement:
         values: s̄_c = c − m + n_s (row 0) and s̄_i = r_i − c + n_s (rows 1 … N_r) [m], (N_r+1, 2),
             eq. (11); a value exists for every target, seen or not (only seen ones may be used).
         seen: whether each noisy value is inside the field of view, (N_r+1,), eq. (12).
+        sigma: σ_s of these measurements [m] when it varies (a pinhole camera whose altitude the
+            MPC chooses), else None: the scenario's σ_s.
+        headings: the robots' headings θ_i [rad], (N_r,), known on board (unicycles), else None.
     """
 
     values: FloatArray
     seen: BoolArray
+    sigma: float | None = None
+    headings: FloatArray | None = None
 
 
 @dataclass(frozen=True, eq=False)
@@ -68,3 +73,62 @@ class SquareCamera:
         values[0] = camera - self.landmark + noise[0]
         values[1:] = robots - camera + noise[1:]
         return Measurement(values, in_view(values, self.fov_min, self.fov_max))
+
+
+@dataclass(frozen=True, eq=False)
+class AltitudeCamera:
+    """A pinhole camera at a variable altitude h (``[sensor] altitude_control``): field of view
+    ±k h with k = (size/2)/f per axis, σ_s(h) = h σ_px / f (:class:`~vsmpc.scenario_models.Pinhole`).
+
+    The altitude is known (a range finder) and moves without noise, h ← h + τ w, with the climb
+    rate w clipped by :meth:`climb` to |w| ≤ w_max and to what keeps h in [h_min, h_max].
+
+    Attributes:
+        k: (size/2)/f per axis, (2,); sigma_per_metre: σ_px / f; landmark: m [m], (2,).
+        start_altitude, altitude_min, altitude_max [m], climb_rate [m/s].
+    """
+
+    k: FloatArray
+    sigma_per_metre: float
+    landmark: FloatArray
+    start_altitude: float
+    altitude_min: float
+    altitude_max: float
+    climb_rate: float
+    tau: float
+
+    @classmethod
+    def from_scenario(cls, s: Scenario) -> AltitudeCamera:
+        pin = s.sensor.pinhole
+        assert pin is not None and pin.altitude_control
+        return cls(np.array(pin.half_view_per_metre), pin.pixel_sigma / pin.focal_length,
+                   np.array(s.landmark, dtype=float), pin.altitude, pin.altitude_min, pin.altitude_max,
+                   pin.climb_rate, s.tau)
+
+    def climb(self, h: float, w: float) -> tuple[float, float]:
+        """(h(t_{k+1}), the climb rate applied): ``w`` clipped to the climb-rate bound and the altitude range."""
+        lo = max(-self.climb_rate, (self.altitude_min - h) / self.tau)
+        hi = min(self.climb_rate, (self.altitude_max - h) / self.tau)
+        w = min(max(w, lo), hi)
+        return min(max(h + self.tau * w, self.altitude_min), self.altitude_max), w
+
+    def measure(self, camera: FloatArray, robots: FloatArray, standard: FloatArray, altitude: float) -> Measurement:
+        """Eqs (9)–(12) at altitude h, ``standard`` (N_r+1, 2) standard normals scaled here by σ_s(h)."""
+        sigma = altitude * self.sigma_per_metre
+        values = sigma * standard
+        values[0] += camera - self.landmark
+        values[1:] += robots - camera
+        half = altitude * self.k
+        return Measurement(values, in_view(values, -half, half), sigma=sigma)
+
+
+SensorModel = SquareCamera | AltitudeCamera
+
+
+def sensor_model(s: Scenario) -> SensorModel:
+    """The scenario's sensor: the square field of view (also a pinhole at a fixed altitude, which
+    derives it exactly), or :class:`AltitudeCamera` when the MPC chooses the altitude."""
+    pin = s.sensor.pinhole
+    if pin is not None and pin.altitude_control:
+        return AltitudeCamera.from_scenario(s)
+    return SquareCamera.from_scenario(s)

@@ -35,6 +35,8 @@ class Solution:
         status: :class:`Status` flags.
         iterations: solver iterations (DAQP) or evaluations (COBYLA).
         backend: the backend's name.
+        climb: the planned climb rates w(t_k … t_{k+N−1}) [m/s], (N,), when the MPC chooses the
+            camera's altitude, else None.
     """
 
     u: FloatArray
@@ -45,10 +47,11 @@ class Solution:
     status: int
     iterations: int
     backend: str
+    climb: FloatArray | None = None
 
     def residuals(self, problem: MPCProblem, data: StepData) -> Evaluation:
         """Recompute objective and violations from ``u`` on the paper's formulation."""
-        return problem.evaluate(data, self.u)
+        return problem.evaluate(data, self.u, self.climb)
 
 
 class Backend(Protocol):
@@ -93,15 +96,24 @@ def finish(
     status: int,
     iterations: int,
     backend: str,
+    climb: FloatArray | None = None,
 ) -> Solution:
-    """Clip ``u`` to (16), evaluate it, and add the VIOLATION/FAILED flags it deserves."""
-    if not np.all(np.isfinite(u)):
-        return Solution(u, np.nan, np.nan, np.nan, solve_time, status | Status.FAILED, iterations, backend)
+    """Clip ``u`` to (16) (to the command bounds), evaluate it, and add the VIOLATION/FAILED flags
+    it deserves. ``climb`` (N,): the planned climb rates when the MPC chooses the altitude (clipped
+    to the climb-rate bound)."""
+    if problem.altitude is not None and climb is None:
+        climb = np.zeros(problem.horizon)
+    if not np.all(np.isfinite(u)) or (climb is not None and not np.all(np.isfinite(climb))):
+        return Solution(u, np.nan, np.nan, np.nan, solve_time, status | Status.FAILED, iterations, backend, climb)
     bound = float(max(np.max(problem.u_min - u), np.max(u - problem.u_max), 0.0))
     if bound > 0:
         u = np.clip(u, problem.u_min, problem.u_max)
-    c = problem.camera_positions(data.camera_model, u)
-    objective, violation = problem.fast_evaluate(data, c)
+    if climb is not None and problem.altitude is not None:
+        rate = problem.altitude.climb_rate
+        bound = max(bound, float(np.max(np.abs(climb))) - rate)
+        climb = np.clip(climb, -rate, rate)
+    c = problem.camera_positions(data.camera_model, u, data.camera_velocity)
+    objective, violation = problem.fast_evaluate(data, c, climb)
     if violation > VIOLATION_TOL:
         status |= Status.VIOLATION
-    return Solution(u, objective, violation, bound, solve_time, int(status), iterations, backend)
+    return Solution(u, objective, violation, max(bound, 0.0), solve_time, int(status), iterations, backend, climb)

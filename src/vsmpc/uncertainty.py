@@ -17,8 +17,12 @@ BoolArray = NDArray[np.bool_]
 
 
 def sigmas(s: Scenario) -> FloatArray:
-    """σ_j for j = 0 … N_r: (σ_c, σ_1, …, σ_Nr) [m/s]."""
-    return np.array([s.camera.sigma, *(r.sigma for r in s.robots)])
+    """σ_j for j = 0 … N_r: (σ_c, σ_1, …, σ_Nr) [m/s].
+
+    For a unicycle robot σ_i is the isotropic bound max(σ_v, ℓ σ_ω) of its reference point's
+    linearised noise (:meth:`~vsmpc.scenario_models.Unicycle.isotropic_sigma`, docs/interpretation.md §13)."""
+    return np.array([s.camera.sigma, *(r.sigma if r.unicycle is None else r.unicycle.isotropic_sigma(r.sigma)
+                                       for r in s.robots)])
 
 
 @dataclass(frozen=True)

@@ -40,6 +40,13 @@ def check_runnable(s: Scenario, horizon: int, steps: int, solver: str = "dp") ->
     from vsmpc.horizon import report
     from vsmpc.uncertainty import thresholds
 
+    pin = s.sensor.pinhole
+    general = s.camera.model != "single-integrator" or (pin is not None and pin.altitude_control)
+    if general and solver in ("dp", "cobyla"):
+        what = (f"the {s.camera.model} camera" if s.camera.model != "single-integrator"
+                else "an altitude chosen by the MPC")
+        raise InputError("solver", solver, f"solves the paper's single-integrator camera at a fixed altitude only, "
+                         f"not {what}: use solver 'qp'")
     need = run_memory(s.n_robots, steps, horizon, solver)
     if need > MEMORY_LIMIT:
         field = "simulation.steps" if 2 * steps > horizon else "simulation.horizon"

@@ -34,7 +34,7 @@ class Predictor(Protocol):
     """A robot model's predictions over a fixed horizon N (:meth:`RobotModel.predictor`)."""
 
     def __call__(self, robots_model: FloatArray, desired_window: FloatArray,
-                 out: FloatArray | None = None) -> FloatArray: ...
+                 out: FloatArray | None = None, headings: FloatArray | None = None) -> FloatArray: ...
 
 
 class CameraModel(Protocol):
@@ -45,6 +45,10 @@ class CameraModel(Protocol):
         tau: sampling period τ [s].
         velocity_min, velocity_max: input bounds u_c⁻, u_c⁺ per axis [m/s], eq. (16), (2,).
         start: the initial position c(t0) [m], world frame, (2,).
+        command_min, command_max: bounds of the MPC's decision variables per axis: the velocity
+            bounds (16) [m/s] for the single integrator, the acceleration bounds [m/s²] for the
+            double integrator.
+        start_velocity: v(t0) [m/s] of a camera whose velocity is a state, else None.
     """
 
     @property
@@ -57,13 +61,27 @@ class CameraModel(Protocol):
     def velocity_max(self) -> FloatArray: ...
     @property
     def start(self) -> FloatArray: ...
+    @property
+    def command_min(self) -> FloatArray: ...
+    @property
+    def command_max(self) -> FloatArray: ...
+    @property
+    def start_velocity(self) -> FloatArray | None: ...
 
     def step(self, x: FloatArray, u: FloatArray, noise: FloatArray | None = None) -> FloatArray:
-        """One step of (1) (``noise`` n_c already scaled by σ_c) or of the model (3) (``noise`` None)."""
+        """One step of (1) (``noise`` n_c already scaled by σ_c) or of the model (3) (``noise`` None),
+        ``u`` the velocity applied over the step [m/s]."""
         ...
 
-    def positions(self, x0: FloatArray, u: FloatArray) -> FloatArray:
-        """c(t_{k+1..k+N}) from c(t_k) = ``x0`` under the plan ``u`` (N, 2), eqs (4), (7); (N, 2)."""
+    def actuate(self, velocity: FloatArray | None, command: FloatArray) -> tuple[FloatArray, FloatArray | None,
+                                                                               FloatArray]:
+        """The step's command (the plan's first entry) applied: (the velocity over the step that
+        :meth:`step` takes, the velocity state at t_{k+1} or None, the command applied)."""
+        ...
+
+    def positions(self, x0: FloatArray, u: FloatArray, velocity: FloatArray | None = None) -> FloatArray:
+        """c(t_{k+1..k+N}) from c(t_k) = ``x0`` (and v(t_k) = ``velocity``) under the plan ``u``
+        (N, 2), eqs (4), (7); (N, 2)."""
         ...
 
 
@@ -75,7 +93,11 @@ class RobotModel(Protocol):
         tau: sampling period τ [s].
         gains: k_i of the law (8) [1/s], (N_r,).
         start: initial positions r_i(t0) [m], (N_r, 2).
+        has_heading: whether the robots have a heading θ (unicycles), which :meth:`control`,
+            :meth:`step` and the predictor then take, and :meth:`turn` moves.
     """
+
+    has_heading: bool
 
     @property
     def name(self) -> str: ...
@@ -86,12 +108,17 @@ class RobotModel(Protocol):
     @property
     def start(self) -> FloatArray: ...
 
-    def control(self, desired: FloatArray, models: FloatArray) -> FloatArray:
+    def control(self, desired: FloatArray, models: FloatArray, headings: FloatArray | None = None) -> FloatArray:
         """The robots' inputs from r_i*(t_k) and the models r_im(t_k), (N_r, 2) each; eq. (8)."""
         ...
 
-    def step(self, x: FloatArray, u: FloatArray, noise: FloatArray | None = None) -> FloatArray:
+    def step(self, x: FloatArray, u: FloatArray, noise: FloatArray | None = None,
+             headings: FloatArray | None = None) -> FloatArray:
         """One step of (1) (``noise`` n_i already scaled by σ_i) or of the models (3) (``noise`` None)."""
+        ...
+
+    def scale_noise(self, standard: FloatArray) -> FloatArray:
+        """The actuation noise from standard normals (K, N_r, 2)."""
         ...
 
     def nominal(self, desired: FloatArray) -> FloatArray:
@@ -114,6 +141,21 @@ class SingleIntegrator:
     velocity_max: FloatArray
     start: FloatArray
     name: str = "single-integrator"
+    start_velocity = None
+
+    @property
+    def command_min(self) -> FloatArray:
+        return self.velocity_min
+
+    @property
+    def command_max(self) -> FloatArray:
+        return self.velocity_max
+
+    def actuate(self, velocity: FloatArray | None, command: FloatArray) -> tuple[FloatArray, FloatArray | None,
+                                                                               FloatArray]:
+        """The velocity command within (16) (a plan already is: then unchanged, bit for bit)."""
+        u = np.minimum(np.maximum(command, self.velocity_min), self.velocity_max)
+        return u, None, u
 
     @classmethod
     def from_scenario(cls, s: Scenario) -> SingleIntegrator:
@@ -123,8 +165,58 @@ class SingleIntegrator:
     def step(self, x: FloatArray, u: FloatArray, noise: FloatArray | None = None) -> FloatArray:
         return dynamics.step(x, u, self.tau, noise)
 
-    def positions(self, x0: FloatArray, u: FloatArray) -> FloatArray:
+    def positions(self, x0: FloatArray, u: FloatArray, velocity: FloatArray | None = None) -> FloatArray:
         return x0 + self.tau * np.cumsum(u, axis=0)
+
+
+@dataclass(frozen=True, eq=False)
+class DoubleIntegratorCamera:
+    """A camera with acceleration input (:class:`~vsmpc.scenario_models.DoubleIntegrator`).
+
+    Exact zero-order hold over a step: v ← v + τ a, c ← c + τ (v + τ/2 a) + τ n_c. The velocity
+    over the step, v + τ/2 a, is what :meth:`step` (the single integrator's (1)) takes, so the
+    world and the estimator move c as for the paper's camera. :meth:`actuate` clips the
+    acceleration to its bounds and to those that keep v(t_{k+1}) within (16), so the velocity bounds
+    hold at every step whatever the plan.
+    """
+
+    tau: float
+    velocity_min: FloatArray
+    velocity_max: FloatArray
+    start: FloatArray
+    command_min: FloatArray
+    command_max: FloatArray
+    start_velocity: FloatArray
+    name: str = "double-integrator"
+
+    @classmethod
+    def from_scenario(cls, s: Scenario) -> DoubleIntegratorCamera:
+        di = s.camera.double_integrator
+        assert di is not None
+        return cls(s.tau, np.array(s.camera.velocity_min, dtype=float), np.array(s.camera.velocity_max, dtype=float),
+                   np.array(s.camera.position, dtype=float), np.array(di.acceleration_min, dtype=float),
+                   np.array(di.acceleration_max, dtype=float), np.array(di.velocity, dtype=float))
+
+    def step(self, x: FloatArray, u: FloatArray, noise: FloatArray | None = None) -> FloatArray:
+        return dynamics.step(x, u, self.tau, noise)
+
+    def actuate(self, velocity: FloatArray | None, command: FloatArray) -> tuple[FloatArray, FloatArray | None,
+                                                                               FloatArray]:
+        assert velocity is not None
+        lo = np.maximum(self.command_min, (self.velocity_min - velocity) / self.tau)
+        hi = np.minimum(self.command_max, (self.velocity_max - velocity) / self.tau)
+        a = np.minimum(np.maximum(command, lo), hi)
+        return velocity + 0.5 * self.tau * a, np.clip(velocity + self.tau * a, self.velocity_min, self.velocity_max), a
+
+    def velocities(self, v0: FloatArray, a: FloatArray) -> FloatArray:
+        """v(t_{k+1..k+N}) = v(t_k) + τ Σ_{l≤n} a_l, (N, 2)."""
+        return v0 + self.tau * np.cumsum(a, axis=0)
+
+    def positions(self, x0: FloatArray, u: FloatArray, velocity: FloatArray | None = None) -> FloatArray:
+        v0 = self.start_velocity if velocity is None else velocity
+        v_next = self.velocities(v0, u)
+        mean = 0.5 * (np.concatenate([v0[None], v_next[:-1]]) + v_next)  # v + τ/2 a
+        return x0 + self.tau * np.cumsum(mean, axis=0)
 
 
 @dataclass(frozen=True, eq=False)
@@ -135,17 +227,26 @@ class PointRobots:
     tau: float
     gains: FloatArray
     start: FloatArray
+    sigmas: FloatArray | None = None
     name: str = "point"
+    has_heading = False
 
     @classmethod
     def from_scenario(cls, s: Scenario) -> PointRobots:
-        return cls(s.tau, np.array([r.gain for r in s.robots]), np.array([r.position for r in s.robots], dtype=float))
+        return cls(s.tau, np.array([r.gain for r in s.robots]), np.array([r.position for r in s.robots], dtype=float),
+                   np.array([r.sigma for r in s.robots]))
 
-    def control(self, desired: FloatArray, models: FloatArray) -> FloatArray:
+    def control(self, desired: FloatArray, models: FloatArray, headings: FloatArray | None = None) -> FloatArray:
         return dynamics.robot_control(self.gains, desired, models)
 
-    def step(self, x: FloatArray, u: FloatArray, noise: FloatArray | None = None) -> FloatArray:
+    def step(self, x: FloatArray, u: FloatArray, noise: FloatArray | None = None,
+             headings: FloatArray | None = None) -> FloatArray:
         return dynamics.step(x, u, self.tau, noise)
+
+    def scale_noise(self, standard: FloatArray) -> FloatArray:
+        """n_i = σ_i z per axis, (K, N_r, 2)."""
+        assert self.sigmas is not None
+        return self.sigmas[None, :, None] * standard
 
     def nominal(self, desired: FloatArray) -> FloatArray:
         """:func:`dynamics.nominal_loop`, bit for bit, by the compiled recursion of the predictions."""
@@ -192,7 +293,7 @@ class _PointPredictor:
         self._free = np.empty((horizon, self.n_robots, 2))
 
     def __call__(self, robots_model: FloatArray, desired_window: FloatArray,
-                 out: FloatArray | None = None) -> FloatArray:
+                 out: FloatArray | None = None, headings: FloatArray | None = None) -> FloatArray:
         n = self.horizon
         if out is None:
             out = np.empty((n, self.n_robots, 2))
@@ -216,16 +317,26 @@ class _PointPredictor:
 CAMERA_MODELS: Registry[Callable[[Scenario], CameraModel]] = Registry("camera model", "camera.model")
 """Camera models by name: a factory from the scenario."""
 CAMERA_MODELS.register("single-integrator", SingleIntegrator.from_scenario)
+CAMERA_MODELS.register("double-integrator", DoubleIntegratorCamera.from_scenario)
 ROBOT_MODELS: Registry[Callable[[Scenario], RobotModel]] = Registry("robot model", "robots.model")
 """Robot models by name: a factory from the scenario."""
 ROBOT_MODELS.register("point", PointRobots.from_scenario)
 
 
-def camera_model(s: Scenario, name: str = "single-integrator") -> CameraModel:
-    """The camera model ``name`` built from the scenario."""
-    return CAMERA_MODELS.get(name)(s)
+def _unicycles(s: Scenario) -> RobotModel:
+    from vsmpc.unicycle import UnicycleRobots
+
+    return UnicycleRobots.from_scenario(s)
 
 
-def robot_model(s: Scenario, name: str = "point") -> RobotModel:
-    """The robot model ``name`` built from the scenario."""
-    return ROBOT_MODELS.get(name)(s)
+ROBOT_MODELS.register("unicycle", _unicycles)
+
+
+def camera_model(s: Scenario, name: str | None = None) -> CameraModel:
+    """The camera model ``name`` (default: the scenario's ``[camera] model``) built from the scenario."""
+    return CAMERA_MODELS.get(s.camera.model if name is None else name)(s)
+
+
+def robot_model(s: Scenario, name: str | None = None) -> RobotModel:
+    """The robot model ``name`` (default: the scenario's ``[[robots]] model``) built from the scenario."""
+    return ROBOT_MODELS.get(s.robots[0].model if name is None else name)(s)

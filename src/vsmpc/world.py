@@ -14,7 +14,7 @@ from numpy.typing import NDArray
 
 from vsmpc.noise import Noise
 from vsmpc.scenario import Scenario
-from vsmpc.sensing import Measurement, SquareCamera
+from vsmpc.sensing import AltitudeCamera, Measurement, SensorModel
 from vsmpc.vehicles import CameraModel, RobotModel
 
 FloatArray = NDArray[np.float64]
@@ -26,9 +26,11 @@ class World:
     Attributes:
         camera: the real camera position c(t_k) [m], (2,).
         robots: the real robot positions r_i(t_k) [m], (N_r, 2).
+        headings: the robots' headings θ_i(t_k) [rad], (N_r,), for unicycles, else None.
+        altitude: the camera's altitude h(t_k) [m] when the MPC chooses it, else None.
     """
 
-    def __init__(self, scenario: Scenario, camera: CameraModel, robots: RobotModel, sensor: SquareCamera) -> None:
+    def __init__(self, scenario: Scenario, camera: CameraModel, robots: RobotModel, sensor: SensorModel) -> None:
         self.camera_vehicle = camera
         self.robot_vehicles = robots
         self.sensor = sensor
@@ -36,20 +38,46 @@ class World:
         self.sigma_robots = np.array([r.sigma for r in scenario.robots])
         self.camera: FloatArray
         self.robots: FloatArray
+        self.headings: FloatArray | None = None
+        self.altitude: float | None = None
 
     def reset(self, noise: Noise) -> None:
         """To the initial positions, with the noise of the new run (standard normals); before any step."""
         self.camera = self.camera_vehicle.start.copy()
         self.robots = self.robot_vehicles.start.copy()
         self._n_camera = self.sigma_camera * noise.camera
-        self._n_robots = self.sigma_robots[None, :, None] * noise.robots
-        self._n_measure = self.sensor.sigma * noise.measurements
+        rv = self.robot_vehicles
+        if rv.has_heading:
+            self.headings = rv.start_heading.copy()  # type: ignore[attr-defined]
+            self._n_robots = rv.scale_noise(noise.robots)
+        else:
+            self._n_robots = self.sigma_robots[None, :, None] * noise.robots
+        if isinstance(self.sensor, AltitudeCamera):
+            self.altitude = self.sensor.start_altitude
+            self._n_measure = noise.measurements  # scaled by σ_s(h) at each step
+        else:
+            self._n_measure = self.sensor.sigma * noise.measurements
 
     def measure(self, k: int) -> Measurement:
-        """The camera's measurements at t_k, (9)–(12)."""
-        return self.sensor.measure(self.camera, self.robots, self._n_measure[k])
+        """The camera's measurements at t_k, (9)–(12), with the robots' headings when they have one."""
+        if isinstance(self.sensor, AltitudeCamera):
+            assert self.altitude is not None
+            m = self.sensor.measure(self.camera, self.robots, self._n_measure[k].copy(), self.altitude)
+        else:
+            m = self.sensor.measure(self.camera, self.robots, self._n_measure[k])
+        if self.headings is not None:
+            m = Measurement(m.values, m.seen, m.sigma, self.headings.copy())
+        return m
 
-    def advance(self, k: int, u_camera: FloatArray, u_robots: FloatArray) -> None:
-        """Apply the inputs of step k with their noise: c, r_i at t_{k+1}, eq. (1)."""
+    def advance(self, k: int, u_camera: FloatArray, u_robots: FloatArray, altitude: float | None = None) -> None:
+        """Apply the inputs of step k with their noise: c, r_i (θ_i) at t_{k+1}, eq. (1); ``altitude``
+        h(t_{k+1}) when the MPC chooses it."""
         self.camera = self.camera_vehicle.step(self.camera, u_camera, self._n_camera[k])
-        self.robots = self.robot_vehicles.step(self.robots, u_robots, self._n_robots[k])
+        if self.headings is None:
+            self.robots = self.robot_vehicles.step(self.robots, u_robots, self._n_robots[k])
+        else:
+            rv = self.robot_vehicles
+            self.robots = rv.step(self.robots, u_robots, self._n_robots[k], headings=self.headings)
+            self.headings = rv.turn(self.headings, u_robots, self._n_robots[k])  # type: ignore[attr-defined]
+        if altitude is not None:
+            self.altitude = altitude

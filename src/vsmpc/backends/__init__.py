@@ -21,6 +21,10 @@ BackendFactory = Callable[[MPCProblem, SolverSettings], Backend]
 
 
 def _qp(problem: MPCProblem, settings: SolverSettings) -> Backend:
+    if problem.general:  # a double integrator or a chosen altitude: one dense QP (docs/interpretation.md §13)
+        from vsmpc.backends.qp_dense import DenseQPBackend
+
+        return DenseQPBackend(problem)
     from vsmpc.backends.qp import QPBackend
 
     return QPBackend(problem)
@@ -35,6 +39,11 @@ def _dp(problem: MPCProblem, settings: SolverSettings) -> Backend:
 def _cobyla(problem: MPCProblem, settings: SolverSettings) -> Backend:
     from vsmpc.backends.cobyla import CobylaBackend, CobylaSettings
 
+    if problem.general:
+        from vsmpc.errors import InputError
+
+        raise InputError("solver", "cobyla", "solves the paper's single-integrator camera at a fixed altitude "
+                         "only: use solver 'qp' for this scenario")
     return CobylaBackend(problem, CobylaSettings.from_solver_settings(settings))
 
 
@@ -46,6 +55,15 @@ BACKENDS.register("cobyla", _cobyla)
 
 DEFAULT_SOLVER = "dp"
 """The backend of every command and function unless told otherwise: the exact chain solver."""
+
+
+def default_solver(scenario: Scenario) -> str:
+    """The solver a command uses when none is named: ``dp``, or ``qp`` for a scenario whose camera
+    ``dp`` cannot fly (a double integrator, or an altitude the MPC chooses)."""
+    pin = scenario.sensor.pinhole
+    if scenario.camera.model != "single-integrator" or (pin is not None and pin.altitude_control):
+        return "qp"
+    return DEFAULT_SOLVER
 
 SECOND_EXACT: dict[str, str] = {"dp": "qp", "qp": "dp"}
 """The exact backend a failed step is retried on (:class:`~vsmpc.controllers.mpc.MPCController`).

@@ -127,8 +127,11 @@ class DPBackend:
                 f"{NUMBA_ERROR}"
             ) from NUMBA_ERROR
         if not isinstance(problem.camera, SingleIntegrator):
-            raise InputError("solver", "dp", f"solves the single-integrator camera only, not "
-                             f"{problem.camera.name!r}: use solver 'qp'")
+            raise InputError("solver", "dp", f"solves the single-integrator camera only, not the "
+                             f"{problem.camera.name} camera of this scenario: use solver 'qp'")
+        if problem.altitude is not None:
+            raise InputError("solver", "dp", "solves a fixed altitude only (the chain is per axis); "
+                             "this scenario's MPC chooses the altitude: use solver 'qp'")
         self.problem = p = problem
         n = p.horizon
         self._work = np.empty(workspace_size(n))

@@ -70,6 +70,10 @@ def cmd_plot(args: argparse.Namespace) -> int:
         _write_atomic(out_dir / "figure.png", lambda p: plotting.save(plotting.paper_figure(run), p)),
         _write_atomic(out_dir / "top_view.png", lambda p: plotting.save(plotting.top_view_figure(run), p)),
     ]
+    from vsmpc.vehicle_plots import has_vehicle_states, vehicles_figure
+
+    if has_vehicle_states(run):  # the states of the models beyond the paper
+        paths.append(_write_atomic(out_dir / "vehicles.png", lambda p: plotting.save(vehicles_figure(run), p)))
     print(f"wrote {', '.join(str(p) for p in paths)}")
     return 0
 

@@ -28,8 +28,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     add_scenario_argument(run)
     run.add_argument("--horizon", type=horizon_arg, default=None,
                      help="prediction horizon N, or 'auto' for eq. (27) (default: the scenario's)")
-    run.add_argument("--solver", default=DEFAULT_SOLVER, choices=BACKENDS.names(),
-                     help="dp (default): exact chain solver (numba); qp: exact convex QP (DAQP); "
+    run.add_argument("--solver", default=None, choices=BACKENDS.names(),
+                     help=f"{DEFAULT_SOLVER} (default; qp for a double-integrator camera or a chosen altitude): exact "
+                     "chain solver (numba); qp: exact convex QP (DAQP); "
                      "cobyla: the paper's NLopt COBYLA")
     run.add_argument("--controller", default="mpc", choices=CONTROLLERS.names(),
                      help="camera controller: the paper's MPC, or a baseline scheduler (see README)")
@@ -101,6 +102,10 @@ def cmd_run(args: argparse.Namespace) -> int:
         s = s.with_(controller=dataclasses.replace(
             s.controller, selection=args.selection or s.controller.selection,
             search=s.controller.search if args.search is None else args.search == "on"))
+    if args.solver is None:
+        from vsmpc.backends import default_solver
+
+        args.solver = default_solver(s)
     n = resolve(s)
     steps = s.steps if args.steps is None else args.steps
     if steps < 1:
@@ -139,8 +144,7 @@ def _run(args: argparse.Namespace, s: Any, n: int, steps: int, noise: Any, label
     folder = results.write_run(log, staging.out, also=figures, staging=staging)
     if not args.quiet:
         print_summary(log, results.metrics(log), folder)
-        drawn = [n for n, on in (("figure.png", not args.no_figures), ("top_view.png", not args.no_figures),
-                                 ("animation.gif", args.animate)) if on]
+        drawn = [n for n in ("figure.png", "top_view.png", "vehicles.png", "animation.gif") if (folder / n).exists()]
         if drawn:
             print(f"wrote {', '.join(f'{folder}/{n}' for n in drawn)}")
     return 0
@@ -175,7 +179,10 @@ def figure_writer(log: Any, figures: bool, animation: bool, quiet: bool) -> Call
 
         run = RunView.from_log(log)
         if figures:
+            from vsmpc.vehicle_plots import write_vehicle_figure
+
             write_figures(run, folder)
+            write_vehicle_figure(run, folder)
         if animation:
             from vsmpc.animation import animate
 

@@ -38,8 +38,9 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg,
                    help="seeds: START:STOP (STOP excluded), a list 0,3,7, or both (0:100,200:300)")
     p.add_argument("--horizon", default=None, metavar="N[,N...]",
                    help="horizons to sweep, integers >= 1 or 'auto' (default: the scenario's)")
-    p.add_argument("--solver", default=DEFAULT_SOLVER, metavar="S[,S...]",
-                   help=f"solvers to sweep: {', '.join(BACKENDS.names())} (default: {DEFAULT_SOLVER})")
+    p.add_argument("--solver", default=None, metavar="S[,S...]",
+                   help=f"solvers to sweep: {', '.join(BACKENDS.names())} (default: {DEFAULT_SOLVER}; qp for a "
+                   "double-integrator camera or a chosen altitude)")
     p.add_argument("--controller", default="mpc", metavar="C[,C...]",
                    help="camera controllers to compare: mpc, round-robin, greedy (default: mpc)")
     p.add_argument("--estimator", default=None, metavar="E[,E...]",
@@ -75,6 +76,10 @@ def build_sweep(args: argparse.Namespace) -> Any:
     s = load_scenario(args.scenario)
     seeds = parse_seeds(args.seeds)
     horizons = parse_horizons(args.horizon) if args.horizon is not None else ()
+    if args.solver is None:
+        from vsmpc.backends import default_solver
+
+        args.solver = default_solver(s)
     solvers = parse_solvers(args.solver)
     texts = list(args.sets)
     search = None

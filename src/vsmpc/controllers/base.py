@@ -40,6 +40,9 @@ class Observation:
         thresholds: p_max_j, eq. (23) [m²], (N_r+1,).
         seen: which targets were seen at t_k, (N_r+1,).
         desired_window: r_i*(t_k … t_{k+N−1}) [m], (N, N_r, 2).
+        camera_velocity: v(t_k) [m/s], (2,), of a double-integrator camera, else None.
+        robots_heading: θ_i(t_k) [rad], (N_r,), of unicycle robots, else None.
+        altitude: h(t_k) [m] when the MPC chooses the altitude, else None.
     """
 
     k: int
@@ -50,6 +53,9 @@ class Observation:
     thresholds: FloatArray
     seen: BoolArray
     desired_window: FloatArray
+    camera_velocity: FloatArray | None = None
+    robots_heading: FloatArray | None = None
+    altitude: float | None = None
 
     @property
     def ratio(self) -> FloatArray:

@@ -87,6 +87,8 @@ class MPCController:
     def retry_solver(self) -> str | None:
         """Name of the backend a failed step is retried on (None: no retry)."""
         if self._retry_choice == "auto":
+            if self.problem.general:  # only the dense QP solves it: no second exact backend
+                return None
             return SECOND_EXACT.get(self.backend.name)
         return self._retry_choice
 
@@ -120,7 +122,8 @@ class MPCController:
         data: StepData | None = None
         try:
             if self._lean:  # no warm start: the lean backends have no iterations
-                pred = p.predict_robots(obs.robots_model, obs.desired_window, out=self._pred)
+                pred = p.predict_robots(obs.robots_model, obs.desired_window, out=self._pred,
+                                        headings=obs.robots_heading)
                 sol = self._backend.solve_step(obs.camera_model, pred, target)  # type: ignore[attr-defined]
             else:
                 data = self._data(obs, target)
@@ -135,7 +138,9 @@ class MPCController:
         return sol
 
     def _data(self, obs: Observation, target: int) -> StepData:
-        return self.problem.update(obs.k, obs.camera_model, obs.robots_model, target, obs.desired_window)
+        return self.problem.update(obs.k, obs.camera_model, obs.robots_model, target, obs.desired_window,
+                                   headings=obs.robots_heading, camera_velocity=obs.camera_velocity,
+                                   altitude=obs.altitude)
 
     def _warm(self) -> FloatArray | None:
         """The previous plan shifted by one step (the warm start, and the fallback)."""

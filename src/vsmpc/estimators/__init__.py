@@ -20,7 +20,18 @@ EstimatorFactory = Callable[[Scenario, CameraModel, RobotModel], Estimator]
 ESTIMATORS: Registry[EstimatorFactory] = Registry("estimator", "estimator.kind")
 """Estimators by name: a factory ``(scenario, camera model, robot model) -> Estimator``."""
 ESTIMATORS.register("paper", PaperEstimator)
-ESTIMATORS.register("kalman", KalmanEstimator)
+
+
+def _kalman(scenario: Scenario, camera: CameraModel, robots: RobotModel) -> Estimator:
+    """The joint Kalman filter: per axis for point robots, over both axes for unicycles (§13)."""
+    if robots.has_heading:
+        from vsmpc.estimators.kalman_joint import JointKalmanEstimator
+
+        return JointKalmanEstimator(scenario, camera, robots)
+    return KalmanEstimator(scenario, camera, robots)
+
+
+ESTIMATORS.register("kalman", _kalman)
 
 
 def make_estimator(name: str, scenario: Scenario, camera: CameraModel, robots: RobotModel) -> Estimator:

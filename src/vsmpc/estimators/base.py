@@ -40,6 +40,7 @@ class Estimator(Protocol):
         uncertainty: p_j [m²], (N_r+1,): the variance selection (20) compares with p_max_j.
         thresholds: p_max_j [m²], eq. (23), (N_r+1,).
         n_min: Nmin_j, eqs (25)–(26), (N_r+1,).
+        robots_heading: the robots' headings θ_i [rad], (N_r,), for unicycles (known on board), else None.
         covariance: the marginal covariance of the camera model (index 0) and of each robot
             model's position error [m²], (N_r+1, 2, 2); for the paper's estimator p_j · I.
     """
@@ -50,6 +51,7 @@ class Estimator(Protocol):
     uncertainty: FloatArray
     thresholds: FloatArray
     n_min: FloatArray
+    robots_heading: FloatArray | None
 
     @property
     def covariance(self) -> FloatArray: ...

@@ -74,6 +74,7 @@ class KalmanEstimator:
         self.P = self.sigma_s**2 * self._eye
         """The joint covariance per axis, (N_r+1, N_r+1) [m²]."""
         self.seen = zero_seen(self.n_targets)
+        self.robots_heading: FloatArray | None = None
         self._publish()
 
     def _publish(self) -> None:
@@ -94,12 +95,13 @@ class KalmanEstimator:
             y = measurement.values[seen].copy()
             if seen[0]:
                 y[0] += self.landmark  # s̄_c + m = c + n_s
+            r = self.sigma_s**2 if measurement.sigma is None else measurement.sigma**2  # σ_s(h)² at an altitude
             ph = self.P @ h.T
-            s = h @ ph + self.sigma_s**2 * np.eye(h.shape[0])
+            s = h @ ph + r * np.eye(h.shape[0])
             gain = np.linalg.solve(s, ph.T).T  # K = P Hᵀ S⁻¹ (S symmetric)
             self.mean = self.mean + gain @ (y - h @ self.mean)
             a = self._eye - gain @ h
-            p = a @ self.P @ a.T + self.sigma_s**2 * (gain @ gain.T)
+            p = a @ self.P @ a.T + r * (gain @ gain.T)
             self.P = 0.5 * (p + p.T)
         self._publish()
         return seen

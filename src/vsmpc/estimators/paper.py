@@ -8,6 +8,9 @@
 - Propagation: c_m ← c_m + τ u_c, r_im ← r_im + τ u_i (3), through the vehicle models the
   simulation uses too; p_j ← p_j + τ² σ_j² (18).
 - Thresholds p_max_j (23) from Nmin_j (25)–(26), kept real-valued (§5).
+- Beyond the paper (§13): unicycle robots move their models with the known headings, and σ_j is
+  the isotropic bound of their linearised noise; with a camera at a variable altitude a sighting
+  resets p_j to σ_s(h)² of that step.
 """
 
 from __future__ import annotations
@@ -43,13 +46,19 @@ class PaperEstimator:
         self.robots_model = self.robots.start.copy()
         self.uncertainty = np.full(self.sigmas.size, self.sigma_s**2)
         self.seen = zero_seen(self.sigmas.size)
+        self.robots_heading = self.robots.start_heading.copy() if self.robots.has_heading else None  # type: ignore
+        self._sigma_s = self.sigma_s
 
     def correct(self, measurement: Measurement) -> BoolArray:
         values, seen = measurement.values, measurement.seen
         cm = values[0] + self.landmark if seen[0] else self.camera_model.copy()
         self.camera_model = cm
         self.robots_model = np.where(seen[1:, None], values[1:] + cm, self.robots_model)
-        self.uncertainty = np.where(seen, self.sigma_s**2, self.uncertainty)
+        if measurement.sigma is not None:  # a camera at a variable altitude: σ_s(h) of this step
+            self._sigma_s = measurement.sigma
+        self.uncertainty = np.where(seen, self._sigma_s**2, self.uncertainty)
+        if measurement.headings is not None:  # known on board
+            self.robots_heading = measurement.headings
         self.seen = seen
         return seen
 
@@ -59,9 +68,13 @@ class PaperEstimator:
         return self.uncertainty[:, None, None] * _EYE2
 
     def predict(self, horizon: int) -> FloatArray:
-        return predict(self.uncertainty, self.seen, horizon, self.tau, self.sigmas, self.sigma_s)
+        return predict(self.uncertainty, self.seen, horizon, self.tau, self.sigmas, self._sigma_s)
 
     def propagate(self, u_camera: FloatArray, u_robots: FloatArray) -> None:
         self.camera_model = self.camera.step(self.camera_model, u_camera)
-        self.robots_model = self.robots.step(self.robots_model, u_robots)
+        if self.robots_heading is None:
+            self.robots_model = self.robots.step(self.robots_model, u_robots)
+        else:
+            self.robots_model = self.robots.step(self.robots_model, u_robots, headings=self.robots_heading)
+            self.robots_heading = self.robots.turn(self.robots_heading, u_robots)  # type: ignore[attr-defined]
         self.uncertainty = propagate(self.uncertainty, self.tau, self.sigmas)
