@@ -29,7 +29,6 @@ from vsmpc.problem import MPCProblem
 from vsmpc.scenario import Scenario, paper_scenario
 from vsmpc.scenario_file import load
 from vsmpc.solution import Status
-from vsmpc.vehicles import SingleIntegrator
 
 
 # ---------------------------------------------------------------------------- recorded states

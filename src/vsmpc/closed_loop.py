@@ -107,7 +107,7 @@ class ClosedLoop:
         k_steps = s.steps if steps is None else steps
         if isinstance(k_steps, bool) or not isinstance(k_steps, (int, np.integer)) or k_steps < 1:
             raise InputError("steps", k_steps, "must be an integer >= 1")
-        desired = check_runnable(s, int(n), int(k_steps), solver if controller in (None, "mpc") else "dp")
+        desired = check_runnable(s, int(n), int(k_steps), solver if controller in (None, "mpc") else "baseline")
         self.scenario = s
         self.horizon = int(n)
         self.steps = int(k_steps)
@@ -282,8 +282,10 @@ class ClosedLoop:
                       wall_time=self._wall, controller=c.name)
 
 
-_EXTRA_SHAPES: dict[str, tuple[int | str, ...]] = {"camera_velocity": (2,), "camera_acceleration": (2,), "robots_heading": ("nr",),
-                 "robots_input": ("nr", 2), "altitude": (), "climb_rate": ()}
+_EXTRA_SHAPES: dict[str, tuple[int | str, ...]] = {
+    "camera_velocity": (2,), "camera_acceleration": (2,), "robots_heading": ("nr",), "robots_input": ("nr", 2),
+    "altitude": (), "climb_rate": ()}
+"""The shapes (after K) of the log arrays the models beyond the paper add ("nr": N_r)."""
 
 
 def _empty_log(steps: int, n_robots: int, extras: tuple[str, ...] = ()) -> dict[str, NDArray[Any]]:

@@ -138,7 +138,8 @@ def _positive(field: str, value: Any, limit: float) -> float:
 
 def check_models(s: Any) -> None:
     """The model settings of the :class:`~vsmpc.scenario.Scenario` ``s`` (typed Any: this module
-    sits below :mod:`vsmpc.scenario`, which imports it): names known, their tables complete and in range (InputError naming the field)."""
+    sits below :mod:`vsmpc.scenario`, which imports it): names known, their tables complete and
+    in range (InputError naming the field)."""
 
     cam = s.camera
     if cam.model not in CAMERA_KINDS:
@@ -165,9 +166,9 @@ def check_models(s: Any) -> None:
     for i, r in enumerate(s.robots):
         if r.model not in ROBOT_KINDS:
             raise InputError(f"robots[{i}].model", r.model, f"unknown robot model (known: {', '.join(ROBOT_KINDS)})")
-        if len(kinds) > 1:
+        if r.model != s.robots[0].model:
             raise InputError(f"robots[{i}].model", r.model, f"all robots must have the same model (here: "
-                             f"{', '.join(sorted(kinds))})")
+                             f"{', '.join(sorted(kinds))}; robots[0] is {s.robots[0].model!r})")
         uni = r.unicycle
         if r.model == "unicycle":
             if not isinstance(uni, Unicycle):

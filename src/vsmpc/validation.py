@@ -22,7 +22,7 @@ MEMORY_LIMIT = 4 * 2**30
 """Most memory one run may need [bytes] (4 GiB): its log, noise and desired paths, and the solver's
 matrices. Past it a run is refused before it starts (a 2-core, 24 GiB machine runs two at once)."""
 
-_SOLVER_BYTES_PER_N2 = {"qp": 800, "cobyla": 100, "dp": 0}
+_SOLVER_BYTES_PER_N2 = {"qp": 800, "cobyla": 100, "dp": 0, "baseline": 0}
 """The backends' dense matrices per N² (DAQP: four workspaces of (3N)×(5N) and (3N)²)."""
 
 
@@ -35,7 +35,8 @@ def run_memory(n_robots: int, steps: int, horizon: int, solver: str = "dp") -> i
 
 def check_runnable(s: Scenario, horizon: int, steps: int, solver: str = "dp") -> NDArray[np.float64]:
     """Raise InputError, naming the field, if a run of ``s`` at N = ``horizon`` for K = ``steps`` cannot run;
-    else return the desired paths r_i*(t_k), k = 0 … K+N−1, (K+N, N_r, 2), which it had to check."""
+    else return the desired paths r_i*(t_k), k = 0 … K+N−1, (K+N, N_r, 2), which it had to check.
+    ``solver`` is the MPC backend, or ``"baseline"`` for a controller without one."""
     from vsmpc import dynamics
     from vsmpc.horizon import report
     from vsmpc.uncertainty import thresholds

@@ -13,6 +13,7 @@ Each takes ``ax=`` and returns its artists; :func:`vehicles_figure` stacks the p
 
 from __future__ import annotations
 
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -20,8 +21,6 @@ from matplotlib.artist import Artist
 from matplotlib.axes import Axes
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
-
-from pathlib import Path
 
 from vsmpc.plotting import CAMERA_COLOR, DPI, PANEL_SIZE, robot_color, save
 from vsmpc.run_view import RunView

@@ -112,7 +112,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         raise InputError("--steps", steps, "must be >= 1")
     label = args.solver if args.controller == "mpc" else args.controller
     out = args.out or Path("runs") / f"{s.name}-N{n}-{label}-s{args.seed}"
-    check_runnable(s, n, steps, args.solver if args.controller == "mpc" else "dp")
+    check_runnable(s, n, steps, args.solver if args.controller == "mpc" else "baseline")
     noise = load_noise(args.noise, steps, s.n_robots) if args.noise else None
     staging = results.Staging(out, args.force)
     try:  # open inside the try: a SIGTERM right after the temporary folder is made must remove it too

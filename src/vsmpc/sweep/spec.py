@@ -288,7 +288,7 @@ class Sweep:
             s = s.with_(horizon=cell["horizon"])
             n = resolve(s)
             controller = cell.get("controller", "mpc")
-            check_runnable(s, n, self.steps or s.steps, cell["solver"] if controller == "mpc" else "dp")
+            check_runnable(s, n, self.steps or s.steps, cell["solver"] if controller == "mpc" else "baseline")
             out.extend(Task(cell, seed, s, n, cell["solver"], self.steps, controller) for seed in self.seeds)
         return out
 
