@@ -75,8 +75,15 @@ def cmd_horizon(args: argparse.Namespace) -> int:
     print(f"d_max (31) = d_m (33) + d_r (32) = {rep.d_m:.4f} + {rep.d_r:.4f} = {rep.d_max:.4f} m  ({legs})")
     if rep.d_max_closed_form is not None:
         print(f"d_max by (31)-(33) in closed form (circles): {rep.d_max_closed_form:.4f} m")
-    print(f"N from (27): d_max / (tau u_cmin) = {rep.d_max:.4f} / ({s.tau} * {rep.u_cmin}) = "
-          f"{rep.n_ratio:.3f} -> N = {rep.n_auto}")
+    from vsmpc.horizon import a_cmin
+
+    accel = a_cmin(s)
+    if accel is None:
+        print(f"N from (27): d_max / (tau u_cmin) = {rep.d_max:.4f} / ({s.tau} * {rep.u_cmin}) = "
+              f"{rep.n_ratio:.3f} -> N = {rep.n_auto}")
+    else:
+        print(f"N from (27), double integrator: the least steps of tau = {s.tau} s that cross d_max = "
+              f"{rep.d_max:.4f} m from rest at a_cmin = {accel} m/s^2, u_cmin = {rep.u_cmin} m/s -> N = {rep.n_auto}")
     n_min = min(rep.n_min)
     print(f"horizon checked: N = {rep.horizon}")
     print(f"(28) as printed,  N >= min Nmin_j = {n_min:.3f}: {'holds' if rep.printed_check else 'fails'}")
