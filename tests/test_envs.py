@@ -71,3 +71,15 @@ def test_the_example_runs_both_policies(capsys):
         sys.argv = argv
     out = capsys.readouterr().out
     assert "random: mean return" in out and "paper: mean return" in out
+
+
+@pytest.mark.parametrize("scenario", ["agile-uav", "unicycles", "altitude"])
+def test_target_selection_flies_the_vehicle_models(scenario):
+    """Its solver defaults to the scenario's (qp for the double integrator and the chosen altitude)."""
+    env = TargetSelectionEnv(scenario=load(scenario), steps=30)
+    check_env(env, skip_render_check=True)
+
+
+def test_camera_velocity_refuses_a_double_integrator():
+    with pytest.raises(vsmpc.InputError, match=r"^camera.model: .*single-integrator"):
+        CameraVelocityEnv(scenario=load("agile-uav"), steps=10)

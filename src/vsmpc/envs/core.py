@@ -9,9 +9,10 @@ import numpy as np
 from gymnasium import spaces
 from numpy.typing import NDArray
 
-from vsmpc.backends import DEFAULT_SOLVER
+from vsmpc.backends import default_solver
 from vsmpc.closed_loop import ClosedLoop
 from vsmpc.controllers import Observation
+from vsmpc.errors import InputError
 from vsmpc.results import SUCCESS_DISTANCE
 from vsmpc.scenario import MAX_LENGTH, Scenario, paper_scenario
 
@@ -33,9 +34,10 @@ class VsmpcEnv(gymnasium.Env[dict[str, NDArray[Any]], Any]):
 
     metadata = {"render_modes": []}  # noqa: RUF012 (Gymnasium's own declaration)
 
-    def __init__(self, scenario: Scenario | None = None, horizon: int | None = None, solver: str = DEFAULT_SOLVER,
+    def __init__(self, scenario: Scenario | None = None, horizon: int | None = None, solver: str | None = None,
                  steps: int | None = None) -> None:
         self.scenario = scenario if scenario is not None else paper_scenario()
+        solver = default_solver(self.scenario) if solver is None else solver
         self.loop = ClosedLoop(self.scenario, horizon=horizon, solver=solver, steps=steps, seed=0)
         nr, nt = self.scenario.n_robots, self.scenario.n_robots + 1
         self.observation_space = spaces.Dict({  # type: ignore[assignment]
@@ -79,7 +81,7 @@ class VsmpcEnv(gymnasium.Env[dict[str, NDArray[Any]], Any]):
 class TargetSelectionEnv(VsmpcEnv):
     """The action is the target to select, ``Discrete(N_r + 1)``; the MPC flies the camera to it."""
 
-    def __init__(self, scenario: Scenario | None = None, horizon: int | None = None, solver: str = DEFAULT_SOLVER,
+    def __init__(self, scenario: Scenario | None = None, horizon: int | None = None, solver: str | None = None,
                  steps: int | None = None) -> None:
         super().__init__(scenario, horizon, solver, steps)
         self.action_space = spaces.Discrete(self.scenario.n_robots + 1)
@@ -91,10 +93,13 @@ class TargetSelectionEnv(VsmpcEnv):
 class CameraVelocityEnv(VsmpcEnv):
     """The action is the camera velocity u_c [m/s], within the bounds (16)."""
 
-    def __init__(self, scenario: Scenario | None = None, horizon: int | None = None, solver: str = DEFAULT_SOLVER,
+    def __init__(self, scenario: Scenario | None = None, horizon: int | None = None, solver: str | None = None,
                  steps: int | None = None) -> None:
         super().__init__(scenario, horizon, solver, steps)
         cam = self.scenario.camera
+        if cam.model != "single-integrator":
+            raise InputError("camera.model", cam.model, "CameraVelocity-v0 commands the velocity: it needs the "
+                             "single-integrator camera (TargetSelection-v0 flies any camera)")
         self.action_space = spaces.Box(np.array(cam.velocity_min), np.array(cam.velocity_max), (2,), np.float64)
 
     def step(self, action: Any) -> tuple[dict[str, NDArray[Any]], float, bool, bool, dict[str, Any]]:
