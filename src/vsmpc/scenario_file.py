@@ -25,8 +25,6 @@ from vsmpc.scenario import (
     Sensor,
     SolverSettings,
     Tolerance,
-    Vec2,
-    check_integer,
     check_number,
 )
 from vsmpc.scenario_models import (
@@ -37,162 +35,18 @@ from vsmpc.scenario_models import (
     Pinhole,
     Unicycle,
 )
-from vsmpc.trajectories import Circle, Line, Lissajous, Static, Trajectory, Waypoints, phase_through
+from vsmpc.tables import Table
+from vsmpc.trajectory_file import KINDS, trajectory_from_table
 
-
-class _Table:
-    """A TOML table read with its path, so that every error names the field."""
-
-    def __init__(self, data: Any, path: str) -> None:
-        if not isinstance(data, dict):
-            raise InputError(path or "<root>", data, "expected a table")
-        self.data = data
-        self.path = path
-        self.used: set[str] = set()
-
-    def _key(self, key: str) -> str:
-        return f"{self.path}.{key}" if self.path else key
-
-    def has(self, key: str) -> bool:
-        return key in self.data
-
-    def raw(self, key: str, default: Any = ...) -> Any:
-        self.used.add(key)
-        if key not in self.data:
-            if default is ...:
-                raise InputError(self._key(key), None, "missing required field")
-            return default
-        return self.data[key]
-
-    def number(self, key: str, default: Any = ..., *, positive: bool = False) -> float:
-        value = self.raw(key, default)
-        return _number(self._key(key), value, positive=positive)
-
-    def integer(self, key: str, default: Any = ..., *, minimum: int | None = None) -> int:
-        return check_integer(self._key(key), self.raw(key, default), minimum=minimum)
-
-    def vec2(self, key: str, default: Any = ...) -> Vec2:
-        name, value = self._key(key), self.raw(key, default)
-        if not isinstance(value, (list, tuple)) or len(value) != 2:
-            raise InputError(name, value, "expected a pair [x, y]")
-        return (_number(f"{name}[0]", value[0]), _number(f"{name}[1]", value[1]))
-
-    def registered(self, key: str, default: str, registry: Any) -> str:
-        """A name that ``registry`` knows (its InputError names the field when it does not)."""
-        value = self.raw(key, default)
-        registry.get(value)
-        return str(value)
-
-    def choice(self, key: str, default: str, known: tuple[str, ...]) -> str:
-        """One of the names ``known`` (InputError naming the field and the known names)."""
-        value = self.raw(key, default)
-        if value not in known:
-            raise InputError(self._key(key), value, f"unknown model (known: {', '.join(known)})")
-        return str(value)
-
-    def boolean(self, key: str, default: bool) -> bool:
-        value = self.raw(key, default)
-        if not isinstance(value, bool):
-            raise InputError(self._key(key), value, "expected true or false")
-        return value
-
-    def table(self, key: str) -> _Table:
-        return _Table(self.raw(key), self._key(key))
-
-    def finish(self) -> None:
-        unknown = sorted(set(self.data) - self.used)
-        if unknown:
-            raise InputError(self._key(unknown[0]), self.data[unknown[0]], "unknown key")
-
+__all__ = ["KINDS", "PACKAGED", "from_dict", "load", "packaged_names", "to_dict"]
 
 _number = check_number
-
-
 _UNICYCLE_KEYS = ("offset", "speed_max", "turn_rate_max", "sigma_turn", "heading")
-KINDS = ("circle", "line", "waypoints", "lissajous", "static")
-
-
-def _trajectory(t: _Table, start: Vec2 | None) -> Trajectory:
-    """A ``[robots.trajectory]`` table; ``start`` (the robot's initial position, if given) sets a
-    circle's phase when the table has none."""
-    kind = t.raw("kind")
-    traj: Trajectory
-    if kind == "circle":
-        centre = t.vec2("centre")
-        direction = t.raw("direction", "ccw")
-        if direction not in ("ccw", "cw"):
-            raise InputError(t._key("direction"), direction, "expected 'ccw' or 'cw'")
-        if t.has("phase"):
-            phase = t.number("phase")
-        else:
-            phase = phase_through(centre, start) if start is not None else 0.0
-        traj = Circle(
-            centre=centre,
-            radius=t.number("radius", positive=True),
-            angular_speed=t.number("angular_speed", positive=True),
-            direction=direction,
-            phase=phase,
-        )
-    elif kind == "line":
-        traj = Line(start=t.vec2("start"), velocity_=t.vec2("velocity"))
-    elif kind == "static":
-        traj = Static(point=t.vec2("position"))
-    elif kind == "lissajous":
-        traj = Lissajous(
-            centre=t.vec2("centre"),
-            amplitude=t.vec2("amplitude"),
-            frequency=t.vec2("frequency"),
-            phase=t.vec2("phase", [0.0, 0.0]),
-        )
-    elif kind == "waypoints":
-        traj = _waypoints(t)
-    else:
-        raise InputError(t._key("kind"), kind, f"unknown trajectory kind (known: {', '.join(KINDS)})")
-    t.finish()
-    return traj
-
-
-def _waypoints(t: _Table) -> Waypoints:
-    raw = t.raw("points")
-    name = t._key("points")
-    if not isinstance(raw, list) or len(raw) < 2:
-        raise InputError(name, raw, "expected a list of at least 2 points [[x, y], ...]")
-    points = []
-    for i, pt in enumerate(raw):
-        if not isinstance(pt, (list, tuple)) or len(pt) != 2:
-            raise InputError(f"{name}[{i}]", pt, "expected a pair [x, y]")
-        points.append((_number(f"{name}[{i}][0]", pt[0]), _number(f"{name}[{i}][1]", pt[1])))
-    for i in range(1, len(points)):
-        if points[i] == points[i - 1]:
-            raise InputError(f"{name}[{i}]", list(points[i]), "repeats the previous point")
-    closed = t.raw("closed", False)
-    if not isinstance(closed, bool):
-        raise InputError(t._key("closed"), closed, "expected true or false")
-    if closed and points[-1] == points[0]:
-        raise InputError(name, raw, "a closed polyline must not repeat its first point at the end")
-    end = t.raw("end", "stop")
-    if end not in ("stop", "reverse"):
-        raise InputError(t._key("end"), end, "expected 'stop' or 'reverse'")
-    if t.has("speed") == t.has("times"):
-        raise InputError(t._key("speed"), None, "give exactly one of 'speed' [m/s] and 'times' [s]")
-    if t.has("speed"):
-        return Waypoints(points=tuple(points), speed=t.number("speed", positive=True), closed=closed, end=end)
-    times_raw = t.raw("times")
-    tname = t._key("times")
-    want = len(points) + (1 if closed else 0)
-    if not isinstance(times_raw, list) or len(times_raw) != want:
-        what = "one per point, and the return" if closed else "one per point"
-        raise InputError(tname, times_raw, f"expected {want} times ({what})")
-    times = [_number(f"{tname}[{i}]", v) for i, v in enumerate(times_raw)]
-    for i in range(1, len(times)):
-        if times[i] <= times[i - 1]:
-            raise InputError(f"{tname}[{i}]", times[i], f"must be > {tname}[{i - 1}] = {times[i - 1]}")
-    return Waypoints(points=tuple(points), times=tuple(times), closed=closed, end=end)
 
 
 def from_dict(data: dict[str, Any], name: str = "scenario") -> Scenario:
     """Build and validate a :class:`Scenario` from the tables of a TOML document."""
-    root = _Table(data, "")
+    root = Table(data, "")
     sim = root.table("simulation")
     horizon_raw = sim.raw("horizon", "auto")
     horizon: int | Literal["auto"]
@@ -297,9 +151,9 @@ def from_dict(data: dict[str, Any], name: str = "scenario") -> Scenario:
         raise InputError("robots", entries, "expected an array of tables [[robots]]")
     robots = []
     for i, entry in enumerate(entries):
-        rt = _Table(entry, f"robots[{i}]")
+        rt = Table(entry, f"robots[{i}]")
         given = rt.vec2("position") if rt.has("position") else None
-        trajectory = _trajectory(rt.table("trajectory"), given)
+        trajectory = trajectory_from_table(rt.table("trajectory"), given)
         start = trajectory.position(np.zeros(1))[0]
         robot_kind = rt.choice("model", "point", ROBOT_KINDS)
         unicycle = None

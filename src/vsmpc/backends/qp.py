@@ -30,6 +30,7 @@ such QPs exactly. Tests cross-check the solutions against Clarabel.
 from __future__ import annotations
 
 import time
+from typing import Protocol
 
 import daqp
 import numpy as np
@@ -42,6 +43,33 @@ FloatArray = NDArray[np.float64]
 INF = np.inf
 BOX_TOL = 1e-9
 """[m]: a relaxed plan within this of the non-selected boxes satisfies them."""
+
+
+class Workspace(Protocol):
+    """A DAQP workspace with its matrices and the vectors of the step (lower/upper bounds on
+    variables then rows, as DAQP takes them); ``ready`` once DAQP holds its factorisation."""
+
+    model: daqp.Model
+    ready: bool
+    H: FloatArray
+    f: FloatArray
+    A: FloatArray
+    bu: FloatArray
+    bl: FloatArray
+
+
+def solve_workspace(ws: Workspace) -> tuple[FloatArray, int, int]:
+    """Solve with the step's vectors: set DAQP up on the first call (or after a failure), else update
+    its vectors and keep its factorisation and active set. Returns (x, exit flag, iterations)."""
+    if not ws.ready:
+        flag, _ = ws.model.setup(ws.H, ws.f, ws.A, ws.bu, ws.bl, np.zeros(ws.bu.size, dtype=np.int32))
+        ws.ready = flag >= 0
+    else:
+        ws.model.update(f=ws.f, bupper=ws.bu, blower=ws.bl)
+    x, _, exitflag, info = ws.model.solve()
+    if exitflag < 0:
+        ws.ready = False  # start the next call from scratch
+    return np.asarray(x), int(exitflag), int(info["iterations"])
 
 
 class _AxisModel:
@@ -92,15 +120,8 @@ class _AxisModel:
             self.bl[row : row + n] = lo  # c + s ≥ lo
             self.bu[row + n : row + 2 * n] = hi  # c − s ≤ hi
             row += 2 * n
-        if not self.ready:
-            flag, _ = self.model.setup(self.H, self.f, self.A, self.bu, self.bl, np.zeros(self.bu.size, dtype=np.int32))
-            self.ready = flag >= 0
-        else:
-            self.model.update(f=self.f, bupper=self.bu, blower=self.bl)
-        x, _, exitflag, info = self.model.solve()
-        if exitflag < 0:
-            self.ready = False  # start the next call from scratch
-        return np.asarray(x[:n]), int(exitflag), int(info["iterations"])
+        x, exitflag, iterations = solve_workspace(self)
+        return x[:n], exitflag, iterations
 
 
 class QPBackend:

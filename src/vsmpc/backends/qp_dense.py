@@ -29,6 +29,7 @@ import daqp
 import numpy as np
 from numpy.typing import NDArray
 
+from vsmpc.backends.qp import solve_workspace
 from vsmpc.problem import MPCProblem, StepData
 from vsmpc.solution import Solution, Status, finish
 from vsmpc.vehicles import DoubleIntegratorCamera
@@ -150,15 +151,7 @@ class _Model:
                 self.bl[r:r + n] = lo + k_h
                 r = self.rows[(f"{box}_hi", a)]
                 self.bu[r:r + n] = hi - k_h
-        if not self.ready:
-            flag, _ = self.model.setup(self.H, self.f, self.A, self.bu, self.bl, np.zeros(self.bu.size, dtype=np.int32))
-            self.ready = flag >= 0
-        else:
-            self.model.update(f=self.f, bupper=self.bu, blower=self.bl)
-        x, _, exitflag, info = self.model.solve()
-        if exitflag < 0:
-            self.ready = False
-        return np.asarray(x), int(exitflag), int(info["iterations"])
+        return solve_workspace(self)
 
 
 class DenseQPBackend:
