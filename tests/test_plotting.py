@@ -162,3 +162,41 @@ def test_from_folder_rejects_missing_arrays(run, tmp_path):
     np.savez(tmp_path / "run.npz", t=np.asarray(run.arrays["t"]))
     with pytest.raises(InputError, match="lacks arrays"):
         RunView.from_folder(tmp_path)
+
+
+@pytest.fixture(scope="module")
+def vehicle_runs():
+    from vsmpc.scenario_file import load
+
+    return {name: RunView.from_log(simulate(load(name), solver="qp", seed=1, steps=60))
+            for name in ("agile-uav", "unicycles", "altitude")}
+
+
+@pytest.mark.parametrize("name, draw", [
+    ("agile-uav", "plot_camera_velocity"), ("agile-uav", "plot_camera_acceleration"),
+    ("altitude", "plot_altitude"), ("unicycles", "plot_headings"),
+])
+def test_vehicle_panels_draw_on_the_given_axes(vehicle_runs, name, draw):
+    from vsmpc import plotting, vehicle_plots
+
+    fn = getattr(vehicle_plots, draw, None) or getattr(plotting, draw)
+    fig = Figure()
+    ax, other = fig.subplots(1, 2)
+    artists = fn(ax, vehicle_runs[name])
+    assert artists
+    children = set(ax.get_children())
+    assert all(a in children for a in artists if a.axes is ax)
+    assert not other.lines and not other.collections and not other.patches
+
+
+def test_top_view_draws_headings_and_the_altitude_view(vehicle_runs):
+    from matplotlib.quiver import Quiver
+
+    fig = Figure()
+    ax = fig.subplots()
+    plotting_artists = plot_top_view(ax, vehicle_runs["unicycles"])
+    assert any(isinstance(a, Quiver) for a in plotting_artists)
+    run = vehicle_runs["altitude"]
+    k = int(np.argmax(run.arrays["altitude"]))
+    lo, hi = run.fov_at(k)
+    assert np.allclose(hi, 0.08 * run.arrays["altitude"][k]) and np.allclose(lo, -hi)
