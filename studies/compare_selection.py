@@ -1,9 +1,10 @@
 """Selection policies and the search on a miss against round-robin, on paired runs: the README's table.
 
-Usage: first, per scenario, two sweeps on the same seeds (300–499: seeds 0–299 tuned the policy)::
+Usage: first, per scenario, two sweeps on the same seeds (the README's tables: 500–699 and 300–499;
+seeds 0–299 tuned the policy and the search)::
 
-    vsmpc sweep SCENARIO --seeds 300:500 --selection paper,lookahead --search off,on --out DIR/SCENARIO-mpc
-    vsmpc sweep SCENARIO --seeds 300:500 --controller round-robin --out DIR/SCENARIO-rr
+    vsmpc sweep SCENARIO --seeds 500:700 --selection paper,lookahead --search off,on --out DIR/SCENARIO-mpc
+    vsmpc sweep SCENARIO --seeds 500:700 --controller round-robin --out DIR/SCENARIO-rr
 
 then ``python studies/compare_selection.py DIR paper three-robots patrol crowd``. Per scenario and
 policy: strict and success with 95 % Wilson intervals, the median camera path with a

@@ -157,3 +157,28 @@ def test_run_and_sweep_take_selection_and_search(tmp_path, capsys):
 def test_scenario_toml_documents_the_controller_table():
     text = (Path(__file__).parents[1] / "scenarios" / "paper.toml").read_text()
     assert "[controller]" in text and "lookahead" in text and "search" in text
+
+
+def test_search_tries_first_where_it_last_found_a_robot():
+    """Misses share a cause: the next search of a robot starts at the offset the last one found."""
+    s = vsmpc.paper_scenario()
+    robots = np.array([[0.5, 0.7], [1.0, 0.7]])
+    for learn in (True, False):
+        search = Search(s, after=1, learn=learn)
+        unseen = [False, False, False]
+        assert search.offset(_obs(robots[0], robots, unseen), 1) is not None  # search 1 begins
+        jump = np.array([0.03, -0.09])  # robot 1 seen: its model jumps there
+        moved = robots.copy()
+        moved[0] += jump
+        assert search.offset(_obs(robots[0] + [0.1, 0.0], moved, [False, True, False]), 1) is None
+        # later robot 2 is missed: its search starts at the learnt offset, then walks the rings
+        first = search.offset(_obs(moved[1], moved, unseen), 2)
+        if learn:
+            assert np.allclose(search.found, jump) and np.allclose(first, jump)
+        else:
+            assert search.found is None and np.allclose(first, square_rings(1)[0] * search.cell)
+        # the landmark's search never uses it (its model does not jump)
+        lm = Search(s, after=1, learn=learn)
+        lm.found = jump
+        cell = lm.offset(_obs(np.array(s.landmark), moved, unseen), 0)
+        assert np.allclose(cell, square_rings(1)[0] * lm.cell)

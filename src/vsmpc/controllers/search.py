@@ -9,7 +9,14 @@ ring, out to ``reach`` standard deviations of the target's uncertainty (√p_j),
 ring. The MPC flies the search through its boxes: each cell is given to it as the target's model
 shifted by the cell's offset (for the landmark, the camera model shifted the other way). The
 search ends when the target is seen, or when the last cell is reached; then the camera waits on
-the model again and may search again. The search only moves where the MPC aims; the models, the
+the model again and may search again.
+
+Misses share a cause. A robot model is the robot's measurement plus the camera model of that
+moment, so the robot models taken while the camera model was off by e are all off by about e, in the
+same direction: on the tuning seeds of ``crowd`` the consecutive misses of one run lay within a
+few centimetres of each other. So the search remembers where it last found a robot, as the jump of
+that robot's model when it was seen (``learn``, on by default), and the next search of a robot
+tries that offset first, before the rings. The search only moves where the MPC aims; the models, the
 estimator and the robots are untouched. Off by default, so the paper's runs stay the paper's.
 """
 
@@ -40,11 +47,17 @@ def square_rings(rings: int) -> FloatArray:
 
 
 class Search:
-    """The search state of one run (see the module docstring)."""
+    """The search state of one run (see the module docstring).
 
-    def __init__(self, scenario: Scenario, after: int = 2, reach: float = 3.0) -> None:
+    Args:
+        after: M, the steps on the model without a sighting before a search starts.
+        reach: the square reaches out to this many standard deviations √p_j (at least one ring).
+        learn: try first the offset at which the last search found a robot.
+    """
+
+    def __init__(self, scenario: Scenario, after: int = 2, reach: float = 3.0, learn: bool = True) -> None:
         s = scenario
-        self.after, self.reach = after, reach
+        self.after, self.reach, self.learn = after, reach, learn
         self.views = Viewpoints.from_scenario(s)
         self.half_view = self.views.half_view
         self.cell = 0.9 * 2 * self.half_view
@@ -56,6 +69,10 @@ class Search:
         self.cells: FloatArray | None = None
         self.index = 0
         self.phases = 0
+        self.found: FloatArray | None = None
+        """Where the last search found its target, from the model it was searched around [m] (the jump of
+        the target's viewpoint when it was seen): tried first by the next search."""
+        self._place: FloatArray | None = None
 
     @property
     def active(self) -> bool:
@@ -64,10 +81,15 @@ class Search:
     def offset(self, obs: Observation, target: int) -> FloatArray | None:
         """The offset [m] of the cell to fly to from the target's model, or None when not searching."""
         if target != self.target or obs.seen[target]:
+            old = self.target
+            if self.learn and old is not None and old > 0 and obs.seen[old] and self.cells is not None \
+                    and self._place is not None:
+                self.found = self.views.of(obs, old) - self._place  # the model's jump when the target was seen
             self.target, self.waiting, self.cells = target, 0, None
             if obs.seen[target]:
                 return None
         place = self.views.of(obs, target)
+        self._place = place
         if self.cells is None:
             on = bool(np.all(np.abs(obs.camera_model - place) <= self.half_view))
             self.waiting = self.waiting + 1 if on else 0
@@ -76,6 +98,8 @@ class Search:
             radius = self.reach * math.sqrt(float(obs.uncertainty[target]))
             rings = max(1, math.ceil(radius / float(np.min(self.cell))))
             self.cells, self.index = square_rings(rings) * self.cell, 0
+            if self.learn and self.found is not None and target > 0:  # misses share a cause: look there first
+                self.cells = np.concatenate([self.found[None], self.cells])
             self.phases += 1
         while self.index < len(self.cells) and np.all(
                 np.abs(obs.camera_model - (place + self.cells[self.index])) <= self.half_view / 2):
