@@ -11,6 +11,7 @@ from typing import Any
 
 import bench_gap
 import bench_loop
+import bench_models
 import bench_scaling
 import bench_selection
 import bench_step
@@ -18,7 +19,7 @@ import bench_sweep
 import common
 
 BENCHES = {"bench_step": bench_step, "bench_gap": bench_gap, "bench_loop": bench_loop, "bench_scaling": bench_scaling,
-           "bench_selection": bench_selection, "bench_sweep": bench_sweep}
+           "bench_selection": bench_selection, "bench_models": bench_models, "bench_sweep": bench_sweep}
 
 
 def main() -> None:

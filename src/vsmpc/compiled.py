@@ -63,3 +63,28 @@ def point_prediction(
             for t in range(n):
                 x = x + tau * (g * (desired_window[t, i, ax] - x))
                 out[t, i, ax] = x
+
+
+@jit
+def unicycle_prediction(robots_model: FloatArray, headings: FloatArray, desired_window: FloatArray,
+                        gains: FloatArray, offset: FloatArray, speed_max: FloatArray, turn_max: FloatArray,
+                        tau: float, out: FloatArray) -> None:
+    """The unicycles' models under the law over N steps into ``out`` (N, N_r, 2), with the arithmetic
+    of :meth:`vsmpc.unicycle.UnicycleRobots.control`, ``step`` and ``turn``: u = k (r* − P),
+    v = clip(cos θ u_x + sin θ u_y), ω = clip((cos θ u_y − sin θ u_x)/ℓ), P ← P + τ R(θ)(v, ℓω), θ ← θ + τω."""
+    n, nr = desired_window.shape[0], desired_window.shape[1]
+    for i in range(nr):
+        x, y, th = robots_model[i, 0], robots_model[i, 1], headings[i]
+        g, ell, vm, wm = gains[i], offset[i], speed_max[i], turn_max[i]
+        for t in range(n):
+            ux = g * (desired_window[t, i, 0] - x)
+            uy = g * (desired_window[t, i, 1] - y)
+            c, s = np.cos(th), np.sin(th)
+            v = min(max(c * ux + s * uy, -vm), vm)
+            w = min(max((c * uy - s * ux) / ell, -wm), wm)
+            lw = ell * w
+            x = x + tau * (c * v - s * lw)
+            y = y + tau * (s * v + c * lw)
+            th = th + tau * w
+            out[t, i, 0] = x
+            out[t, i, 1] = y

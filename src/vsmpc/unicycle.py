@@ -120,7 +120,9 @@ class UnicycleRobots:
 
 
 class UnicyclePredictor:
-    """The models P_m over N steps under the law, from P_m(t_k) and θ(t_k): the model step iterated."""
+    """The models P_m over N steps under the law, from P_m(t_k) and θ(t_k): the model step iterated,
+    compiled (:func:`vsmpc.compiled.unicycle_prediction`, the same arithmetic as the step; the
+    conformance test holds the two together)."""
 
     def __init__(self, robots: UnicycleRobots, horizon: int) -> None:
         self.robots, self.horizon = robots, horizon
@@ -132,9 +134,9 @@ class UnicyclePredictor:
         r = self.robots
         if out is None:
             out = np.empty((self.horizon, r.gains.size, 2))
-        p, th = robots_model, headings
-        for n in range(self.horizon):
-            u = r.control(desired_window[n], p, th)
-            p, th = r.step(p, u, headings=th), r.turn(th, u)
-            out[n] = p
+        from vsmpc.compiled import unicycle_prediction  # numba loads only when needed
+
+        unicycle_prediction(np.ascontiguousarray(robots_model, dtype=np.float64),
+                            np.ascontiguousarray(headings, dtype=np.float64), np.ascontiguousarray(desired_window),
+                            r.gains, r.offset, r.speed_max, r.turn_rate_max, r.tau, out)
         return out
