@@ -26,7 +26,7 @@ from vsmpc.estimators.kalman_joint import JointKalmanEstimator
 from vsmpc.horizon import report, steps_to_cross
 from vsmpc.noise import draw_noise
 from vsmpc.problem import MPCProblem
-from vsmpc.scenario import Sensor
+from vsmpc.scenario import Sensor, Tolerance
 from vsmpc.scenario_file import from_dict, to_dict
 from vsmpc.scenario_models import Pinhole
 from vsmpc.sensing import Measurement
@@ -410,3 +410,51 @@ def test_velocity_override_is_refused_for_a_double_integrator():
     with pytest.raises(InputError, match=r"^velocity: "):
         loop.step(velocity=[0.1, 0.0])
     loop.step(target=1)
+
+
+# ------------------------------------------------------------------ properties of the new settings
+
+from hypothesis import given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+
+@settings(max_examples=150, deadline=None)
+@given(h=st.floats(0.05, 100.0), f=st.floats(10.0, 5000.0), w=st.floats(8.0, 4000.0), hh=st.floats(8.0, 4000.0),
+       px=st.floats(0.05, 10.0))
+def test_pinhole_derives_its_view_and_round_trips(h, f, w, hh, px):
+    pin = Pinhole(altitude=h, focal_length=f, image_size=(w, hh), pixel_sigma=px)
+    half = min(h * (w / 2) / f, h * (hh / 2) / f)  # δ⁻ = −s_max, as the paper, on the narrower axis
+    s = vsmpc.paper_scenario().with_(sensor=Sensor.from_pinhole(pin),
+                                     tolerance=Tolerance(delta_plus=max(2.0, 2 * half), delta_minus=-half))
+    assert s.sensor.fov_max == (h * (w / 2) / f, h * (hh / 2) / f) and s.sensor.fov_min == tuple(
+        -v for v in s.sensor.fov_max)
+    assert s.sensor.sigma == h * px / f
+    assert from_dict(to_dict(s), name=s.name) == s
+
+
+@settings(max_examples=150, deadline=None)
+@given(v0=st.tuples(st.floats(-2, 2), st.floats(-2, 2)), cmd=st.tuples(st.floats(-1e4, 1e4), st.floats(-1e4, 1e4)),
+       a=st.floats(0.01, 100.0))
+def test_double_integrator_actuation_keeps_every_bound(v0, cmd, a):
+    s = vsmpc.load("agile-uav")
+    di = dataclasses.replace(s.camera.double_integrator, acceleration_min=(-a, -a), acceleration_max=(a, a),
+                             velocity=v0)
+    cam = camera_model(s.with_(camera=dataclasses.replace(s.camera, double_integrator=di)))
+    mean, v_next, applied = cam.actuate(np.array(v0), np.array(cmd))
+    assert np.all(np.abs(applied) <= a) and np.all(np.abs(v_next) <= 2.0) and np.all(np.abs(mean) <= 2.0)
+    assert np.allclose(v_next, np.array(v0) + TAU * applied, atol=1e-12)
+    assert np.allclose(mean, np.array(v0) + 0.5 * TAU * applied, atol=1e-12)
+    c, v = np.array(cmd), np.array(v0)
+    inside = (np.abs(c) <= a) & ((-2.0 - v) / TAU <= c) & (c <= (2.0 - v) / TAU)
+    assert np.array_equal(applied[inside], np.array(cmd)[inside])  # a feasible command is applied as it is
+
+
+@settings(max_examples=100, deadline=None)
+@given(theta=st.floats(-10, 10), ux=st.floats(-5, 5), uy=st.floats(-5, 5))
+def test_unicycle_inputs_hold_their_bounds(theta, ux, uy):
+    s = vsmpc.load("unicycles")
+    rob = robot_model(s)
+    models = rob.start
+    desired = models + np.array([[ux, uy], [uy, ux]])
+    u = rob.control(desired, models, np.array([theta, -theta]))
+    assert np.all(np.abs(u[:, 0]) <= rob.speed_max) and np.all(np.abs(u[:, 1]) <= rob.turn_rate_max)
