@@ -182,3 +182,19 @@ def test_search_tries_first_where_it_last_found_a_robot():
         lm.found = jump
         cell = lm.offset(_obs(np.array(s.landmark), moved, unseen), 0)
         assert np.allclose(cell, square_rings(1)[0] * lm.cell)
+
+
+def test_lookahead_takes_the_estimators_own_growth():
+    """The deadlines use the growth of the estimator's uncertainty: τ²σ_j² for the paper's (bit for bit
+    the look-ahead's own), τ²(σ_c² + σ_i²) for the Kalman filter's relative variances. With the paper's
+    growth the Kalman runs of `crowd` were strict in 0 of 100 tuning seeds."""
+    s = load("crowd")
+    for est in ("paper", "kalman"):
+        loop = vsmpc.ClosedLoop(s, seed=0, estimator=est, steps=5)
+        assert np.array_equal(loop.observation.uncertainty_growth, loop.estimator.growth)
+    policy = LookaheadSelection(s)
+    paper = vsmpc.ClosedLoop(s, seed=0, steps=5)
+    assert np.array_equal(policy.growth, paper.observation.uncertainty_growth)
+    sc = s.with_(controller=dataclasses.replace(s.controller, selection="lookahead", search=True))
+    for seed in (0, 1):
+        assert metrics(vsmpc.simulate(sc, seed=seed, estimator="kalman"))["strict"]

@@ -181,7 +181,8 @@ class ClosedLoop:
         predicted = est.predict(self.horizon)
         self._obs = Observation(k, est.camera_model, est.robots_model, est.uncertainty, predicted,
                                 est.thresholds, seen, self.desired[k : k + self.horizon],
-                                self.camera_velocity, est.robots_heading, self.world.altitude)
+                                self.camera_velocity, est.robots_heading, self.world.altitude,
+                                getattr(est, "growth", None))
 
     def _extras(self) -> tuple[str, ...]:
         """The log arrays the models beyond the paper's add (none for the paper's)."""

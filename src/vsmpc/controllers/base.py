@@ -43,6 +43,8 @@ class Observation:
         camera_velocity: v(t_k) [m/s], (2,), of a double-integrator camera, else None.
         robots_heading: θ_i(t_k) [rad], (N_r,), of unicycle robots, else None.
         altitude: h(t_k) [m] when the MPC chooses the altitude, else None.
+        uncertainty_growth: the estimator's per-step growth of each p_j while unseen [m²], (N_r+1,)
+            (τ²σ_j² for the paper's, (18)), or None when not known.
     """
 
     k: int
@@ -56,6 +58,7 @@ class Observation:
     camera_velocity: FloatArray | None = None
     robots_heading: FloatArray | None = None
     altitude: float | None = None
+    uncertainty_growth: FloatArray | None = None
 
     @property
     def ratio(self) -> FloatArray:

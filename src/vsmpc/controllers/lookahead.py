@@ -62,7 +62,8 @@ class LookaheadSelection:
         """Slack [steps] an order must keep for the camera to stay: ``margin`` per target (the errors of
         the leg estimates add up along an order)."""
         self.growth = s.tau**2 * sigmas(s) ** 2
-        """g_j: growth of p_j per step, (18) [m²]."""
+        """g_j: growth of p_j per step, (18) [m²], unless the observation brings the estimator's own
+        (``uncertainty_growth``: the Kalman filter's relative variances grow by τ²(σ_c² + σ_i²))."""
         self.step_length = s.tau * np.minimum(-np.array(s.camera.velocity_min), np.array(s.camera.velocity_max))
         """The distance the camera surely covers per step, per axis [m]."""
         self.views = Viewpoints.from_scenario(s)
@@ -87,7 +88,8 @@ class LookaheadSelection:
     def _choose(self, obs: Observation, alpha: float, first: FloatArray, between: FloatArray) -> tuple[int, bool]:
         """(the target to select, whether some order meets every deadline) with deadlines at α·p_max_j,
         given the leg times from the camera (``first``) and between targets (``between``)."""
-        deadline = (alpha * obs.thresholds - obs.uncertainty) / self.growth
+        growth = self.growth if obs.uncertainty_growth is None else obs.uncertainty_growth  # the estimator's own
+        deadline = (alpha * obs.thresholds - obs.uncertainty) / growth
         by_deadline = np.argsort(deadline, kind="stable")
         if self.target is not None:
             by_deadline = by_deadline[by_deadline != self.target]

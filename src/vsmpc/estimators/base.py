@@ -52,6 +52,8 @@ class Estimator(Protocol):
     thresholds: FloatArray
     n_min: FloatArray
     robots_heading: FloatArray | None
+    growth: FloatArray
+    """Per-step growth of each p_j while unseen [m²], (N_r+1,): the slope of :meth:`predict`."""
 
     @property
     def covariance(self) -> FloatArray: ...

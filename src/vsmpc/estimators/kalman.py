@@ -61,7 +61,7 @@ class KalmanEstimator:
         self.n_targets = n = sig.size
         self.process = np.diag(self.tau**2 * sig**2)
         """Q = τ² diag(σ_c², σ_1², …, σ_Nr²) [m²], per axis."""
-        self._growth = self.tau**2 * (sig**2 + np.concatenate([[0.0], np.full(n - 1, sig[0] ** 2)]))
+        self._growth = self.growth = self.tau**2 * (sig**2 + np.concatenate([[0.0], np.full(n - 1, sig[0] ** 2)]))
         """Per-step growth of each target's visibility variance: τ²σ_c², τ²(σ_c² + σ_i²)."""
         self.n_min = setup.n_min
         self.thresholds = self.sigma_s**2 + setup.n_min * self._growth

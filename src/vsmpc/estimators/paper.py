@@ -39,6 +39,8 @@ class PaperEstimator:
         self.camera, self.robots, self.tau, self.sigma_s = camera, robots, setup.tau, setup.sigma_s
         self.landmark, self.sigmas, self.n_min = setup.landmark, setup.sigmas, setup.n_min
         self.thresholds = setup.paper_thresholds
+        self.growth = self.tau**2 * self.sigmas**2
+        """τ² σ_j², the growth of (18)."""
         self.reset()
 
     def reset(self) -> None:
