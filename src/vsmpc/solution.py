@@ -116,4 +116,4 @@ def finish(
     objective, violation = problem.fast_evaluate(data, c, climb)
     if violation > VIOLATION_TOL:
         status |= Status.VIOLATION
-    return Solution(u, objective, violation, max(bound, 0.0), solve_time, int(status), iterations, backend, climb)
+    return Solution(u, objective, violation, bound, solve_time, int(status), iterations, backend, climb)

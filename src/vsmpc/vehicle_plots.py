@@ -33,30 +33,31 @@ def has_vehicle_states(run: RunView) -> bool:
     return any(k in run.arrays for k in ("camera_velocity", "altitude", "robots_heading"))
 
 
-def plot_camera_velocity(ax: Axes, run: RunView, bounds: tuple[Any, Any] | None = None) -> list[Artist]:
-    """v_x, v_y(t_k) [m/s] of a double-integrator camera, with the bounds (16) when given."""
+def _per_axis(ax: Axes, run: RunView, key: str, color: str, symbol: str, ylabel: str, step: bool,
+              bounds: tuple[Any, Any] | None) -> list[Artist]:
+    """``run.arrays[key]`` (K, 2) against time, x solid and y dashed, with dotted ``bounds`` when given."""
     a, out = run.arrays, list[Artist]()
     for axis in (0, 1):
-        out += ax.plot(a["t"], a["camera_velocity"][:, axis], color=CAMERA_COLOR, ls=AXIS_STYLE[axis], lw=1.0,
-                       label=f"$v_{'xy'[axis]}$")
+        style: dict[str, Any] = {"color": color, "ls": AXIS_STYLE[axis], "lw": 1.0, "label": f"${symbol}_{'xy'[axis]}$"}
+        if step:  # a command held over its step
+            out += ax.step(a["t"], a[key][:, axis], where="post", **style)
+        else:
+            out += ax.plot(a["t"], a[key][:, axis], **style)
     if bounds is not None:
         for b in (*bounds[0], *bounds[1]):
             out.append(ax.axhline(b, color="grey", lw=0.7, ls=":"))
-    ax.set_ylabel("velocity [m/s]")
+    ax.set_ylabel(ylabel)
     return out
+
+
+def plot_camera_velocity(ax: Axes, run: RunView, bounds: tuple[Any, Any] | None = None) -> list[Artist]:
+    """v_x, v_y(t_k) [m/s] of a double-integrator camera, with the bounds (16) when given."""
+    return _per_axis(ax, run, "camera_velocity", CAMERA_COLOR, "v", "velocity [m/s]", False, bounds)
 
 
 def plot_camera_acceleration(ax: Axes, run: RunView, bounds: tuple[Any, Any] | None = None) -> list[Artist]:
     """The accelerations a_x, a_y applied at each step [m/s²], with their bounds when given."""
-    a, out = run.arrays, list[Artist]()
-    for axis in (0, 1):
-        out += ax.step(a["t"], a["camera_acceleration"][:, axis], where="post", color="tab:purple",
-                       ls=AXIS_STYLE[axis], lw=0.9, label=f"$a_{'xy'[axis]}$")
-    if bounds is not None:
-        for b in (*bounds[0], *bounds[1]):
-            out.append(ax.axhline(b, color="grey", lw=0.7, ls=":"))
-    ax.set_ylabel("acceleration [m/s²]")
-    return out
+    return _per_axis(ax, run, "camera_acceleration", "tab:purple", "a", "acceleration [m/s²]", True, bounds)
 
 
 def plot_altitude(ax: Axes, run: RunView, limits: tuple[float, float] | None = None) -> list[Artist]:

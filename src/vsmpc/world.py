@@ -35,7 +35,6 @@ class World:
         self.robot_vehicles = robots
         self.sensor = sensor
         self.sigma_camera = scenario.camera.sigma
-        self.sigma_robots = np.array([r.sigma for r in scenario.robots])
         self.camera: FloatArray
         self.robots: FloatArray
         self.headings: FloatArray | None = None
@@ -47,11 +46,9 @@ class World:
         self.robots = self.robot_vehicles.start.copy()
         self._n_camera = self.sigma_camera * noise.camera
         rv = self.robot_vehicles
+        self._n_robots = rv.scale_noise(noise.robots)
         if rv.has_heading:
             self.headings = rv.start_heading.copy()  # type: ignore[attr-defined]
-            self._n_robots = rv.scale_noise(noise.robots)
-        else:
-            self._n_robots = self.sigma_robots[None, :, None] * noise.robots
         if isinstance(self.sensor, AltitudeCamera):
             self.altitude = self.sensor.start_altitude
             self._n_measure = noise.measurements  # scaled by σ_s(h) at each step
