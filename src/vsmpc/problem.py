@@ -89,8 +89,8 @@ class AltitudeAxis:
 
     @classmethod
     def of(cls, s: Scenario) -> AltitudeAxis | None:
-        pin = s.sensor.pinhole
-        if pin is None or not pin.altitude_control:
+        pin = s.sensor.chosen_altitude
+        if pin is None:
             return None
         return cls(np.array(pin.half_view_per_metre), pin.altitude, pin.altitude_min, pin.altitude_max,
                    pin.climb_rate, pin.altitude_weight)
@@ -195,16 +195,12 @@ class MPCProblem:
                        out: FloatArray | None = None, headings: FloatArray | None = None) -> FloatArray:
         """r_im(t_{k+1..k+N}), (N, N_r, 2), from r_im(t_k) (N_r, 2) and r*(t_{k..k+N−1}) (the robot
         model's; unicycles also need their headings θ_i(t_k)), written into ``out`` when given."""
-        if headings is None:
-            return self._predict(robots_model, desired_window, out)
         return self._predict(robots_model, desired_window, out, headings)
 
     def camera_positions(self, camera_model: FloatArray, u: FloatArray,
                          velocity: FloatArray | None = None) -> FloatArray:
         """c_m(t_{k+1..k+N}) = A c_m(t_k) + B u, eqs (4), (7); ``u`` (N, 2) → (N, 2) (``velocity``
         v(t_k) for a double integrator)."""
-        if velocity is None:
-            return self.camera.positions(camera_model, u)
         return self.camera.positions(camera_model, u, velocity)
 
     def altitudes(self, h0: float, climb: FloatArray) -> FloatArray:
@@ -245,9 +241,10 @@ class MPCProblem:
         if self.n_targets > 1:
             lo_o = np.delete(lower, selected, axis=0).max(axis=0)
             hi_o = np.delete(upper, selected, axis=0).min(axis=0)
-            active = ((lo_o > camera_model + self._reach_lo) | (hi_o < camera_model + self._reach_hi)).any(axis=0)
-            if self.general:  # the reachable set above is the single integrator's at a fixed view
+            if self.general:  # the reachable set below is the single integrator's at a fixed view
                 active = np.ones(2, dtype=bool)
+            else:
+                active = ((lo_o > camera_model + self._reach_lo) | (hi_o < camera_model + self._reach_hi)).any(axis=0)
         else:
             lo_o, hi_o = np.full((n, 2), -np.inf), np.full((n, 2), np.inf)
             active = np.zeros(2, dtype=bool)

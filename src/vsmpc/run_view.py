@@ -105,5 +105,5 @@ class RunView:
 
 
 def _view_per_metre(s: Any) -> tuple[float, float] | None:
-    pin = s.sensor.pinhole
-    return pin.half_view_per_metre if pin is not None and pin.altitude_control else None
+    pin = s.sensor.chosen_altitude
+    return None if pin is None else pin.half_view_per_metre

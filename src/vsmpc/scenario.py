@@ -103,6 +103,11 @@ class Sensor:
     sigma: float
     pinhole: Pinhole | None = None
 
+    @property
+    def chosen_altitude(self) -> Pinhole | None:
+        """The pinhole camera when the MPC chooses its altitude (``altitude_control``), else None."""
+        return self.pinhole if self.pinhole is not None and self.pinhole.altitude_control else None
+
     @classmethod
     def from_pinhole(cls, pinhole: Pinhole) -> Sensor:
         """The square sensor a pinhole camera gives at its (start) altitude."""

@@ -132,6 +132,17 @@ class Pinhole:
         return h * self.pixel_sigma / self.focal_length
 
 
+def per_axis_refusal(s: Any) -> str | None:
+    """What in the :class:`~vsmpc.scenario.Scenario` ``s`` the per-axis solvers of the paper's camera
+    (``dp``, ``cobyla``) cannot fly: ``"the double-integrator camera"``, ``"an altitude chosen by
+    the MPC"``, or None. Such a scenario needs ``qp``'s dense QP."""
+    if s.camera.model != "single-integrator":
+        return f"the {s.camera.model} camera"
+    if s.sensor.chosen_altitude is not None:
+        return "an altitude chosen by the MPC"
+    return None
+
+
 def _positive(field: str, value: Any, limit: float) -> float:
     return check_number(field, value, positive=True, limit=limit)
 

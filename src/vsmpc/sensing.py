@@ -99,8 +99,8 @@ class AltitudeCamera:
 
     @classmethod
     def from_scenario(cls, s: Scenario) -> AltitudeCamera:
-        pin = s.sensor.pinhole
-        assert pin is not None and pin.altitude_control
+        pin = s.sensor.chosen_altitude
+        assert pin is not None
         return cls(np.array(pin.half_view_per_metre), pin.pixel_sigma / pin.focal_length,
                    np.array(s.landmark, dtype=float), pin.altitude, pin.altitude_min, pin.altitude_max,
                    pin.climb_rate, s.tau)
@@ -128,7 +128,6 @@ SensorModel = SquareCamera | AltitudeCamera
 def sensor_model(s: Scenario) -> SensorModel:
     """The scenario's sensor: the square field of view (also a pinhole at a fixed altitude, which
     derives it exactly), or :class:`AltitudeCamera` when the MPC chooses the altitude."""
-    pin = s.sensor.pinhole
-    if pin is not None and pin.altitude_control:
+    if s.sensor.chosen_altitude is not None:
         return AltitudeCamera.from_scenario(s)
     return SquareCamera.from_scenario(s)

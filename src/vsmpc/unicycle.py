@@ -96,8 +96,9 @@ class UnicycleRobots:
         out[:, 1] = x[:, 1] + self.tau * (sin * v + cos * lw)
         return out
 
-    def turn(self, headings: FloatArray, u: FloatArray, noise: FloatArray | None = None) -> FloatArray:
+    def turn(self, headings: FloatArray | None, u: FloatArray, noise: FloatArray | None = None) -> FloatArray:
         """θ at t_{k+1}: θ + τ (ω + n_ω)."""
+        assert headings is not None
         w = u[:, 1] if noise is None else u[:, 1] + noise[:, 1]
         return headings + self.tau * w
 

@@ -17,6 +17,7 @@ from numpy.typing import NDArray
 
 from vsmpc.errors import InputError
 from vsmpc.scenario import MAX_HORIZON, Scenario
+from vsmpc.scenario_models import per_axis_refusal
 
 MEMORY_LIMIT = 4 * 2**30
 """Most memory one run may need [bytes] (4 GiB): its log, noise and desired paths, and the solver's
@@ -41,11 +42,8 @@ def check_runnable(s: Scenario, horizon: int, steps: int, solver: str = "dp") ->
     from vsmpc.horizon import report
     from vsmpc.uncertainty import thresholds
 
-    pin = s.sensor.pinhole
-    general = s.camera.model != "single-integrator" or (pin is not None and pin.altitude_control)
-    if general and solver in ("dp", "cobyla"):
-        what = (f"the {s.camera.model} camera" if s.camera.model != "single-integrator"
-                else "an altitude chosen by the MPC")
+    what = per_axis_refusal(s)
+    if what is not None and solver in ("dp", "cobyla"):
         raise InputError("solver", solver, f"solves the paper's single-integrator camera at a fixed altitude only, "
                          f"not {what}: use solver 'qp'")
     need = run_memory(s.n_robots, steps, horizon, solver)

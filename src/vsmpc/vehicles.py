@@ -95,9 +95,13 @@ class RobotModel(Protocol):
         start: initial positions r_i(t0) [m], (N_r, 2).
         has_heading: whether the robots have a heading θ (unicycles), which :meth:`control`,
             :meth:`step` and the predictor then take, and :meth:`turn` moves.
+        start_heading: θ_i(t0) [rad], (N_r,), or None without headings.
     """
 
     has_heading: bool
+
+    @property
+    def start_heading(self) -> FloatArray | None: ...
 
     @property
     def name(self) -> str: ...
@@ -119,6 +123,10 @@ class RobotModel(Protocol):
 
     def scale_noise(self, standard: FloatArray) -> FloatArray:
         """The actuation noise from standard normals (K, N_r, 2)."""
+        ...
+
+    def turn(self, headings: FloatArray | None, u: FloatArray, noise: FloatArray | None = None) -> FloatArray | None:
+        """The headings at t_{k+1} under the inputs ``u`` (None for robots without headings)."""
         ...
 
     def nominal(self, desired: FloatArray) -> FloatArray:
@@ -230,6 +238,7 @@ class PointRobots:
     sigmas: FloatArray | None = None
     name: str = "point"
     has_heading = False
+    start_heading = None
 
     @classmethod
     def from_scenario(cls, s: Scenario) -> PointRobots:
@@ -242,6 +251,10 @@ class PointRobots:
     def step(self, x: FloatArray, u: FloatArray, noise: FloatArray | None = None,
              headings: FloatArray | None = None) -> FloatArray:
         return dynamics.step(x, u, self.tau, noise)
+
+    def turn(self, headings: FloatArray | None, u: FloatArray, noise: FloatArray | None = None) -> None:
+        """Points have no heading."""
+        return None
 
     def scale_noise(self, standard: FloatArray) -> FloatArray:
         """n_i = σ_i z per axis, (K, N_r, 2)."""

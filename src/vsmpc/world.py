@@ -47,8 +47,7 @@ class World:
         self._n_camera = self.sigma_camera * noise.camera
         rv = self.robot_vehicles
         self._n_robots = rv.scale_noise(noise.robots)
-        if rv.has_heading:
-            self.headings = rv.start_heading.copy()  # type: ignore[attr-defined]
+        self.headings = None if rv.start_heading is None else rv.start_heading.copy()
         if isinstance(self.sensor, AltitudeCamera):
             self.altitude = self.sensor.start_altitude
             self._n_measure = noise.measurements  # scaled by σ_s(h) at each step
@@ -70,11 +69,8 @@ class World:
         """Apply the inputs of step k with their noise: c, r_i (θ_i) at t_{k+1}, eq. (1); ``altitude``
         h(t_{k+1}) when the MPC chooses it."""
         self.camera = self.camera_vehicle.step(self.camera, u_camera, self._n_camera[k])
-        if self.headings is None:
-            self.robots = self.robot_vehicles.step(self.robots, u_robots, self._n_robots[k])
-        else:
-            rv = self.robot_vehicles
-            self.robots = rv.step(self.robots, u_robots, self._n_robots[k], headings=self.headings)
-            self.headings = rv.turn(self.headings, u_robots, self._n_robots[k])  # type: ignore[attr-defined]
+        rv, n = self.robot_vehicles, self._n_robots[k]
+        self.robots = rv.step(self.robots, u_robots, n, self.headings)
+        self.headings = rv.turn(self.headings, u_robots, n)
         if altitude is not None:
             self.altitude = altitude

@@ -60,10 +60,9 @@ DEFAULT_SOLVER = "dp"
 def default_solver(scenario: Scenario) -> str:
     """The solver a command uses when none is named: ``dp``, or ``qp`` for a scenario whose camera
     ``dp`` cannot fly (a double integrator, or an altitude the MPC chooses)."""
-    pin = scenario.sensor.pinhole
-    if scenario.camera.model != "single-integrator" or (pin is not None and pin.altitude_control):
-        return "qp"
-    return DEFAULT_SOLVER
+    from vsmpc.scenario_models import per_axis_refusal
+
+    return "qp" if per_axis_refusal(scenario) is not None else DEFAULT_SOLVER
 
 SECOND_EXACT: dict[str, str] = {"dp": "qp", "qp": "dp"}
 """The exact backend a failed step is retried on (:class:`~vsmpc.controllers.mpc.MPCController`).

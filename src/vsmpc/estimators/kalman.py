@@ -61,10 +61,10 @@ class KalmanEstimator:
         self.n_targets = n = sig.size
         self.process = np.diag(self.tau**2 * sig**2)
         """Q = τ² diag(σ_c², σ_1², …, σ_Nr²) [m²], per axis."""
-        self._growth = self.growth = self.tau**2 * (sig**2 + np.concatenate([[0.0], np.full(n - 1, sig[0] ** 2)]))
+        self.growth = self.tau**2 * (sig**2 + np.concatenate([[0.0], np.full(n - 1, sig[0] ** 2)]))
         """Per-step growth of each target's visibility variance: τ²σ_c², τ²(σ_c² + σ_i²)."""
         self.n_min = setup.n_min
-        self.thresholds = self.sigma_s**2 + setup.n_min * self._growth
+        self.thresholds = self.sigma_s**2 + setup.n_min * self.growth
         self._eye = np.eye(n)
         self.reset()
 
@@ -107,7 +107,7 @@ class KalmanEstimator:
         return seen
 
     def predict(self, horizon: int) -> FloatArray:
-        return self.uncertainty + horizon * self._growth
+        return self.uncertainty + horizon * self.growth
 
     def propagate(self, u_camera: FloatArray, u_robots: FloatArray) -> None:
         mean = np.empty_like(self.mean)

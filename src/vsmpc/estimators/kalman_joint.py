@@ -42,7 +42,8 @@ class JointKalmanEstimator(KalmanEstimator):
         self.mean = np.concatenate([self.camera.start[None], self.robots.start]).astype(float)
         self.P = self.sigma_s**2 * np.eye(2 * n)
         """The joint covariance, (2n, 2n) [m²], x-axis entries first."""
-        self.robots_heading = self.robots.start_heading.copy()  # type: ignore[attr-defined]
+        assert self.robots.start_heading is not None
+        self.robots_heading = self.robots.start_heading.copy()
         self.seen = np.zeros(n, dtype=bool)
         self._input_var = self.robots.input_sigma ** 2  # type: ignore[attr-defined]
         self._offset = self.robots.offset  # type: ignore[attr-defined]
@@ -119,7 +120,7 @@ class JointKalmanEstimator(KalmanEstimator):
         mean = np.empty_like(self.mean)
         mean[0] = self.camera.step(self.mean[0], u_camera)
         mean[1:] = self.robots.step(self.mean[1:], u_robots, headings=self.robots_heading)
-        self.robots_heading = self.robots.turn(self.robots_heading, u_robots)  # type: ignore[attr-defined]
+        self.robots_heading = self.robots.turn(self.robots_heading, u_robots)
         self.mean = mean
         self.P = self.P + q
         self._publish()

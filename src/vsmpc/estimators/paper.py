@@ -48,7 +48,8 @@ class PaperEstimator:
         self.robots_model = self.robots.start.copy()
         self.uncertainty = np.full(self.sigmas.size, self.sigma_s**2)
         self.seen = zero_seen(self.sigmas.size)
-        self.robots_heading = self.robots.start_heading.copy() if self.robots.has_heading else None  # type: ignore
+        start = self.robots.start_heading
+        self.robots_heading = None if start is None else start.copy()
         self._sigma_s = self.sigma_s
 
     def correct(self, measurement: Measurement) -> BoolArray:
@@ -74,9 +75,6 @@ class PaperEstimator:
 
     def propagate(self, u_camera: FloatArray, u_robots: FloatArray) -> None:
         self.camera_model = self.camera.step(self.camera_model, u_camera)
-        if self.robots_heading is None:
-            self.robots_model = self.robots.step(self.robots_model, u_robots)
-        else:
-            self.robots_model = self.robots.step(self.robots_model, u_robots, headings=self.robots_heading)
-            self.robots_heading = self.robots.turn(self.robots_heading, u_robots)  # type: ignore[attr-defined]
+        self.robots_model = self.robots.step(self.robots_model, u_robots, headings=self.robots_heading)
+        self.robots_heading = self.robots.turn(self.robots_heading, u_robots)
         self.uncertainty = propagate(self.uncertainty, self.tau, self.sigmas)
