@@ -10,6 +10,12 @@ then ``python studies/compare_selection.py DIR paper three-robots patrol crowd``
 policy: strict and success with 95 % Wilson intervals, the median camera path with a
 distribution-free 95 % interval, the mean number of search phases; paired against round-robin on
 the same seeds: McNemar's exact test on strict and on success, Wilcoxon's signed-rank test on the path.
+
+``python studies/compare_selection.py --pooled DIR paper three-robots patrol crowd`` pools, per
+scenario, every look-ahead + search run of ``DIR/SCENARIO-mpc`` and ``DIR/SCENARIO-las`` (more
+seeds, the paper's estimator) and, apart, of ``DIR/SCENARIO-kalman`` (``--estimator kalman``), each
+paired against the round-robin runs of ``DIR/SCENARIO-rr`` on the same seeds (the README's 1000-seed
+table).
 """
 
 from __future__ import annotations
@@ -46,9 +52,11 @@ def table(root: Path, scenarios: list[str]) -> str:
     for name in scenarios:
         data = _rows(root / f"{name}-mpc") | _rows(root / f"{name}-rr")
         rr = data["round-robin"]
-        for label in ("paper", "paper + search", "lookahead", "lookahead + search", "round-robin"):
+        labels = ("paper", "paper + search", "lookahead", "lookahead + search", "round-robin")
+        common = set.intersection(*(set(data[label]) for label in labels))  # round-robin may have more seeds
+        for label in labels:
             runs = data[label]
-            seeds = sorted(set(runs) & set(rr))
+            seeds = sorted(common)
             k = len(seeds)
             strict = np.array([runs[s]["strict"] for s in seeds])
             success = np.array([runs[s]["success"] for s in seeds])
@@ -70,5 +78,43 @@ def table(root: Path, scenarios: list[str]) -> str:
     return "\n".join(lines)
 
 
+def _pooled(root: Path, name: str, folders: list[str]) -> dict[int, dict[str, Any]]:
+    runs: dict[int, dict[str, Any]] = {}
+    for folder in folders:
+        if (root / folder).is_dir():
+            runs |= _rows(root / folder).get("lookahead + search", {})
+    return runs
+
+
+def pooled(root: Path, scenarios: list[str]) -> str:
+    lines = ["| scenario | estimator | strict [95 % CI] | success [95 % CI] | camera path median (m) vs "
+             "round-robin (Wilcoxon p) | round-robin strict (McNemar p) | searches/run |", "|" + "---|" * 7]
+    for estimator, folders in (("paper", ["{}-mpc", "{}-las"]), ("kalman", ["{}-kalman"])):
+        for name in scenarios:
+            runs = _pooled(root, name, [f.format(name) for f in folders])
+            rr = _rows(root / f"{name}-rr")["round-robin"]
+            seeds = sorted(set(runs) & set(rr))
+            if not seeds:
+                continue
+            k = len(seeds)
+            strict = np.array([runs[s]["strict"] for s in seeds])
+            success = np.array([runs[s]["success"] for s in seeds])
+            path = np.array([runs[s]["camera_distance"] for s in seeds])
+            rs = np.array([rr[s]["strict"] for s in seeds])
+            rp = np.array([rr[s]["camera_distance"] for s in seeds])
+            searches = np.mean([runs[s].get("search_phases", 0) for s in seeds])
+            sl, sh = wilson(int(strict.sum()), k)
+            ul, uh = wilson(int(success.sum()), k)
+            lines.append(
+                f"| {name} | {estimator} | {int(strict.sum())}/{k} = {strict.mean():.3f} [{sl:.3f}, {sh:.3f}] | "
+                f"{int(success.sum())}/{k} = {success.mean():.3f} [{ul:.3f}, {uh:.3f}] | "
+                f"{np.median(path):.1f} vs {np.median(rp):.1f} (p = {wilcoxon(path, rp).pvalue:.2g}) | "
+                f"{int(rs.sum())}/{k} (p = {mcnemar(strict, rs):.2g}) | {searches:.2f} |")
+    return "\n".join(lines)
+
+
 if __name__ == "__main__":
-    print(table(Path(sys.argv[1]), sys.argv[2:]))
+    if sys.argv[1] == "--pooled":
+        print(pooled(Path(sys.argv[2]), sys.argv[3:]))
+    else:
+        print(table(Path(sys.argv[1]), sys.argv[2:]))

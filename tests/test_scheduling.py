@@ -18,6 +18,7 @@ from vsmpc.errors import InputError
 from vsmpc.noise import draw_noise
 from vsmpc.results import metrics
 from vsmpc.scenario_file import from_dict, load, to_dict
+from vsmpc.sweep.spec import apply_set
 
 
 def _obs(camera, robots, seen, p=None, k=0) -> Observation:
@@ -53,6 +54,30 @@ def test_search_starts_after_m_steps_on_the_model_and_walks_the_cells():
     # away from the model, nothing starts
     far = Search(s, after=1)
     assert far.offset(_obs([0.0, 0.0], robots, seen), 1) is None and not far.active
+
+
+def test_search_ring_one_sees_just_beyond_the_edge_and_near_the_model():
+    """Why the cells are 0.6 fields of view apart: a missed target lies just beyond the view's edge,
+    or near the model when the camera sat off-centre; some cell of ring 1 sees either. Cells 0.9
+    apart (the first version) leave a target 0.3 half-views off the model unseen by ring 1."""
+    s = vsmpc.paper_scenario()
+    for spacing, near_seen in ((0.6, True), (0.9, False)):
+        search = Search(s, spacing=spacing)
+        h = search.half_view
+        assert np.allclose(search.cell, spacing * 2 * h)
+        cells = square_rings(1) * search.cell
+        for along in (0.3, 1.1, 1.9):
+            for axis in (0, 1):
+                target = np.zeros(2)
+                target[axis] = along * h[axis]
+                seen = bool(np.any(np.all(np.abs(cells - target) <= h, axis=1)))
+                assert seen == (near_seen or along > 0.5), (spacing, along, axis)
+    # the rings of the default spacing overlap: no offset within ring 2 is missed on an axis
+    search = Search(s)
+    cells = square_rings(2) * search.cell
+    for along in np.linspace(0.0, 3.4, 35):
+        target = np.array([along * search.half_view[0], 0.0])
+        assert np.any(np.all(np.abs(cells - target) <= search.half_view + 1e-12, axis=1)) or along <= 1.0
 
 
 def test_search_shifts_only_what_the_mpc_aims_at():
@@ -112,14 +137,19 @@ def test_transit_steps_from_a_log():
 
 def test_controller_table_in_scenario_files_and_its_errors():
     d = to_dict(vsmpc.paper_scenario())
-    assert d["controller"] == {"selection": "paper", "search": False, "search_after": 2}
+    assert d["controller"] == {"selection": "paper", "search": False, "search_after": 2, "search_spacing": 0.6}
     d["controller"] = {"selection": "lookahead", "search": True}
     s = from_dict(d)
     assert s.controller.selection == "lookahead" and s.controller.search
     loop = vsmpc.ClosedLoop(s, steps=3)
     assert loop.controller.selection.name == "lookahead" and loop.controller.search is not None
+    assert np.allclose(loop.controller.search.cell, 0.6 * 0.16)  # the default spacing, paper's 0.16 m view
+    wide = apply_set(s, "controller.search_spacing", 0.9)  # a sweep axis, as --set controller.search_spacing=...
+    assert np.allclose(vsmpc.ClosedLoop(wide, steps=3).controller.search.cell, 0.9 * 0.16)
     for bad, field in (({"selection": "tsp"}, "controller.selection"), ({"search": "yes"}, "controller.search"),
-                       ({"search_after": 0}, "controller.search_after")):
+                       ({"search_after": 0}, "controller.search_after"),
+                       ({"search_spacing": 1.5}, "controller.search_spacing"),
+                       ({"search_spacing": 0.0}, "controller.search_spacing")):
         d["controller"] = bad
         with pytest.raises(InputError, match=field.replace(".", r"\.")):
             from_dict(d)

@@ -202,11 +202,13 @@ def test_a_dying_worker_is_replaced_and_its_run_is_an_error_row(reference: dict[
 def test_a_run_over_the_time_limit_is_an_error_row(reference: dict[str, Any], tmp_path: Path) -> None:
     out = tmp_path / "slow"
     start = time.monotonic()
-    outcome = run_sweep(small_sweep(), out, workers=2, run=hanging_run, timeout=1.5)
-    assert time.monotonic() - start < 20
+    # the limit leaves room for a fresh worker's start (imports and compiled-code cache: 1.3-1.5 s on a
+    # busy 2-core machine, where 1.5 s timed out every run) and stays far below the 120 s hang
+    outcome = run_sweep(small_sweep(), out, workers=2, run=hanging_run, timeout=8.0)
+    assert time.monotonic() - start < 60
     errors = [r for r in outcome.rows if r["status"] == "error"]
     assert len(errors) == 1 and errors[0]["seed"] == 0 and errors[0]["horizon"] == 5
-    assert errors[0]["error"].startswith("TimeoutError: the run took more than 1.5 s (--timeout)")
+    assert errors[0]["error"].startswith("TimeoutError: the run took more than 8 s (--timeout)")
     assert compared([r for r in outcome.rows if r["status"] == "ok"]) == [
         r for r in reference["rows"] if not (r["seed"] == 0 and r["horizon"] == 5)]
 

@@ -10,8 +10,8 @@ import pytest
 TUTORIALS = sorted((Path(__file__).parents[1] / "docs" / "tutorials").glob("t*_*.py"))
 
 
-def test_there_are_six_tutorials():
-    assert [p.name[:2] for p in TUTORIALS] == ["t1", "t2", "t3", "t4", "t5", "t6"]
+def test_there_are_seven_tutorials():
+    assert [p.name[:2] for p in TUTORIALS] == ["t1", "t2", "t3", "t4", "t5", "t6", "t7"]
 
 
 @pytest.mark.parametrize("path", TUTORIALS, ids=lambda p: p.stem)

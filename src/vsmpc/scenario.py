@@ -173,11 +173,15 @@ class ControllerSettings:
         search: search around the selected target's model when the camera sits on it for
             ``search_after`` steps without seeing it (:mod:`vsmpc.controllers.search`).
         search_after: M, those steps.
+        search_spacing: the distance between neighbouring cells of the search, in fields of view,
+            in [0.05, 1]: at most 1 so that the rings leave no gap, at least 0.05 to bound the number of
+            cells (the choice of 0.6: :mod:`vsmpc.controllers.search`).
     """
 
     selection: str = "paper"
     search: bool = False
     search_after: int = 2
+    search_spacing: float = 0.6
 
 
 @dataclass(frozen=True)
@@ -290,6 +294,7 @@ def _check_fields(s: Scenario) -> None:
     if not isinstance(c.search, bool):
         raise InputError("controller.search", c.search, "expected true or false")
     check_integer("controller.search_after", c.search_after, minimum=1, maximum=10**6)
+    check_number("controller.search_spacing", c.search_spacing, limit=1.0, minimum=0.05)
     if not isinstance(s.estimator, EstimatorSettings):
         raise InputError("estimator", s.estimator, "expected an EstimatorSettings")
     if not isinstance(s.estimator.kind, str) or not s.estimator.kind:

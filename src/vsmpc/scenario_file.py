@@ -143,6 +143,7 @@ def from_dict(data: dict[str, Any], name: str = "scenario") -> Scenario:
             selection=ct.registered("selection", controller.selection, SELECTIONS),
             search=ct.boolean("search", controller.search),
             search_after=ct.integer("search_after", controller.search_after, minimum=1),
+            search_spacing=ct.number("search_spacing", controller.search_spacing, positive=True),
         )
         ct.finish()
 
@@ -254,7 +255,7 @@ def to_dict(s: Scenario) -> dict[str, Any]:
         },
         "estimator": {"kind": s.estimator.kind},
         "controller": {"selection": s.controller.selection, "search": s.controller.search,
-                       "search_after": s.controller.search_after},
+                       "search_after": s.controller.search_after, "search_spacing": s.controller.search_spacing},
         "robots": [
             {"position": list(r.position), "sigma": r.sigma, "gain": r.gain, "trajectory": r.trajectory.to_dict(),
              **_unicycle_dict(r.unicycle)}

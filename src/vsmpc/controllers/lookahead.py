@@ -19,8 +19,9 @@ deadlines). Each step the policy
    themselves (α = 1), then the order of largest slack.
 
 The defaults (α = 0.9, margin 0.6 steps per target, settle 1, urgent 5) were tuned on seeds 0–99
-of the four packaged scenarios (and the search's M on seeds 0–299); the README's tables use seeds
-500–699 and 300–499, which no tuning saw. The evaluation of the orders
+of the four packaged scenarios (the search's M on seeds 0–299, its cell spacing on seeds
+700–1699); the README's tables use seeds 1700–2699, which no tuning or earlier evaluation saw
+(docs/scheduling-history.md keeps the earlier versions' tables). The evaluation of the orders
 is compiled (numba); the policy's cost per step is in ``benchmarks/bench_selection.py``.
 
 Where the camera must be to see target j: its model position seen through the centre of the field

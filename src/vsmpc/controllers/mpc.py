@@ -67,7 +67,8 @@ class MPCController:
         self.selection: SelectionPolicy = selection if selection is not None else PaperSelection()
         self._retry_choice = retry
         self._retry: Backend | None = None  # built on the first failure
-        self.search = Search(scenario, after=scenario.controller.search_after) if scenario.controller.search else None
+        c = scenario.controller
+        self.search = Search(scenario, after=c.search_after, spacing=c.search_spacing) if c.search else None
         """The search on a miss (None: the paper's controller, no search)."""
         self.searching = False
         self._pred = np.empty((self.problem.horizon, self.problem.n_robots, 2))

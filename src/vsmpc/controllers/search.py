@@ -4,9 +4,24 @@ The paper's scheme has no answer when the camera arrives on the selected target'
 not see the target: it waits there while the error grows. With ``[controller] search = true`` the
 MPC controller, after ``search_after`` steps sitting on the model (the camera model within half
 the field of view of where the target would be seen) without a sighting, sweeps an expanding
-square of cells around the model. The cells are 90 % of the field of view apart, ring after
+square of cells around the model. The cells are ``spacing`` = 0.6 fields of view apart, ring after
 ring, out to ``reach`` standard deviations of the target's uncertainty (√p_j), and at least one
-ring. The MPC flies the search through its boxes: each cell is given to it as the target's model
+ring.
+
+Why 0.6, and not cells that tile the plane (about 1): a miss leaves the target just beyond the
+view's edge, or near the model when the camera sat off-centre on it. With half-view h, ring 1 at
+1.2 h sees from 0.2 h to 2.2 h off the model on its axis, so both lie inside a cell's view rather
+than at its edge, and each cell is closer: 1.2 h from the model and 1.7 h from the next edge cell,
+about 1.2 and 1.7 steps at full speed in the packaged scenarios (h = 0.08 m, τu_max = 0.08 m).
+Ring r sees from (1.2 r − 1) h to (1.2 r + 1) h, so the rings overlap and leave no gap. The first
+version's 0.9 put ring 1's view from 0.8 h to 2.8 h. Of the 11 `three-robots` runs of seeds
+700–1699 that crossed a threshold with it (look-ahead + search, the paper's estimator), 5 had the
+missed robot's model off by 1.0–1.24 h on its larger axis, at the edge of ring 1's view, and 6 by
+less than h (0.23–0.64 h), where no cell of ring 1 sees on that axis; the phases took 5–8 steps.
+With 0.6, 1 of those 1000 runs crossed a threshold. The README's scheduling section has the other
+scenarios and the held-out seeds.
+
+The MPC flies the search through its boxes: each cell is given to it as the target's model
 shifted by the cell's offset (for the landmark, the camera model shifted the other way). The
 search ends when the target is seen, or when the last cell is reached; then the camera waits on
 the model again and may search again.
@@ -53,14 +68,17 @@ class Search:
         after: M, the steps on the model without a sighting before a search starts.
         reach: the square reaches out to this many standard deviations √p_j (at least one ring).
         learn: try first the offset at which the last search found a robot.
+        spacing: the distance between neighbouring cells, in fields of view (see the module docstring).
     """
 
-    def __init__(self, scenario: Scenario, after: int = 2, reach: float = 3.0, learn: bool = True) -> None:
+    def __init__(self, scenario: Scenario, after: int = 2, reach: float = 3.0, learn: bool = True,
+                 spacing: float = 0.6) -> None:
         s = scenario
         self.after, self.reach, self.learn = after, reach, learn
         self.views = Viewpoints.from_scenario(s)
         self.half_view = self.views.half_view
-        self.cell = 0.9 * 2 * self.half_view
+        self.cell = spacing * 2 * self.half_view
+        """The cell spacing per axis [m]."""
         self.reset()
 
     def reset(self) -> None:
