@@ -1,9 +1,11 @@
 """The MPC problem (13)–(16), (21), built once per scenario and horizon; each step updates vectors.
 
 Decision variables are the camera velocities u_c(t_k … t_{k+N−1}) (6); the camera model moves as
-c_n = c_m(t_k) + τ Σ_{l<n} u_l (4), (7). With s* = 0 the cost (14) is, per axis,
-J = Σ_{n=1..N} [(c_n − m)² + Σ_i (r_im(t_{k+n}) − c_n)²]
-  = Σ_n [(N_r+1) c_n² − 2 c_n (m + Σ_i r_im,n) + m² + Σ_i r_im,n²],
+c_n = c_m(t_k) + τ Σ_{l<n} u_l (4), (7). With s* = 0 the cost (14) is, per axis::
+
+    J = Σ_{n=1..N} [(c_n − m)² + Σ_i (r_im(t_{k+n}) − c_n)²]
+      = Σ_n [(N_r+1) c_n² − 2 c_n (m + Σ_i r_im,n) + m² + Σ_i r_im,n²],
+
 so its Hessian in c is the constant 2(N_r+1) I and only the linear term moves with the robots'
 predicted models. The boxes (21) on s_0m = c_m − m and s_im = r_im − c_m (15) are bounds on c_n:
 target 0: m + s_min − δ_0 ≤ c_n ≤ m + s_max + δ_0; robot i: r_im,n − s_max − δ_i ≤ c_n ≤ r_im,n − s_min + δ_i.
@@ -76,7 +78,7 @@ class AltitudeAxis:
     Attributes:
         k: the half field of view per metre of altitude, (size/2)/f per axis, (2,).
         nominal: H0, the altitude of the scenario's field of view [m].
-        minimum, maximum: h_min, h_max [m]; climb_rate: |w| bound [m/s].
+        minimum, maximum: h_min, h_max [m]; climb_rate: ``|w|`` bound [m/s].
         weight: w_h of the cost term w_h Σ_n (h_n − h_min)².
     """
 
@@ -281,7 +283,7 @@ class MPCProblem:
     def fast_evaluate(self, data: StepData, c: FloatArray, climb: FloatArray | None = None) -> tuple[float, float]:
         """(J, L1 violation of (21)) of the camera positions ``c`` (N, 2) from the step's vectors.
 
-        J = Σ_axes ½ 2(N_r+1) |c|² + linear·c + constant, and the violation of the non-selected
+        J = Σ_axes ½ 2(N_r+1) ``|c|²`` + linear·c + constant, and the violation of the non-selected
         boxes counted only on axes where they can be active (elsewhere they contain the reachable
         set, so it is exactly 0 for a plan within the bounds (16)). Equal to :meth:`evaluate`
         up to rounding (a test checks it).

@@ -1,6 +1,7 @@
 """Metrics of a run and its folder: ``run.npz`` (arrays) and ``summary.json`` (settings, metrics).
 
 Definitions (docs/interpretation.md §9):
+
 - tracking error of robot i: max over the run of ``|r_i − r_i,nominal|`` (nominal closed loop: law (8)
   with a perfect model and no noise), and of ``|r_i − r_i*|`` (the desired path; never small, the law
   has no feed-forward and lags a 0.2 m/s circle by ~0.14 m);

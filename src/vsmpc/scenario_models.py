@@ -65,8 +65,8 @@ class Unicycle:
 
     Attributes:
         offset: ℓ [m], > 0.
-        speed_max: |v| ≤ this [m/s].
-        turn_rate_max: |ω| ≤ this [rad/s].
+        speed_max: ``|v|`` ≤ this [m/s].
+        turn_rate_max: ``|ω|`` ≤ this [rad/s].
         sigma_turn: σ_ω [rad/s].
         heading: θ(t0) [rad]; None for the direction of the desired velocity at t0.
     """
@@ -92,7 +92,7 @@ class Pinhole:
 
     With the altitude fixed it is an exact re-parameterisation of the paper's square sensor
     (``fov_min``, ``fov_max``, ``sigma`` are derived from it). With ``altitude_control`` the
-    altitude is a third decision variable of the MPC: h ← h + τ w, |w| ≤ ``climb_rate``,
+    altitude is a third decision variable of the MPC: h ← h + τ w, ``|w|`` ≤ ``climb_rate``,
     h_min ≤ h ≤ h_max, and the cost (14) gains ``altitude_weight`` Σ_n (h_n − h_min)²; the view
     widens with h at the price of noisier measurements (docs/interpretation.md §13).
 
@@ -103,7 +103,7 @@ class Pinhole:
         pixel_sigma: σ_px [px].
         altitude_control: whether the MPC chooses the altitude.
         altitude_min, altitude_max: h_min, h_max [m] (used with ``altitude_control``).
-        climb_rate: the bound on |ḣ| [m/s].
+        climb_rate: the bound on ``|ḣ|`` [m/s].
         altitude_weight: the weight of Σ (h_n − h_min)² in the cost [dimensionless: J is in m²].
     """
 

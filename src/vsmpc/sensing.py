@@ -81,7 +81,7 @@ class AltitudeCamera:
     ±k h with k = (size/2)/f per axis, σ_s(h) = h σ_px / f (:class:`~vsmpc.scenario_models.Pinhole`).
 
     The altitude is known (a range finder) and moves without noise, h ← h + τ w, with the climb
-    rate w clipped by :meth:`climb` to |w| ≤ w_max and to what keeps h in [h_min, h_max].
+    rate w clipped by :meth:`climb` to ``|w|`` ≤ w_max and to what keeps h in [h_min, h_max].
 
     Attributes:
         k: (size/2)/f per axis, (2,); sigma_per_metre: σ_px / f; landmark: m [m], (2,).

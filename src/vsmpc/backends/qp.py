@@ -2,7 +2,7 @@
 
 Formulation (docs/interpretation.md §7). Per axis the variables are the camera's
 predicted positions c_1 … c_N and one slack s_n ≥ 0 per horizon step for the selected target's
-box (21), which is softened by an exact L1 penalty W Σ s_n:
+box (21), which is softened by an exact L1 penalty W Σ s_n::
 
     min  ½ (2(N_r+1)) Σ c_n² + Σ f_n c_n + W Σ s_n
     s.t. τ u⁻ ≤ c_n − c_{n−1} ≤ τ u⁺  (c_0 = c_m(t_k))           (16)

@@ -9,7 +9,7 @@ and DAQP then needed hundreds of iterations and failed on a few steps), docs/int
 - per axis the positions c_1 … c_N; the single integrator's rates τ u⁻ ≤ c_n − c_{n−1} ≤ τ u⁺ (16);
 - a double integrator adds its velocities v_1 … v_N, within (16) as bounds, the equalities of the
   exact zero-order hold c_n − c_{n−1} = τ/2 (v_{n−1} + v_n) and the rows τ a⁻ ≤ v_n − v_{n−1} ≤ τ a⁺;
-- a chosen altitude adds h_1 … h_N within [h_min, h_max] and |h_n − h_{n−1}| ≤ τ w_max.
+- a chosen altitude adds h_1 … h_N within [h_min, h_max] and ``|h_n − h_{n−1}|`` ≤ τ w_max.
 
 The selected target's box (21) and the intersection of the others' boxes are softened by slacks
 s_n and t_n with the exact L1 penalty W of :mod:`vsmpc.backends.qp`. With the altitude a box is

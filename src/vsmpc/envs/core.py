@@ -87,6 +87,7 @@ class TargetSelectionEnv(VsmpcEnv):
         self.action_space = spaces.Discrete(self.scenario.n_robots + 1)
 
     def step(self, action: Any) -> tuple[dict[str, NDArray[Any]], float, bool, bool, dict[str, Any]]:
+        """One closed-loop step towards target ``action``: (observation, reward, terminated, truncated, info)."""
         return self._step(int(action), None)
 
 
@@ -103,4 +104,6 @@ class CameraVelocityEnv(VsmpcEnv):
         self.action_space = spaces.Box(np.array(cam.velocity_min), np.array(cam.velocity_max), (2,), np.float64)
 
     def step(self, action: Any) -> tuple[dict[str, NDArray[Any]], float, bool, bool, dict[str, Any]]:
+        """One closed-loop step at camera velocity ``action`` [m/s]: (observation, reward, terminated,
+        truncated, info)."""
         return self._step(None, np.asarray(action, dtype=np.float64))
