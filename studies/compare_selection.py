@@ -46,6 +46,17 @@ def _rows(folder: Path) -> dict[str, dict[int, dict[str, Any]]]:
     return out
 
 
+def _column(runs: dict[int, dict[str, Any]], seeds: list[int], key: str) -> np.ndarray:
+    """One metric of the runs on ``seeds``, in that order."""
+    return np.array([runs[s].get(key, 0) for s in seeds])
+
+
+def _rate(flags: np.ndarray) -> tuple[int, float, float, float]:
+    """(count, rate, Wilson 95 % low, high) of the True entries."""
+    k = int(flags.sum())
+    return (k, float(flags.mean()), *wilson(k, flags.size))
+
+
 def table(root: Path, scenarios: list[str]) -> str:
     lines = ["| scenario | policy | strict [95 % CI] | success [95 % CI] | camera path median [CI] (m) | "
              "searches/run | paired p vs round-robin: strict / success / path |", "|" + "---|" * 7]
@@ -53,28 +64,21 @@ def table(root: Path, scenarios: list[str]) -> str:
         data = _rows(root / f"{name}-mpc") | _rows(root / f"{name}-rr")
         rr = data["round-robin"]
         labels = ("paper", "paper + search", "lookahead", "lookahead + search", "round-robin")
-        common = set.intersection(*(set(data[label]) for label in labels))  # round-robin may have more seeds
+        seeds = sorted(set.intersection(*(set(data[label]) for label in labels)))  # round-robin may have more
         for label in labels:
             runs = data[label]
-            seeds = sorted(common)
-            k = len(seeds)
-            strict = np.array([runs[s]["strict"] for s in seeds])
-            success = np.array([runs[s]["success"] for s in seeds])
-            path = np.array([runs[s]["camera_distance"] for s in seeds])
-            searches = np.mean([runs[s].get("search_phases", 0) for s in seeds])
+            strict, success, path = (_column(runs, seeds, key) for key in ("strict", "success", "camera_distance"))
             med, lo, hi = quantile_ci(path, 0.5)
             if label == "round-robin":
                 tests = ""
             else:
-                rs = np.array([rr[s]["strict"] for s in seeds])
-                ru = np.array([rr[s]["success"] for s in seeds])
-                rp = np.array([rr[s]["camera_distance"] for s in seeds])
+                rs, ru, rp = (_column(rr, seeds, key) for key in ("strict", "success", "camera_distance"))
                 tests = f"{mcnemar(strict, rs):.2g} / {mcnemar(success, ru):.2g} / {wilcoxon(path, rp).pvalue:.2g}"
-            sl, sh = wilson(int(strict.sum()), k)
-            ul, uh = wilson(int(success.sum()), k)
-            lines.append(f"| {name} | {label} | {strict.mean():.3f} [{sl:.3f}, {sh:.3f}] | "
-                         f"{success.mean():.3f} [{ul:.3f}, {uh:.3f}] | {med:.1f} [{lo:.1f}, {hi:.1f}] | "
-                         f"{searches:.2f} | {tests} |")
+            _, st, sl, sh = _rate(strict)
+            _, su, ul, uh = _rate(success)
+            lines.append(f"| {name} | {label} | {st:.3f} [{sl:.3f}, {sh:.3f}] | "
+                         f"{su:.3f} [{ul:.3f}, {uh:.3f}] | {med:.1f} [{lo:.1f}, {hi:.1f}] | "
+                         f"{_column(runs, seeds, 'search_phases').mean():.2f} | {tests} |")
     return "\n".join(lines)
 
 
@@ -96,20 +100,17 @@ def pooled(root: Path, scenarios: list[str]) -> str:
             seeds = sorted(set(runs) & set(rr))
             if not seeds:
                 continue
-            k = len(seeds)
-            strict = np.array([runs[s]["strict"] for s in seeds])
-            success = np.array([runs[s]["success"] for s in seeds])
-            path = np.array([runs[s]["camera_distance"] for s in seeds])
-            rs = np.array([rr[s]["strict"] for s in seeds])
-            rp = np.array([rr[s]["camera_distance"] for s in seeds])
-            searches = np.mean([runs[s].get("search_phases", 0) for s in seeds])
-            sl, sh = wilson(int(strict.sum()), k)
-            ul, uh = wilson(int(success.sum()), k)
+            n = len(seeds)
+            strict, success, path = (_column(runs, seeds, key) for key in ("strict", "success", "camera_distance"))
+            rs, rp = _column(rr, seeds, "strict"), _column(rr, seeds, "camera_distance")
+            ks, st, sl, sh = _rate(strict)
+            ku, su, ul, uh = _rate(success)
             lines.append(
-                f"| {name} | {estimator} | {int(strict.sum())}/{k} = {strict.mean():.3f} [{sl:.3f}, {sh:.3f}] | "
-                f"{int(success.sum())}/{k} = {success.mean():.3f} [{ul:.3f}, {uh:.3f}] | "
+                f"| {name} | {estimator} | {ks}/{n} = {st:.3f} [{sl:.3f}, {sh:.3f}] | "
+                f"{ku}/{n} = {su:.3f} [{ul:.3f}, {uh:.3f}] | "
                 f"{np.median(path):.1f} vs {np.median(rp):.1f} (p = {wilcoxon(path, rp).pvalue:.2g}) | "
-                f"{int(rs.sum())}/{k} (p = {mcnemar(strict, rs):.2g}) | {searches:.2f} |")
+                f"{int(rs.sum())}/{n} (p = {mcnemar(strict, rs):.2g}) | "
+                f"{_column(runs, seeds, 'search_phases').mean():.2f} |")
     return "\n".join(lines)
 
 
