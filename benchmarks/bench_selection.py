@@ -30,7 +30,7 @@ def run(quick: bool = False) -> dict[str, Any]:
     rows = []
     for name in SCENARIOS:
         s = load(name)
-        s = dataclasses.replace(s, controller=dataclasses.replace(s.controller, search=True))
+        s = s.with_(controller=dataclasses.replace(s.controller, search=True))
         n = resolve(s)
         states = common.record(s, n, steps=80 if quick else None, selection=LookaheadSelection(s))
         sel, step, paper, search = [], [], [], []

@@ -27,15 +27,15 @@ base = vsmpc.load("three-robots")
 
 
 def with_controller(selection: str, search: bool) -> vsmpc.Scenario:
-    return dataclasses.replace(base, controller=dataclasses.replace(base.controller, selection=selection,
-                                                                   search=search))
+    return base.with_(controller=dataclasses.replace(base.controller, selection=selection, search=search))
 
 
 policies = {"paper": with_controller("paper", False), "lookahead + search": with_controller("lookahead", True)}
-rows = {}
+first = {}  # each policy's run of seed 0, drawn below
 for label, scenario in policies.items():
-    ms = [metrics(vsmpc.simulate(scenario, seed=seed, steps=steps)) for seed in seeds]
-    rows[label] = ms
+    logs = [vsmpc.simulate(scenario, seed=seed, steps=steps) for seed in seeds]
+    first[label] = logs[0]
+    ms = [metrics(log) for log in logs]
     print(f"{label:>18}: strict {sum(m['strict'] for m in ms)}/{len(ms)}, "
           f"largest p/p_max {max(max(m['max_uncertainty_ratio']) for m in ms):.2f}, "
           f"camera path median {np.median([m['camera_distance'] for m in ms]):.1f} m, "
@@ -45,8 +45,8 @@ for label, scenario in policies.items():
 # One run of each, seed 0: the ratio p_j/p_max_j of every target. Rule (20) lets it cross 1; the
 # look-ahead keeps every target below its threshold and flies a shorter path.
 fig, axes = plt.subplots(2, 1, figsize=(8, 5.5), sharex=True, layout="constrained")
-for ax, (label, scenario) in zip(axes, policies.items(), strict=True):
-    run = RunView.from_log(vsmpc.simulate(scenario, seed=0, steps=steps))
+for ax, (label, log) in zip(axes, first.items(), strict=True):
+    run = RunView.from_log(log)
     plot_uncertainty_ratio(ax, run)
     ax.set_title(label)
     print(f"{label:>18}, seed 0: largest p_j/p_max_j per target", np.round(run.arrays["uncertainty"].max(axis=0)

@@ -44,7 +44,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from vsmpc.controllers.base import Observation, Viewpoints
-from vsmpc.scenario import Scenario
+from vsmpc.scenario import ControllerSettings, Scenario
 
 FloatArray = NDArray[np.float64]
 
@@ -71,8 +71,8 @@ class Search:
         spacing: the distance between neighbouring cells, in fields of view (see the module docstring).
     """
 
-    def __init__(self, scenario: Scenario, after: int = 2, reach: float = 3.0, learn: bool = True,
-                 spacing: float = 0.6) -> None:
+    def __init__(self, scenario: Scenario, after: int = ControllerSettings.search_after, reach: float = 3.0,
+                 learn: bool = True, spacing: float = ControllerSettings.search_spacing) -> None:
         s = scenario
         self.after, self.reach, self.learn = after, reach, learn
         self.views = Viewpoints.from_scenario(s)
