@@ -33,7 +33,7 @@ from scipy.stats import wilcoxon
 import vsmpc
 from vsmpc.horizon import resolve
 from vsmpc.results import metrics
-from vsmpc.scenario import Scenario, Sensor
+from vsmpc.scenario import Scenario
 from vsmpc.stats import wilson
 
 CONFIGS = ("paper", "agile-uav", "unicycles", "altitude", "altitude h=1.0 fixed", "altitude h=2.0 fixed")
@@ -44,9 +44,9 @@ ABOVE = 1.001
 
 
 def _fixed_altitude(s: Scenario, h: float) -> Scenario:
-    pin = s.sensor.pinhole
+    pin = s.sensor.settings
     assert pin is not None
-    return s.with_(sensor=Sensor.from_pinhole(dataclasses.replace(pin, altitude=h, altitude_control=False)))
+    return s.with_(sensor=dataclasses.replace(pin, altitude=h, altitude_control=False).sensor())
 
 
 @cache

@@ -275,9 +275,9 @@ def test_cold_start_with_the_landmark_first_reaches_it(solver):
 
 def test_dp_refuses_a_camera_it_cannot_solve():
     s = vsmpc.load("agile-uav")
-    with pytest.raises(InputError, match=r"solver: .*single-integrator camera only.*double-integrator"):
+    with pytest.raises(InputError, match=r"solver: solves the paper's per-axis chain only, not the double-integrator"):
         DPBackend(MPCProblem(s, 22))
-    with pytest.raises(InputError, match=r"solver: .*fixed altitude only"):
+    with pytest.raises(InputError, match=r"solver: .*chain only, not an altitude chosen by the MPC"):
         DPBackend(MPCProblem(vsmpc.load("altitude"), 22))
 
 

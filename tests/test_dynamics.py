@@ -73,10 +73,10 @@ def test_nominal_loop_lags_the_circle():
 
 
 def test_point_robots_nominal_is_the_nominal_loop_bit_for_bit():
-    from vsmpc.vehicles import PointRobots
+    from vsmpc.models import robot_model
 
     s = paper_copies(5)
-    robots = PointRobots.from_scenario(s)
+    robots = robot_model(s)
     desired = dynamics.desired_table(tuple(r.trajectory for r in s.robots), s.tau, 375)
     ref = dynamics.nominal_loop(robots.start, robots.gains, desired, s.tau)
     assert np.array_equal(robots.nominal(desired), ref)

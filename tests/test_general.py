@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 
 from vsmpc.horizon import report
+from vsmpc.models.sensor import in_view
 from vsmpc.results import metrics
 from vsmpc.scenario import Robot, paper_scenario
 from vsmpc.scenario_file import load
-from vsmpc.sensing import in_view
 from vsmpc.simulation import draw_noise, simulate
 from vsmpc.trajectories import Circle, Static
 

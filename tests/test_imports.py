@@ -88,3 +88,33 @@ def test_the_checker_finds_a_circle(tmp_path):
     (pkg / "c.py").write_text("import demo.a\n")
     graph = module_graph(tmp_path, "demo")
     assert circles(graph) == [["demo.a", "demo.sub.b"]]
+
+
+def floors(graph: dict[str, set[str]]) -> tuple[int, list[str]]:
+    """The number of floors of an acyclic import graph, the longest chain of imports (a module that
+    imports nothing of the package is floor 1), and that chain, top first."""
+    memo: dict[str, list[str]] = {}
+
+    def chain(v: str) -> list[str]:
+        if v not in memo:
+            below = [chain(w) for w in sorted(graph[v])]
+            memo[v] = [v, *max(below, key=len, default=[])]
+        return memo[v]
+
+    longest = max((chain(v) for v in sorted(graph)), key=len)
+    return len(longest), longest
+
+
+MAX_FLOORS = 15
+"""The longest chain of imports between the package's modules (every import counted, top-level, inside
+functions and for type checking): 19 before the models became modules and the registries lazy."""
+
+
+def test_the_package_has_few_floors():
+    n, chain = floors(module_graph(SRC, "vsmpc"))
+    assert n <= MAX_FLOORS, " -> ".join(chain)
+
+
+def test_the_floor_count_counts_the_longest_chain():
+    graph = {"a": {"b", "c"}, "b": {"c"}, "c": set(), "d": set()}
+    assert floors(graph) == (3, ["a", "b", "c"])

@@ -21,10 +21,10 @@ from helpers import paper_copies
 from vsmpc import consistency
 from vsmpc.estimators import KalmanEstimator
 from vsmpc.estimators.kalman import measurement_matrix
+from vsmpc.messages import Command
+from vsmpc.models import camera_model, robot_model
 from vsmpc.noise import draw_noise
 from vsmpc.scenario import Scenario
-from vsmpc.sensing import SquareCamera
-from vsmpc.vehicles import PointRobots, SingleIntegrator
 from vsmpc.world import World
 
 
@@ -35,8 +35,8 @@ def _wide(n_robots: int = 3) -> Scenario:
 
 
 def _parts(s: Scenario) -> tuple[World, KalmanEstimator]:
-    cam, rob = SingleIntegrator.from_scenario(s), PointRobots.from_scenario(s)
-    return World(s, cam, rob, SquareCamera.from_scenario(s)), KalmanEstimator(s, cam, rob)
+    world = World(s)
+    return world, KalmanEstimator(s, world.camera_vehicle, world.robot_vehicles)
 
 
 class DenseKalman:
@@ -96,7 +96,7 @@ def test_filter_equals_an_independent_dense_recursion():
         assert np.max(np.abs(dense.p[1::2, 1::2] - per_axis)) <= 1e-15
         assert np.max(np.abs(dense.p[0::2, 1::2])) <= 1e-15
         u = rng.uniform(-0.5, 0.5, (n, 2))
-        world.advance(k, u[0], u[1:])
+        world.apply(Command(k, 0, u[0], u[1:], u[0]))
         kf.propagate(u[0], u[1:])
         dense.propagate(u)
 
@@ -115,7 +115,7 @@ def test_covariance_is_the_covariance_of_the_errors_over_2000_runs():
         for k in range(steps):
             kf.correct(world.measure(k))
             if k < steps - 1:
-                world.advance(k, zero_c, zero_r)
+                world.apply(Command(k, 0, zero_c, zero_r, zero_c))
                 kf.propagate(zero_c, zero_r)
         errors[run, 0] = world.camera - kf.camera_model
         errors[run, 1:] = world.robots - kf.robots_model
@@ -170,7 +170,7 @@ def test_kalman_thresholds_keep_the_meaning_of_23():
     kf = _parts(s)[1]
     d2 = s.tolerance.delta_minus**2
     assert kf.thresholds[1:] == pytest.approx(s.sensor.sigma**2 + d2 / 9)  # |δ⁻| at 3σ of r_i − c
-    paper = vsmpc.estimators.PaperEstimator(s, SingleIntegrator.from_scenario(s), PointRobots.from_scenario(s))
+    paper = vsmpc.estimators.PaperEstimator(s, camera_model(s), robot_model(s))
     assert kf.thresholds[0] == pytest.approx(paper.thresholds[0]) and np.array_equal(kf.n_min, paper.n_min)
 
 

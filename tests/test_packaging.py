@@ -16,7 +16,7 @@ ROOT = Path(__file__).parents[1]
 def test_the_version_is_written_in_one_place():
     project = tomllib.loads((ROOT / "pyproject.toml").read_text())
     assert "version" not in project["project"] and "version" in project["project"]["dynamic"]
-    assert project["tool"]["setuptools"]["dynamic"]["version"] == {"attr": "vsmpc.__version__"}
+    assert project["tool"]["setuptools"]["dynamic"]["version"] == {"attr": "vsmpc._version.__version__"}
     assert metadata.version("vsmpc") == vsmpc.__version__
     assert f"version: {vsmpc.__version__}" in (ROOT / "CITATION.cff").read_text()
     assert f"## {vsmpc.__version__}" in (ROOT / "CHANGELOG.md").read_text()

@@ -172,21 +172,23 @@ def vehicle_runs():
             for name in ("agile-uav", "unicycles", "altitude")}
 
 
-@pytest.mark.parametrize("name, draw", [
-    ("agile-uav", "plot_camera_velocity"), ("agile-uav", "plot_camera_acceleration"),
-    ("altitude", "plot_altitude"), ("unicycles", "plot_headings"),
-])
-def test_vehicle_panels_draw_on_the_given_axes(vehicle_runs, name, draw):
+@pytest.mark.parametrize("name", ["agile-uav", "altitude", "unicycles"])
+def test_vehicle_panels_draw_on_the_given_axes(vehicle_runs, name):
     from vsmpc import plotting, vehicle_plots
 
-    fn = getattr(vehicle_plots, draw, None) or getattr(plotting, draw)
-    fig = Figure()
-    ax, other = fig.subplots(1, 2)
-    artists = fn(ax, vehicle_runs[name])
-    assert artists
-    children = set(ax.get_children())
-    assert all(a in children for a in artists if a.axes is ax)
-    assert not other.lines and not other.collections and not other.patches
+    run = vehicle_runs[name]
+    draws = [lambda ax, a=a, p=p: vehicle_plots.plot_panel(ax, run, a, p) for a, p in vehicle_plots.panels(run)]
+    if name == "unicycles":
+        draws.append(lambda ax: plotting.plot_headings(ax, run))
+    assert len(draws) == {"agile-uav": 2, "altitude": 1, "unicycles": 2}[name]
+    for fn in draws:
+        fig = Figure()
+        ax, other = fig.subplots(1, 2)
+        artists = fn(ax)
+        assert artists
+        children = set(ax.get_children())
+        assert all(a in children for a in artists if a.axes is ax)
+        assert not other.lines and not other.collections and not other.patches
 
 
 def test_top_view_draws_headings_and_the_altitude_view(vehicle_runs):

@@ -13,8 +13,8 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from vsmpc.models.sensor import in_view
 from vsmpc.scenario import Camera, Robot, Scenario, Sensor, Tolerance
-from vsmpc.sensing import in_view
 from vsmpc.simulation import draw_noise, simulate
 from vsmpc.solution import Status
 from vsmpc.trajectories import Circle

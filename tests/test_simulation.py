@@ -7,9 +7,9 @@ import pytest
 
 from vsmpc.controllers import MPCController
 from vsmpc.errors import InputError
+from vsmpc.models.sensor import in_view
 from vsmpc.results import metrics
 from vsmpc.scenario import paper_scenario
-from vsmpc.sensing import in_view
 from vsmpc.simulation import draw_noise, load_noise, simulate
 from vsmpc.solution import Status
 

@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from vsmpc.uncertainty import predict, propagate, select, tolerances
+from vsmpc.problem import tolerances
+from vsmpc.uncertainty import predict, propagate, select
 
 P_MAX = np.array([1.0, 2.0, 3.0])
 

@@ -23,15 +23,16 @@ from vsmpc.cli import main
 from vsmpc.errors import InputError
 from vsmpc.estimators.kalman import KalmanEstimator
 from vsmpc.estimators.kalman_joint import JointKalmanEstimator
-from vsmpc.horizon import report, steps_to_cross
+from vsmpc.horizon import report
+from vsmpc.messages import Measurement
+from vsmpc.models import camera_model, robot_model
+from vsmpc.models.camera.double_integrator import steps_to_cross
+from vsmpc.models.sensor.pinhole import CLIMB, Pinhole
 from vsmpc.noise import draw_noise
 from vsmpc.problem import MPCProblem
-from vsmpc.scenario import Sensor, Tolerance
+from vsmpc.scenario import Tolerance
 from vsmpc.scenario_file import from_dict, to_dict
-from vsmpc.scenario_models import Pinhole
-from vsmpc.sensing import Measurement
 from vsmpc.uncertainty import sigmas
-from vsmpc.vehicles import PointRobots, SingleIntegrator, camera_model, robot_model
 
 TAU = 0.04
 STEPS = 150
@@ -61,8 +62,7 @@ def test_the_paper_scenario_has_no_model_keys():
 
 def test_pinhole_at_a_fixed_altitude_is_the_paper_sensor_bit_for_bit():
     s = vsmpc.paper_scenario()
-    pin = s.with_(sensor=Sensor.from_pinhole(Pinhole(altitude=1.0, focal_length=500.0, image_size=(80.0, 80.0),
-                                                     pixel_sigma=2.5)))
+    pin = s.with_(sensor=Pinhole(altitude=1.0, focal_length=500.0, image_size=(80.0, 80.0), pixel_sigma=2.5).sensor())
     assert (pin.sensor.fov_min, pin.sensor.fov_max, pin.sensor.sigma) == (s.sensor.fov_min, s.sensor.fov_max,
                                                                           s.sensor.sigma)
     for n in (1, 22):
@@ -79,7 +79,7 @@ def test_pinhole_at_a_fixed_altitude_is_the_paper_sensor_bit_for_bit():
 
 def test_double_integrator_log_holds_its_bounds_and_integrates_exactly(runs):
     log, s = runs["agile-uav"], vsmpc.load("agile-uav")
-    di = s.camera.double_integrator
+    di = s.camera.settings
     a, v, u, c = log["camera_acceleration"], log["camera_velocity"], log["u_camera"], log["camera"]
     assert np.all(a >= np.array(di.acceleration_min) - 1e-12) and np.all(a <= np.array(di.acceleration_max) + 1e-12)
     assert np.all(v >= np.array(s.camera.velocity_min)) and np.all(v <= np.array(s.camera.velocity_max))
@@ -97,7 +97,7 @@ def test_double_integrator_prediction_is_the_model_stepped():
     cam = camera_model(s)
     a = np.random.default_rng(1).uniform(-8, 8, (25, 2)) * 0.1
     v0 = np.array([0.5, -1.0])
-    path = cam.positions(cam.start, a, v0)
+    path = cam.positions(cam.start, a, {"camera_velocity": v0})
     x, v = cam.start.copy(), v0.copy()
     for k in range(25):
         x = x + TAU * v + 0.5 * TAU**2 * a[k]
@@ -128,7 +128,7 @@ def test_horizon_of_the_double_integrator_is_the_least_crossing_time():
 
 def test_unicycle_log_holds_its_bounds_and_integrates_exactly(runs):
     log, s = runs["unicycles"], vsmpc.load("unicycles")
-    uni = [r.unicycle for r in s.robots]
+    uni = [r.settings for r in s.robots]
     u, th, p = log["robots_input"], log["robots_heading"], log["robots"]
     assert np.all(np.abs(u[..., 0]) <= np.array([x.speed_max for x in uni]) + 1e-12)
     assert np.all(np.abs(u[..., 1]) <= np.array([x.turn_rate_max for x in uni]) + 1e-12)
@@ -148,36 +148,39 @@ def test_unicycles_without_saturation_move_as_the_paper_robots():
     """Feedback linearisation of the reference point makes the unsaturated law (8) exact."""
     s = vsmpc.load("unicycles")
     uni = robot_model(s)
-    pts = PointRobots.from_scenario(s)
+    pts = robot_model(s.with_(robots=tuple(dataclasses.replace(r, model="point", settings=None) for r in s.robots)))
     desired = pts.start + 0.01
-    u = uni.control(desired, pts.start, uni.start_heading)  # type: ignore[call-arg]
-    assert np.allclose(uni.step(pts.start, u, headings=uni.start_heading),  # type: ignore[call-arg]
-                       pts.step(pts.start, pts.control(desired, pts.start)), atol=1e-14)
+    state = uni.start_state()
+    u = uni.control(desired, pts.start, state)
+    assert np.allclose(uni.step(pts.start, u, state=state), pts.step(pts.start, pts.control(desired, pts.start, {})),
+                       atol=1e-14)
 
 
 def test_unicycle_noise_bound_of_the_paper_estimator():
     s = vsmpc.load("unicycles")
     sig = sigmas(s)
     for i, r in enumerate(s.robots):
-        assert sig[i + 1] == max(r.sigma, r.unicycle.offset * r.unicycle.sigma_turn)
+        assert sig[i + 1] == max(r.sigma, r.settings.offset * r.settings.sigma_turn)
 
 
 def _measurements(rng, n_targets, seen_p=0.4):
     seen = rng.random(n_targets) < seen_p
-    return Measurement(rng.normal(0, 0.05, (n_targets, 2)), seen, None, rng.uniform(-3, 3, n_targets - 1))
+    return Measurement(rng.normal(0, 0.05, (n_targets, 2)), seen, None,
+                       {"robots_heading": rng.uniform(-3, 3, n_targets - 1)})
 
 
 def test_joint_kalman_equals_the_per_axis_filter_when_the_noise_is_isotropic():
     """With σ_v = ℓ σ_ω the linearised noise is isotropic: both axes decouple and the joint filter's
     covariance must be the per-axis filter's, block for block, whatever the headings."""
     s = vsmpc.load("unicycles")
-    robots = tuple(dataclasses.replace(r, unicycle=dataclasses.replace(r.unicycle,
-                                                                       sigma_turn=r.sigma / r.unicycle.offset))
+    robots = tuple(dataclasses.replace(r, settings=dataclasses.replace(r.settings,
+                                                                       sigma_turn=r.sigma / r.settings.offset))
                    for r in s.robots)
     s = s.with_(robots=robots)
     cam, rob = camera_model(s), robot_model(s)
     joint = JointKalmanEstimator(s, cam, rob)
-    plain = KalmanEstimator(s, SingleIntegrator.from_scenario(s), PointRobots.from_scenario(s))
+    points = s.with_(robots=tuple(dataclasses.replace(r, model="point", settings=None) for r in s.robots))
+    plain = KalmanEstimator(points, camera_model(points), robot_model(points))
     rng = np.random.default_rng(0)
     for _ in range(40):
         m = _measurements(rng, s.n_robots + 1)
@@ -194,7 +197,7 @@ def test_joint_kalman_equals_the_per_axis_filter_when_the_noise_is_isotropic():
 def test_joint_kalman_uses_the_anisotropic_linearised_noise():
     s = vsmpc.load("unicycles")  # σ_v = 0.09, ℓ σ_ω = 0.05: the noise is larger along the heading
     est = JointKalmanEstimator(s, camera_model(s), robot_model(s))
-    est.robots_heading = np.array([0.0, np.pi / 2])
+    est.known = {"robots_heading": np.array([0.0, np.pi / 2])}
     before = est.P.copy()
     est.propagate(np.zeros(2), np.zeros((2, 2)))
     n = s.n_robots + 1
@@ -217,7 +220,7 @@ def test_joint_kalman_uses_the_anisotropic_linearised_noise():
 
 def test_altitude_log_holds_its_bounds_and_integrates_exactly(runs):
     log, s = runs["altitude"], vsmpc.load("altitude")
-    pin = s.sensor.pinhole
+    pin = s.sensor.settings
     h, w = log["altitude"], log["climb_rate"]
     assert h[0] == pin.altitude and np.all(h >= pin.altitude_min) and np.all(h <= pin.altitude_max)
     assert np.all(np.abs(w) <= pin.climb_rate + 1e-12)
@@ -243,13 +246,14 @@ def _clarabel_in_commands(problem: MPCProblem, data):
     and climb rates. An independent formulation of the dense QP (which works in the states)."""
     n, tau, p = problem.horizon, problem.tau, problem
     tri = np.tril(np.ones((n, n)))
-    double = data.camera_velocity is not None
+    velocity = data.state.get("camera_velocity")
+    double = velocity is not None
     if double:
         d = np.arange(n)[:, None] - np.arange(n)[None, :]
         L = np.where(d >= 0, tau**2 * (d + 0.5), 0.0)
     else:
         L = tau * tri
-    alt = p.altitude
+    alt = p.parts[-1] if p.parts and p.parts[-1].qp_variables else None  # a chosen altitude's part
     na = 3 if alt is not None else 2
     nv = na * n + 4 * n
     P = np.zeros((nv, nv))
@@ -260,12 +264,12 @@ def _clarabel_in_commands(problem: MPCProblem, data):
         return slice(block * n, (block + 1) * n)
 
     for a in (0, 1):
-        free = np.full(n, data.camera_model[a]) + (tau * data.camera_velocity[a] * np.arange(1, n + 1)
+        free = np.full(n, data.camera_model[a]) + (tau * velocity[a] * np.arange(1, n + 1)
                                                     if double else 0.0)
         P[var(a), var(a)] = p.hessian * L.T @ L
         q[var(a)] = L.T @ (p.hessian * free + data.linear[:, a])
     q[na * n:] = p.weight
-    h0 = data.altitude if alt is not None else None
+    h0 = float(data.state["altitude"]) if alt is not None else None
     if alt is not None:
         Lh = tau * tri
         P[var(2), var(2)] = 2 * alt.weight * Lh.T @ Lh
@@ -283,10 +287,10 @@ def _clarabel_in_commands(problem: MPCProblem, data):
         le([(a, eye)], np.full(n, p.u_max[a]))
         le([(a, -eye)], np.full(n, -p.u_min[a]))
         if double:
-            v0 = data.camera_velocity[a]
+            v0 = velocity[a]
             le([(a, tau * tri)], np.full(n, p.camera.velocity_max[a] - v0))
             le([(a, -tau * tri)], np.full(n, -(p.camera.velocity_min[a] - v0)))
-        free = np.full(n, data.camera_model[a]) + (tau * data.camera_velocity[a] * np.arange(1, n + 1)
+        free = np.full(n, data.camera_model[a]) + (tau * velocity[a] * np.arange(1, n + 1)
                                                     if double else 0.0)
         for slack, lo, hi in ((na + a, data.lower[data.selected][:, a], data.upper[data.selected][:, a]),
                               (na + 2 + a, data.others_lower[:, a], data.others_upper[:, a])):
@@ -318,11 +322,11 @@ def _clarabel_in_commands(problem: MPCProblem, data):
 
 def _penalised(problem: MPCProblem, data, sol) -> float:
     """J + altitude cost + W (selected-box L1 violation + per-step worst violation of the others' box)."""
-    c = problem.camera_positions(data.camera_model, sol.u, data.camera_velocity)
-    wide = problem.widening(data, sol.climb)
+    c = problem.camera_positions(data.camera_model, sol.u, data.state)
+    wide = problem.widening(data, sol.inputs)
     wide = np.zeros_like(c) if wide is None else wide
     j = float(np.sum((c - problem.landmark) ** 2) + np.sum((data.robots_pred - c[:, None]) ** 2))
-    j += problem.altitude_cost(data, sol.climb)
+    j += problem.parts_cost(data, sol.inputs)
     sel = data.selected
     viol = np.maximum(data.lower[sel] - wide - c, 0) + np.maximum(c - data.upper[sel] - wide, 0)
     oth = np.maximum(data.others_lower - wide - c, 0) + np.maximum(c - data.others_upper - wide, 0)
@@ -341,19 +345,19 @@ def test_dense_qp_reaches_the_optimum_of_an_independent_formulation(name):
     checked = 0
     for k in range(0, 60, 3):
         for target in range(s.n_robots + 1):
-            v = log["camera_velocity"][k] if "camera_velocity" in log.arrays else None
-            h = float(log["altitude"][k]) if "altitude" in log.arrays else None
+            state = {name: log[name][k] for name in ("camera_velocity", "altitude") if name in log.arrays}
             data = problem.update(k, log["camera_model"][k], log["robots_model"][k], target, desired[k:k + n],
-                                  camera_velocity=v, altitude=h)
+                                  state=state)
             sol = backend.solve(data)
             assert not sol.status & int(vsmpc.runlog.Status.FAILED)
             u_ref, climb_ref = _clarabel_in_commands(problem, data)
             ours = _penalised(problem, data, sol)
-            ref = _penalised(problem, data, dataclasses.replace(sol, u=u_ref, climb=climb_ref))
+            ref = _penalised(problem, data, dataclasses.replace(sol, u=u_ref, inputs={} if climb_ref is None
+                                                                else {CLIMB: climb_ref}))
             assert ours <= ref + 1e-7 * max(1.0, abs(ref)), (k, target, ours, ref)  # never worse than Clarabel
             assert ours >= ref - 1e-6 * max(1.0, abs(ref)), (k, target, ours, ref)  # and Clarabel is exact too
-            c = problem.camera_positions(data.camera_model, sol.u, data.camera_velocity)
-            c_ref = problem.camera_positions(data.camera_model, u_ref, data.camera_velocity)
+            c = problem.camera_positions(data.camera_model, sol.u, data.state)
+            c_ref = problem.camera_positions(data.camera_model, u_ref, data.state)
             assert np.abs(c - c_ref).max() < 1e-4  # strictly convex in c (and h): one path, to Clarabel's accuracy
             res = sol.residuals(problem, data)
             assert res.bound_violation <= 1e-9
@@ -424,7 +428,7 @@ from hypothesis import strategies as st  # noqa: E402
 def test_pinhole_derives_its_view_and_round_trips(h, f, w, hh, px):
     pin = Pinhole(altitude=h, focal_length=f, image_size=(w, hh), pixel_sigma=px)
     half = min(h * (w / 2) / f, h * (hh / 2) / f)  # δ⁻ = −s_max, as the paper, on the narrower axis
-    s = vsmpc.paper_scenario().with_(sensor=Sensor.from_pinhole(pin),
+    s = vsmpc.paper_scenario().with_(sensor=pin.sensor(),
                                      tolerance=Tolerance(delta_plus=max(2.0, 2 * half), delta_minus=-half))
     assert s.sensor.fov_max == (h * (w / 2) / f, h * (hh / 2) / f) and s.sensor.fov_min == tuple(
         -v for v in s.sensor.fov_max)
@@ -437,10 +441,11 @@ def test_pinhole_derives_its_view_and_round_trips(h, f, w, hh, px):
        a=st.floats(0.01, 100.0))
 def test_double_integrator_actuation_keeps_every_bound(v0, cmd, a):
     s = vsmpc.load("agile-uav")
-    di = dataclasses.replace(s.camera.double_integrator, acceleration_min=(-a, -a), acceleration_max=(a, a),
+    di = dataclasses.replace(s.camera.settings, acceleration_min=(-a, -a), acceleration_max=(a, a),
                              velocity=v0)
-    cam = camera_model(s.with_(camera=dataclasses.replace(s.camera, double_integrator=di)))
-    mean, v_next, applied = cam.actuate(np.array(v0), np.array(cmd))
+    cam = camera_model(s.with_(camera=dataclasses.replace(s.camera, settings=di)))
+    mean, state, applied = cam.actuate({"camera_velocity": np.array(v0)}, np.array(cmd))
+    v_next = state["camera_velocity"]
     assert np.all(np.abs(applied) <= a) and np.all(np.abs(v_next) <= 2.0) and np.all(np.abs(mean) <= 2.0)
     assert np.allclose(v_next, np.array(v0) + TAU * applied, atol=1e-12)
     assert np.allclose(mean, np.array(v0) + 0.5 * TAU * applied, atol=1e-12)
@@ -456,5 +461,5 @@ def test_unicycle_inputs_hold_their_bounds(theta, ux, uy):
     rob = robot_model(s)
     models = rob.start
     desired = models + np.array([[ux, uy], [uy, ux]])
-    u = rob.control(desired, models, np.array([theta, -theta]))
+    u = rob.control(desired, models, {"robots_heading": np.array([theta, -theta])})
     assert np.all(np.abs(u[:, 0]) <= rob.speed_max) and np.all(np.abs(u[:, 1]) <= rob.turn_rate_max)

@@ -70,7 +70,7 @@ def unicycle_prediction(robots_model: FloatArray, headings: FloatArray, desired_
                         gains: FloatArray, offset: FloatArray, speed_max: FloatArray, turn_max: FloatArray,
                         tau: float, out: FloatArray) -> None:
     """The unicycles' models under the law over N steps into ``out`` (N, N_r, 2), with the arithmetic
-    of :meth:`vsmpc.unicycle.UnicycleRobots.control`, ``step`` and ``turn``: u = k (r* − P),
+    of :meth:`vsmpc.models.robot.unicycle.UnicycleRobots.control`, ``step`` and ``turn``: u = k (r* − P),
     v = clip(cos θ u_x + sin θ u_y), ω = clip((cos θ u_y − sin θ u_x)/ℓ), P ← P + τ R(θ)(v, ℓω), θ ← θ + τω."""
     n, nr = desired_window.shape[0], desired_window.shape[1]
     for i in range(nr):

@@ -21,10 +21,10 @@ For the paper's circles this equals (31)–(33), 1.7403 m, N = 22, up to the sam
 (≤ R (1 − cos(π/S)) per end with S samples per path; S = 1440 up to 3 robots: 5e-7 m for
 R = 0.2 m, S = 360 beyond: 8e-6 m).
 
-A double-integrator camera (docs/interpretation.md §13) cannot fly at u_cmin at once: N is then
-the least number of steps that carries it across d_max from rest, computed numerically by
-flying the discrete model (c ← c + τ v + τ²/2 a, v ← v + τ a) at the slowest acceleration bound
-a_cmin until v reaches u_cmin (:func:`steps_to_cross`); ``n_ratio`` is that count.
+The camera model counts the steps of (27) (:meth:`~vsmpc.models.spec.CameraSpec.crossing`): d_max /
+(τ u_cmin) for the paper's camera; a double-integrator camera (docs/interpretation.md §13), which
+cannot fly at u_cmin at once, counts the least number of steps that carries it across d_max from
+rest; ``n_ratio`` is that count.
 
 (28) is printed as N ≥ min_j Nmin_j, which the paper's own N = 22 < 34.19 contradicts; its
 argument needs the camera to arrive before the drift exceeds |δ⁻|, i.e. **N ≤ min_j Nmin_j**
@@ -42,6 +42,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from vsmpc.errors import InputError
+from vsmpc.models import CAMERA_MODELS
+from vsmpc.models.camera import slowest_speed
 from vsmpc.scenario import MAX_HORIZON, Scenario
 from vsmpc.trajectories import Circle
 from vsmpc.uncertainty import thresholds
@@ -161,31 +163,7 @@ def d_max_numeric(s: Scenario, horizon: int) -> tuple[float, Leg, Leg | None]:
 
 def u_cmin(s: Scenario) -> float:
     """min(|u_cx⁻|, |u_cy⁻|, |u_cx⁺|, |u_cy⁺|) [m/s], eq. (27)."""
-    return min(abs(v) for v in (*s.camera.velocity_min, *s.camera.velocity_max))
-
-
-def a_cmin(s: Scenario) -> float | None:
-    """The slowest acceleration bound of a double-integrator camera [m/s²], else None."""
-    di = s.camera.double_integrator
-    if s.camera.model != "double-integrator" or di is None:
-        return None
-    return min(abs(v) for v in (*di.acceleration_min, *di.acceleration_max))
-
-
-def steps_to_cross(distance: float, tau: float, speed: float, acceleration: float, limit: int = MAX_HORIZON + 1) -> int:
-    """The least n such that a double integrator from rest, at most ``acceleration`` [m/s²] and
-    ``speed`` [m/s], covers ``distance`` [m] in n steps of τ (at most ``limit``).
-
-    Accelerating as hard as the bounds allow covers the most ground in every step, so flying that
-    profile and counting its steps gives the least n."""
-    x = v = 0.0
-    for n in range(1, limit + 1):
-        a = min(acceleration, (speed - v) / tau)
-        x += tau * v + 0.5 * tau * tau * a
-        v += tau * a
-        if x >= distance - 1e-12:
-            return n
-    return limit
+    return slowest_speed(s.camera)
 
 
 @lru_cache(maxsize=128)
@@ -199,10 +177,7 @@ def report(s: Scenario) -> HorizonReport:
     d_max, leg_m, leg_r = d_max_numeric(s, guess)
     pts = np.vstack([np.asarray(s.landmark, dtype=float)[None], *reachable_sets(s, guess)])
     span = float(np.max(pts.max(axis=0) - pts.min(axis=0)))
-    ratio = d_max / (s.tau * speed)
-    accel = a_cmin(s)
-    if accel is not None and math.isfinite(d_max):
-        ratio = float(steps_to_cross(d_max, s.tau, speed, accel))
+    ratio = CAMERA_MODELS.get(s.camera.model).crossing(s.camera, s.tau, d_max)
     if not (math.isfinite(d_max) and math.isfinite(ratio) and math.isfinite(span)):
         raise InputError("scenario", f"d_max = {d_max}", "the horizon rule (27) is not finite: positions, speeds "
                          "or tau out of scale")

@@ -1,7 +1,7 @@
 """Ranges of a scenario's numbers and the two checks every number and integer goes through.
 
 A leaf module (it imports only :mod:`vsmpc.errors`), shared by :mod:`vsmpc.scenario`,
-:mod:`vsmpc.scenario_models` and the scenario file reader, which re-export these names.
+the models (:mod:`vsmpc.models`) and the scenario file reader, which re-export these names.
 """
 
 from __future__ import annotations

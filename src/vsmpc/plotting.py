@@ -261,20 +261,21 @@ def plot_top_view(ax: Axes, run: RunView) -> list[Artist]:
         for n, k in enumerate(visit_starts(a["seen"][:, j])):
             out.append(ax.add_patch(fov_square(run, a["camera"][k], k, edgecolor=target_color(j), lw=0.9, alpha=0.8,
                                                label=f"field of view, {target_name(j)} seen" if n == 0 else None)))
-    if "robots_heading" in a:
-        out += plot_headings(ax, run)
+    for extra in run.extras:
+        if extra.arrows:  # an angle per robot (unicycles' headings)
+            out += plot_headings(ax, run, extra.name)
     ax.set_aspect("equal", adjustable="datalim")
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
     return out
 
 
-def plot_headings(ax: Axes, run: RunView, every: int = 25) -> list[Artist]:
-    """Arrows of the unicycles' headings θ_i along their real paths, every ``every`` steps."""
+def plot_headings(ax: Axes, run: RunView, name: str = "robots_heading", every: int = 25) -> list[Artist]:
+    """Arrows of the robots' angles ``name`` (unicycles' headings θ_i) along their real paths, every ``every`` steps."""
     a, out = run.arrays, list[Artist]()
     k = np.arange(0, run.steps, every)
     for i in range(run.n_robots):
-        p, th = a["robots"][k, i], a["robots_heading"][k, i]
+        p, th = a["robots"][k, i], a[name][k, i]
         out.append(ax.quiver(p[:, 0], p[:, 1], np.cos(th), np.sin(th), color=robot_color(i), angles="xy",
                              scale_units="xy", scale=20.0, width=0.004, alpha=0.9,
                              label="heading $\\theta_i$" if i == 0 else None))

@@ -14,19 +14,27 @@ Cost, boxes and (16) are all per axis: the problem splits exactly into an x and 
 :meth:`MPCProblem.update` returns the vectors of one step as :class:`StepData`; every backend
 takes the same problem and data and returns a :class:`~vsmpc.solution.Solution`, whose residuals
 :meth:`MPCProblem.evaluate` recomputes on the paper's formulation.
+
+This is the paper's problem. A model beyond the paper's adds a :class:`~vsmpc.models.vehicle.ProblemPart`
+(its decision variables, rows, costs and bounds: a double integrator's velocity states, an altitude
+the MPC chooses), which the problem sums into its cost, its boxes and its bound violations; the
+paper's models add none, and then :attr:`MPCProblem.chain` says the problem is the per-axis chain
+that ``dp``, ``cobyla`` and the paper's ``qp`` solve.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from vsmpc import dynamics
+from vsmpc.models import camera_model, robot_model, sensor_model
+from vsmpc.models.vehicle import CameraModel, Plan, ProblemPart, RobotModel, SensorModel
 from vsmpc.scenario import Scenario
-from vsmpc.uncertainty import tolerances
-from vsmpc.vehicles import CameraModel, RobotModel, SingleIntegrator, camera_model, robot_model
 
 FloatArray = NDArray[np.float64]
 
@@ -50,10 +58,9 @@ class StepData:
             each (±inf with a single target).
         others_active: per axis, whether some non-selected (δ⁺) box can cut the camera's
             reachable set; when not, the backends drop those boxes exactly.
-        camera_velocity: v(t_k) [m/s], (2,), of a double-integrator camera, else None.
-        altitude: h(t_k) [m] of a camera whose altitude the MPC chooses, else None. The boxes
-            ``lower``/``upper`` are then those at the pinhole's nominal altitude H0 (the
-            scenario's ``altitude``); at h_n they widen by k (h_n − H0) on each side.
+        state: the on-board states at t_k by log-array name (a double integrator's velocity, a chosen
+            altitude: the boxes are then those at the nominal view and a part widens them), which the
+            models' parts read; empty for the paper's models.
     """
 
     k: int
@@ -67,35 +74,7 @@ class StepData:
     others_lower: FloatArray
     others_upper: FloatArray
     others_active: NDArray[np.bool_]
-    camera_velocity: FloatArray | None = None
-    altitude: float | None = None
-
-
-@dataclass(frozen=True)
-class AltitudeAxis:
-    """The altitude as a decision variable of the MPC (:class:`~vsmpc.scenario_models.Pinhole`).
-
-    Attributes:
-        k: the half field of view per metre of altitude, (size/2)/f per axis, (2,).
-        nominal: H0, the altitude of the scenario's field of view [m].
-        minimum, maximum: h_min, h_max [m]; climb_rate: ``|w|`` bound [m/s].
-        weight: w_h of the cost term w_h Σ_n (h_n − h_min)².
-    """
-
-    k: FloatArray
-    nominal: float
-    minimum: float
-    maximum: float
-    climb_rate: float
-    weight: float
-
-    @classmethod
-    def of(cls, s: Scenario) -> AltitudeAxis | None:
-        pin = s.sensor.chosen_altitude
-        if pin is None:
-            return None
-        return cls(np.array(pin.half_view_per_metre), pin.altitude, pin.altitude_min, pin.altitude_max,
-                   pin.climb_rate, pin.altitude_weight)
+    state: Mapping[str, Any] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
@@ -111,6 +90,13 @@ class Evaluation:
     objective: float
     violation: float
     bound_violation: float
+
+
+def tolerances(selected: int, n_targets: int, delta_minus: float, delta_plus: float) -> FloatArray:
+    """Eq. (22): δ_j = δ⁻ for the selected target, δ⁺ for all others."""
+    delta = np.full(n_targets, delta_plus)
+    delta[selected] = delta_minus
+    return delta
 
 
 def penalty_weight(s: Scenario, horizon: int) -> float:
@@ -149,7 +135,11 @@ def _dot(x: FloatArray, y: FloatArray) -> float:
 
 
 class MPCProblem:
-    """The MPC of one scenario at one horizon N: constant matrices, per-step vectors."""
+    """The MPC of one scenario at one horizon N: constant matrices, per-step vectors.
+
+    Args:
+        camera, robots, sensor: the runtime models (default: built from the scenario).
+    """
 
     def __init__(
         self,
@@ -157,6 +147,7 @@ class MPCProblem:
         horizon: int,
         camera: CameraModel | None = None,
         robots: RobotModel | None = None,
+        sensor: SensorModel | None = None,
     ) -> None:
         s = scenario
         self.scenario = s
@@ -168,7 +159,7 @@ class MPCProblem:
         self.n_targets = s.n_robots + 1
         self.landmark = np.array(s.landmark, dtype=float)
         self.u_min = self.camera.command_min
-        """Bounds of the decision variables [m/s, or m/s² for a double integrator], (2,)."""
+        """Bounds of the decision variables (the camera's commands: [m/s] for the paper's), (2,)."""
         self.u_max = self.camera.command_max
         self.fov_min = np.array(s.sensor.fov_min, dtype=float)
         self.fov_max = np.array(s.sensor.fov_max, dtype=float)
@@ -178,36 +169,37 @@ class MPCProblem:
         """Per-axis Hessian of J in c, a multiple of the identity: 2 (N_r+1)."""
         self.weight = penalty_weight(s, n)
         self.steps_ahead = np.arange(1, n + 1, dtype=float)
-        self._reach_lo = s.tau * self.steps_ahead[:, None] * self.u_min
-        self._reach_hi = s.tau * self.steps_ahead[:, None] * self.u_max
         self._lm_lo = self.landmark + self.fov_min
         self._lm_hi = self.landmark + self.fov_max
         self._lm_sq = n * float(np.dot(self.landmark, self.landmark))
         self.robots: RobotModel = robots if robots is not None else robot_model(s)
         """The robots' vehicle model: their predicted models over the horizon under their law."""
+        self.sensor: SensorModel = sensor if sensor is not None else sensor_model(s)
+        """The sensor model: its view, and what it adds to the problem."""
         self._predict = self.robots.predictor(n)
-        self.altitude = AltitudeAxis.of(s)
-        """The altitude as a decision variable, or None (the paper's fixed field of view)."""
-        self.general = not isinstance(self.camera, SingleIntegrator) or self.altitude is not None
-        """True when the camera is not the paper's single integrator at a fixed altitude: only the
-        dense QP (:mod:`vsmpc.backends.qp_dense`) solves such a problem."""
+        self.parts: tuple[ProblemPart, ...] = tuple(
+            part for part in (self.camera.problem_part(n), self.sensor.problem_part(n)) if part is not None)
+        """What the models add to the problem (none for the paper's)."""
+        self.chain = self.camera.chain and not self.parts
+        """True for the paper's problem, a per-axis chain of positions with bounded increments and fixed
+        boxes, which ``dp``, ``cobyla`` and the paper's ``qp`` solve; False when a model adds to it (only the
+        dense QP, :mod:`vsmpc.backends.qp_dense`, solves it)."""
+        reach = self.camera.reach(n)
+        self._reach = None if reach is None or any(part.widens for part in self.parts) else reach
+        """The camera's reachable set n steps ahead, as offsets from c_m(t_k) (None: not known, every
+        non-selected box is kept)."""
 
     # ------------------------------------------------------------------ prediction
     def predict_robots(self, robots_model: FloatArray, desired_window: FloatArray,
-                       out: FloatArray | None = None, headings: FloatArray | None = None) -> FloatArray:
+                       out: FloatArray | None = None, state: Mapping[str, Any] | None = None) -> FloatArray:
         """r_im(t_{k+1..k+N}), (N, N_r, 2), from r_im(t_k) (N_r, 2) and r*(t_{k..k+N−1}) (the robot
-        model's; unicycles also need their headings θ_i(t_k)), written into ``out`` when given."""
-        return self._predict(robots_model, desired_window, out, headings)
+        model's; unicycles also need their headings in ``state``), written into ``out`` when given."""
+        return self._predict(robots_model, desired_window, out, state)
 
     def camera_positions(self, camera_model: FloatArray, u: FloatArray,
-                         velocity: FloatArray | None = None) -> FloatArray:
-        """c_m(t_{k+1..k+N}) = A c_m(t_k) + B u, eqs (4), (7); ``u`` (N, 2) → (N, 2) (``velocity``
-        v(t_k) for a double integrator)."""
-        return self.camera.positions(camera_model, u, velocity)
-
-    def altitudes(self, h0: float, climb: FloatArray) -> FloatArray:
-        """h(t_{k+1..k+N}) = h(t_k) + τ Σ w, (N,)."""
-        return h0 + self.tau * np.cumsum(climb)
+                         state: Mapping[str, Any] | None = None) -> FloatArray:
+        """c_m(t_{k+1..k+N}) = A c_m(t_k) + B u, eqs (4), (7) (the camera model's); ``u`` (N, 2) → (N, 2)."""
+        return self.camera.positions(camera_model, u, state or {})
 
     # ------------------------------------------------------------------ step vectors
     def update(
@@ -217,12 +209,12 @@ class MPCProblem:
         robots_model: FloatArray,
         selected: int,
         desired_window: FloatArray,
-        headings: FloatArray | None = None,
-        camera_velocity: FloatArray | None = None,
-        altitude: float | None = None,
+        state: Mapping[str, Any] | None = None,
     ) -> StepData:
-        """The vectors of step k for the selected target (20), with tolerances (22)."""
-        pred = self.predict_robots(robots_model, desired_window, headings=headings)
+        """The vectors of step k for the selected target (20), with tolerances (22); ``state`` the
+        on-board states at t_k (the models beyond the paper's read theirs)."""
+        state = {} if state is None else state
+        pred = self.predict_robots(robots_model, desired_window, state=state)
         n = self.horizon
         delta = tolerances(selected, self.n_targets, self.delta_minus, self.delta_plus)  # (22)
         # boxes (21) as bounds on c_n: landmark m + s_min − δ_0 ≤ c_n ≤ m + s_max + δ_0,
@@ -243,10 +235,11 @@ class MPCProblem:
         if self.n_targets > 1:
             lo_o = np.delete(lower, selected, axis=0).max(axis=0)
             hi_o = np.delete(upper, selected, axis=0).min(axis=0)
-            if self.general:  # the reachable set below is the single integrator's at a fixed view
+            if self._reach is None:  # the reachable set is not known from c_m(t_k) alone
                 active = np.ones(2, dtype=bool)
             else:
-                active = ((lo_o > camera_model + self._reach_lo) | (hi_o < camera_model + self._reach_hi)).any(axis=0)
+                reach_lo, reach_hi = self._reach
+                active = ((lo_o > camera_model + reach_lo) | (hi_o < camera_model + reach_hi)).any(axis=0)
         else:
             lo_o, hi_o = np.full((n, 2), -np.inf), np.full((n, 2), np.inf)
             active = np.zeros(2, dtype=bool)
@@ -262,25 +255,34 @@ class MPCProblem:
             others_lower=lo_o,
             others_upper=hi_o,
             others_active=active,
-            camera_velocity=None if camera_velocity is None else np.asarray(camera_velocity, dtype=float),
-            altitude=altitude,
+            state=state,
         )
 
-    def widening(self, data: StepData, climb: FloatArray | None) -> FloatArray | None:
-        """k (h_n − H0), (N, 2): how much every box widens on each side at the planned altitudes."""
-        if self.altitude is None or climb is None or data.altitude is None:
-            return None
-        h = self.altitudes(data.altitude, climb)
-        return (h - self.altitude.nominal)[:, None] * self.altitude.k[None]
+    # ------------------------------------------------------------------ the parts' terms
+    def default_plan(self) -> dict[str, FloatArray]:
+        """The parts' planned inputs when a backend gives none (zeros)."""
+        out: dict[str, FloatArray] = {}
+        for part in self.parts:
+            out.update(part.default_plan())
+        return out
 
-    def altitude_cost(self, data: StepData, climb: FloatArray | None) -> float:
-        """w_h Σ_n (h_n − h_min)², the cost of the altitude (0 at a fixed altitude)."""
-        if self.altitude is None or climb is None or data.altitude is None:
-            return 0.0
-        h = self.altitudes(data.altitude, climb)
-        return float(self.altitude.weight * np.sum((h - self.altitude.minimum) ** 2))
+    def widening(self, data: StepData, plan: Plan) -> FloatArray | None:
+        """How much every box widens on each side at the plan, (N, 2), or None (the paper's boxes)."""
+        out = None
+        for part in self.parts:
+            w = part.widening(data, plan)
+            if w is not None:
+                out = w if out is None else out + w
+        return out
 
-    def fast_evaluate(self, data: StepData, c: FloatArray, climb: FloatArray | None = None) -> tuple[float, float]:
+    def parts_cost(self, data: StepData, plan: Plan) -> float:
+        """What the parts add to J (0 for the paper's problem)."""
+        total = 0.0
+        for part in self.parts:
+            total += part.cost(data, plan)
+        return total
+
+    def fast_evaluate(self, data: StepData, c: FloatArray, plan: Plan | None = None) -> tuple[float, float]:
         """(J, L1 violation of (21)) of the camera positions ``c`` (N, 2) from the step's vectors.
 
         J = Σ_axes ½ 2(N_r+1) ``|c|²`` + linear·c + constant, and the violation of the non-selected
@@ -290,9 +292,9 @@ class MPCProblem:
         """
         obj = 0.5 * self.hessian * _dot(c, c) + _dot(data.linear, c) + data.constant
         sel = data.selected
-        wide = self.widening(data, climb)
+        wide = self.widening(data, plan or {})
         if wide is not None:
-            obj += self.altitude_cost(data, climb)
+            obj += self.parts_cost(data, plan or {})
             lo_all, hi_all = data.lower - wide[None], data.upper + wide[None]
         else:
             lo_all, hi_all = data.lower, data.upper
@@ -304,26 +306,20 @@ class MPCProblem:
         return obj, viol
 
     # ------------------------------------------------------------------ residuals
-    def evaluate(self, data: StepData, u: FloatArray, climb: FloatArray | None = None) -> Evaluation:
+    def evaluate(self, data: StepData, u: FloatArray, plan: Plan | None = None) -> Evaluation:
         """J (14), L1 box violation (21) and bound violation (16) of the plan ``u`` (N, 2) (and of the
-        climb rates ``climb`` (N,) when the MPC chooses the altitude)."""
-        c = self.camera_positions(data.camera_model, u, data.camera_velocity)
+        parts' planned inputs ``plan``)."""
+        plan = plan or {}
+        c = self.camera_positions(data.camera_model, u, data.state)
         objective = float(
             np.sum((c - self.landmark) ** 2) + np.sum((data.robots_pred - c[:, None, :]) ** 2)
-        ) + self.altitude_cost(data, climb)
-        wide = self.widening(data, climb)
+        ) + self.parts_cost(data, plan)
+        wide = self.widening(data, plan)
         lo, hi = (data.lower, data.upper) if wide is None else (data.lower - wide[None], data.upper + wide[None])
         excess = np.maximum(lo - c[None], 0.0) + np.maximum(c[None] - hi, 0.0)
         bound = float(max(np.max(self.u_min - u, initial=0.0), np.max(u - self.u_max, initial=0.0)))
-        if data.camera_velocity is not None:  # the double integrator's velocity bounds (16)
-            v = self.camera.velocities(data.camera_velocity, u)  # type: ignore[attr-defined]
-            bound = max(bound, float(np.max(self.camera.velocity_min - v, initial=0.0)),
-                        float(np.max(v - self.camera.velocity_max, initial=0.0)))
-        if climb is not None and self.altitude is not None and data.altitude is not None:
-            h = self.altitudes(data.altitude, climb)
-            a = self.altitude
-            bound = max(bound, float(np.max(np.abs(climb), initial=0.0)) - a.climb_rate,
-                        float(np.max(a.minimum - h, initial=0.0)), float(np.max(h - a.maximum, initial=0.0)))
+        for part in self.parts:
+            bound = max(bound, part.bound_violation(data, u, plan))
         return Evaluation(
             objective=objective,
             violation=float(excess.sum()),

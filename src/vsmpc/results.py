@@ -294,18 +294,21 @@ def read_run(folder: str | Path) -> dict[str, NDArray[Any]]:
     """Arrays of ``run.npz`` in a run folder (InputError if missing, corrupt or oversized); their
     shapes and values are checked by :func:`check_run_arrays`."""
     from vsmpc.npz import load_checked
-    from vsmpc.runlog import SCHEMA
+    from vsmpc.runlog import schema
 
     path = Path(folder) / "run.npz"
 
     def shape_ok(name: str, shape: tuple[int, ...]) -> str | None:
         return None if len(shape) <= 4 else "too many dimensions"
 
-    return load_checked(path, "RUN_DIR", list(SCHEMA), shape_ok, what="run.npz")
+    return load_checked(path, "RUN_DIR", list(schema()), shape_ok, what="run.npz")
 
 
-def check_run_arrays(arrays: dict[str, NDArray[Any]], n_robots: int, where: str) -> None:
-    """Every array a run folder needs, with its dtype, shape and finiteness (InputError naming it)."""
+def check_run_arrays(arrays: dict[str, NDArray[Any]], n_robots: int, where: str, scenario: Any = None) -> None:
+    """Every array a run folder needs, with its dtype, shape and finiteness (InputError naming it);
+    with ``scenario``, also the arrays its models add."""
+    from vsmpc.models import log_arrays
+
     if "t" not in arrays or arrays["t"].ndim != 1 or arrays["t"].size < 1:
         raise InputError(f"{where}: run.npz[t]", arrays.get("t", np.empty(0)).shape, "expected (K,) with K >= 1")
     k, nr, nt = arrays["t"].size, n_robots, n_robots + 1
@@ -314,12 +317,13 @@ def check_run_arrays(arrays: dict[str, NDArray[Any]], n_robots: int, where: str)
         "robots": ((k, nr, 2), "f"), "robots_model": ((k, nr, 2), "f"), "robots_desired": ((k, nr, 2), "f"),
         "robots_nominal": ((k, nr, 2), "f"), "u_camera": ((k, 2), "f"), "uncertainty": ((k, nt), "f"),
         "uncertainty_predicted": ((k, nt), "f"), "covariance": ((k, nt, 2, 2), "f"), "threshold": ((nt,), "f"),
-        "n_min": ((nt,), "f"), "selected": ((k,), "i"), "seen": ((k, nt), "b"), "solve_time": ((k,), "f"),
-        "solver_status": ((k,), "i"), "objective": ((k,), "n"), "violation": ((k,), "n"), "iterations": ((k,), "i"),
-        "search": ((k,), "b"), "camera_velocity": ((k, 2), "f"), "camera_acceleration": ((k, 2), "f"),
-        "robots_heading": ((k, nr), "f"), "robots_input": ((k, nr, 2), "f"), "altitude": ((k,), "f"),
-        "climb_rate": ((k,), "f"),
+        "n_min": ((nt,), "f"), "selected": ((k,), "i"), "seen": ((k, nt), "b"), "measurement": ((k, nt, 2), "f"),
+        "measurement_sigma": ((k,), "f"), "solve_time": ((k,), "f"), "solver_status": ((k,), "i"),
+        "objective": ((k,), "n"), "violation": ((k,), "n"), "iterations": ((k,), "i"), "search": ((k,), "b"),
     }
+    if scenario is not None:
+        for extra in log_arrays(scenario):
+            shapes[extra.name] = (extra.full_shape(k, nr), "f")
     for name, a in arrays.items():
         if name not in shapes:
             continue

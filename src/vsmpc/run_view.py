@@ -10,6 +10,7 @@ from __future__ import annotations
 import json
 from collections.abc import Mapping
 from dataclasses import dataclass
+from functools import cached_property
 from pathlib import Path
 from typing import Any
 
@@ -34,8 +35,8 @@ class RunView:
         fov_min, fov_max: s_min, s_max of the field of view, camera frame [m].
         delta_plus, delta_minus: δ⁺ and δ⁻ of (22) [m].
         title: a short label (``paper N=22 qp seed 0``).
-        view_per_metre: k = (size/2)/f per axis when the MPC chose the altitude (the field of view
-            at step k is then ±k h(t_k)), else None.
+        scenario: the run's :class:`~vsmpc.scenario.Scenario` when known: its models say how their
+            arrays are drawn (:mod:`vsmpc.vehicle_plots`) and what the field of view is at each step.
     """
 
     arrays: Mapping[str, NDArray[Any]]
@@ -44,9 +45,7 @@ class RunView:
     delta_plus: float
     delta_minus: float
     title: str = ""
-    view_per_metre: tuple[float, float] | None = None
     scenario: Any = None
-    """The run's :class:`~vsmpc.scenario.Scenario` when known (the vehicle panels draw its bounds)."""
 
     @property
     def n_robots(self) -> int:
@@ -67,7 +66,7 @@ class RunView:
         who = getattr(log, "controller", "mpc")
         title = f"{s.name}  N = {log.horizon}  {log.solver if who == 'mpc' else who}  seed {log.seed}"
         return cls(log.arrays, tuple(s.sensor.fov_min), tuple(s.sensor.fov_max),
-                   s.tolerance.delta_plus, s.tolerance.delta_minus, title, _view_per_metre(s), s)
+                   s.tolerance.delta_plus, s.tolerance.delta_minus, title, s)
 
     @classmethod
     def from_folder(cls, folder: str | Path) -> RunView:
@@ -89,21 +88,33 @@ class RunView:
             raise
         except Exception as exc:
             raise InputError("RUN_DIR", str(folder), f"cannot read summary.json: {exc.__class__.__name__}") from None
-        check_run_arrays(arrays, s.n_robots, "RUN_DIR")
+        check_run_arrays(arrays, s.n_robots, "RUN_DIR", s)
         who = doc.get("controller", "mpc")
         who = doc.get("solver") if who == "mpc" else who
         title = f"{s.name}  N = {doc.get('horizon')}  {who}  seed {doc.get('seed')}"
         return cls(arrays, s.sensor.fov_min, s.sensor.fov_max,
-                   s.tolerance.delta_plus, s.tolerance.delta_minus, title, _view_per_metre(s), s)
+                   s.tolerance.delta_plus, s.tolerance.delta_minus, title, s)
+
+    @cached_property
+    def extras(self) -> tuple[Any, ...]:
+        """The log arrays the run's models add that the run has (:class:`~vsmpc.models.spec.LogArray`)."""
+        if self.scenario is None:
+            return ()
+        from vsmpc.models import log_arrays
+
+        return tuple(a for a in log_arrays(self.scenario) if a.name in self.arrays)
+
+    @cached_property
+    def _sensor(self) -> Any:
+        from vsmpc.models import sensor_model
+
+        return None if self.scenario is None else sensor_model(self.scenario)
 
     def fov_at(self, k: int) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        """(s_min, s_max) at step k [m]: the scenario's, or ±k h(t_k) at a chosen altitude."""
-        if self.view_per_metre is not None and "altitude" in self.arrays:
-            half = np.asarray(self.view_per_metre) * float(self.arrays["altitude"][k])
-            return -half, half
-        return np.asarray(self.fov_min, dtype=float), np.asarray(self.fov_max, dtype=float)
-
-
-def _view_per_metre(s: Any) -> tuple[float, float] | None:
-    pin = s.sensor.chosen_altitude
-    return None if pin is None else pin.half_view_per_metre
+        """(s_min, s_max) at step k [m]: the sensor model's at the step's states (a chosen altitude
+        widens it), the scenario's without a known scenario."""
+        if self._sensor is None:
+            return np.asarray(self.fov_min, dtype=float), np.asarray(self.fov_max, dtype=float)
+        state = {a.name: self.arrays[a.name][k] for a in self.extras if a.role == "state"}
+        lo, hi = self._sensor.fov(state)
+        return np.asarray(lo, dtype=float), np.asarray(hi, dtype=float)

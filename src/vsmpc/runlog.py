@@ -1,9 +1,15 @@
 """The run log: what a closed loop records, array by array (the contents of ``run.npz``).
 
-A leaf module (it imports nothing of vsmpc at run time), so that results, plotting and the
-sweep read logs without sitting above the solver stack. :data:`SCHEMA` lists every array with
-its shape and meaning (the README's table "The run log"); :class:`Status` holds the flags of the
-``solver_status`` array.
+A module low in the package (it imports only the models' descriptions), so that results, plotting
+and the sweep read logs without sitting above the solver stack. :data:`SCHEMA` lists every array
+the loop writes for every scenario with its shape and meaning, and :func:`schema` adds those the
+models beyond the paper's add (the README's table "The run log"); :class:`Status` holds the flags
+of the ``solver_status`` array.
+
+Target axes (``N_t`` = N_r + 1) run over the targets, 0 the landmark and i robot i; state axes
+(``N_s`` = N_r + 1) over the estimated states, 0 the camera and i robot i (:mod:`vsmpc.layout`).
+The log holds each step's measurement (``measurement``, ``seen``, ``measurement_sigma`` and the
+models' on-board states), so :func:`vsmpc.replay` can feed a run back to an agent.
 """
 
 from __future__ import annotations
@@ -54,14 +60,17 @@ SCHEMA: dict[str, tuple[str, str]] = {
     "robots_nominal": ("(K, N_r, 2)", "the nominal closed loop: law (8), perfect model, no noise [m]"),
     "u_camera": ("(K, 2)", "applied camera velocity [m/s] (a double integrator's mean velocity over the step, "
                  "v + τ/2 a)"),
-    "uncertainty": ("(K, N_r+1)", "p_j after the step's correction [m²]"),
-    "uncertainty_predicted": ("(K, N_r+1)", "p_j(t_{k+N}) predicted by the estimator, (19) [m²]"),
-    "covariance": ("(K, N_r+1, 2, 2)", "marginal covariance of the camera model (0) and of each robot model after "
-                   "the step's correction [m²]; p_j·I for the paper's estimator"),
-    "threshold": ("(N_r+1,)", "p_max_j, eq. (23) [m²]"),
-    "n_min": ("(N_r+1,)", "Nmin_j, eqs (25)–(26)"),
+    "uncertainty": ("(K, N_t)", "p_j of each target after the step's correction [m²]"),
+    "uncertainty_predicted": ("(K, N_t)", "p_j(t_{k+N}) predicted by the estimator, (19) [m²]"),
+    "covariance": ("(K, N_s, 2, 2)", "marginal covariance of each state's model (the camera, then each robot) "
+                   "after the step's correction [m²]; p_j·I for the paper's estimator"),
+    "threshold": ("(N_t,)", "p_max_j, eq. (23) [m²]"),
+    "n_min": ("(N_t,)", "Nmin_j, eqs (25)–(26)"),
     "selected": ("(K,) int", "the target the controller flew to (selection (20) for the paper's MPC)"),
-    "seen": ("(K, N_r+1) bool", "target in view (noisy measurement) at t_k"),
+    "seen": ("(K, N_t) bool", "target in view (noisy measurement) at t_k"),
+    "measurement": ("(K, N_t, 2)", "the measurements s̄ of the step, (11): s̄_c (the landmark's row) and s̄_i [m], "
+                    "seen or not"),
+    "measurement_sigma": ("(K,)", "σ_s of the step's measurements [m]"),
     "solve_time": ("(K,)", "MPC solve wall time [s]"),
     "solver_status": ("(K,) int", "Status flags: 1 violation, 2 time cap, 4 eval cap, 8 overrun, 16 failed, "
                       "32 fallback, 64 retried"),
@@ -69,14 +78,21 @@ SCHEMA: dict[str, tuple[str, str]] = {
     "violation": ("(K,)", "L1 violation of the boxes (21) at the plan [m]"),
     "iterations": ("(K,) int", "solver iterations or evaluations"),
     "search": ("(K,) bool", "the MPC flew a search around the selected target's model ([controller] search)"),
-    "camera_velocity": ("(K, 2)", "double-integrator camera only: its velocity state v(t_k) [m/s]"),
-    "camera_acceleration": ("(K, 2)", "double-integrator camera only: the acceleration applied over step k [m/s²]"),
-    "robots_heading": ("(K, N_r)", "unicycle robots only: real headings θ_i(t_k) [rad] (known on board)"),
-    "robots_input": ("(K, N_r, 2)", "unicycle robots only: the inputs (v [m/s], ω [rad/s]) of step k"),
-    "altitude": ("(K,)", "altitude chosen by the MPC only: the camera's altitude h(t_k) [m]"),
-    "climb_rate": ("(K,)", "altitude chosen by the MPC only: the climb rate applied over step k [m/s]"),
 }
-"""Every array of ``run.npz``: name → (shape, meaning). Target axes: 0 the camera/landmark, i robot i."""
+"""The arrays of ``run.npz`` every run has: name → (shape, meaning)."""
+
+
+def schema() -> dict[str, tuple[str, str]]:
+    """:data:`SCHEMA` and the arrays every registered model may add (imports the models)."""
+    from vsmpc.models import REGISTRIES
+
+    out = dict(SCHEMA)
+    for reg in REGISTRIES.values():
+        for name in reg.names():
+            for a in reg.get(name).all_arrays:
+                out.setdefault(a.name, (a.schema_shape(), a.doc))
+    return out
+
 
 
 @dataclass

@@ -7,6 +7,9 @@ test checks that the two are equal.
 A scenario file has the tables ``[simulation]``, ``[camera]``, ``[landmark]``, ``[sensor]``,
 ``[tolerance]``, optional ``[solver]``, and one ``[[robots]]`` entry per robot with a
 ``[robots.trajectory]`` table; see ``scenarios/paper.toml`` for every key with its unit. The
+camera, the robots and the sensor each name a model (:mod:`vsmpc.models`): the scenario holds the
+kind's record (:class:`Camera`, :class:`Robot`, :class:`Sensor`) with the model's own settings, and
+the model checks them (:func:`check_models`). The
 file format, both directions, is :mod:`vsmpc.scenario_file`. Every :class:`Scenario` is validated
 when it is built, in code as from a file: wrong types, NaN/inf and out-of-range values are
 rejected with an :class:`~vsmpc.errors.InputError` naming the field path (``robots[1].sigma``)
@@ -35,84 +38,9 @@ from vsmpc.limits import (  # re-exported: the ranges and checks of every scenar
     check_integer,
     check_number,
 )
-from vsmpc.scenario_models import DoubleIntegrator, Pinhole, Unicycle, check_models
+from vsmpc.models import CAMERA_MODELS, ROBOT_MODELS, SENSOR_MODELS
+from vsmpc.models.spec import Camera, Robot, Sensor, Vec2  # re-exported: the records of each kind
 from vsmpc.trajectories import Circle, Trajectory
-
-Vec2 = tuple[float, float]
-
-
-@dataclass(frozen=True)
-class Camera:
-    """The UAV-borne camera, eq. (1).
-
-    Attributes:
-        position: initial position c(t0) = c_m(t0) [m].
-        velocity_min: lower velocity bound u_c⁻ per axis [m/s], eq. (16).
-        velocity_max: upper velocity bound u_c⁺ per axis [m/s], eq. (16).
-        sigma: σ_c, std. dev. of the velocity noise n_c per axis [m/s], eq. (2).
-        model: ``"single-integrator"`` (the paper's, velocity input) or ``"double-integrator"``
-            (acceleration input, :class:`~vsmpc.scenario_models.DoubleIntegrator`).
-        double_integrator: the double integrator's settings (None for the single integrator).
-    """
-
-    position: Vec2
-    velocity_min: Vec2
-    velocity_max: Vec2
-    sigma: float
-    model: str = "single-integrator"
-    double_integrator: DoubleIntegrator | None = None
-
-
-@dataclass(frozen=True)
-class Robot:
-    """A ground robot, eqs (1), (8).
-
-    Attributes:
-        position: initial position r_i(t0) = r_im(t0) [m]; the file may leave it out, and it is
-            then the trajectory's r_i*(t0).
-        sigma: σ_i, std. dev. of the velocity noise n_i per axis [m/s].
-        gain: k of the tracking law u_i = k (r_i* − r_im), eq. (8) [1/s].
-        trajectory: the desired trajectory r_i*(t).
-        model: ``"point"`` (the paper's) or ``"unicycle"`` (:class:`~vsmpc.scenario_models.Unicycle`;
-            ``sigma`` is then σ_v, the noise on the forward speed).
-        unicycle: the unicycle's settings (None for a point robot).
-    """
-
-    position: Vec2
-    sigma: float
-    gain: float
-    trajectory: Trajectory
-    model: str = "point"
-    unicycle: Unicycle | None = None
-
-
-@dataclass(frozen=True)
-class Sensor:
-    """The camera's field of view and measurement noise, eqs (11)–(12).
-
-    Attributes:
-        fov_min: s_min, lower corner of the visibility range in the camera frame [m].
-        fov_max: s_max, upper corner [m].
-        sigma: σ_s, std. dev. of the measurement noise n_s per axis [m].
-        pinhole: the pinhole camera these three derive from (``[sensor] model = "pinhole"``), or
-            None for the paper's square sensor (:class:`~vsmpc.scenario_models.Pinhole`).
-    """
-
-    fov_min: Vec2
-    fov_max: Vec2
-    sigma: float
-    pinhole: Pinhole | None = None
-
-    @property
-    def chosen_altitude(self) -> Pinhole | None:
-        """The pinhole camera when the MPC chooses its altitude (``altitude_control``), else None."""
-        return self.pinhole if self.pinhole is not None and self.pinhole.altitude_control else None
-
-    @classmethod
-    def from_pinhole(cls, pinhole: Pinhole) -> Sensor:
-        """The square sensor a pinhole camera gives at its (start) altitude."""
-        lo, hi = pinhole.fov(pinhole.altitude)
-        return cls(fov_min=lo, fov_max=hi, sigma=pinhole.sigma(pinhole.altitude), pinhole=pinhole)
 
 
 @dataclass(frozen=True)
@@ -268,6 +196,10 @@ def _check_fields(s: Scenario) -> None:
     check_integer("simulation.steps", s.steps, minimum=1, maximum=MAX_STEPS)
     if s.horizon != "auto":
         check_integer("simulation.horizon", s.horizon, minimum=1, maximum=MAX_HORIZON)
+    if not isinstance(s.camera, Camera):
+        raise InputError("camera", s.camera, "expected a Camera")
+    if not isinstance(s.sensor, Sensor):
+        raise InputError("sensor", s.sensor, "expected a Sensor")
     _check_pair("camera.position", s.camera.position)
     _check_pair("camera.velocity_min", s.camera.velocity_min, MAX_SPEED)
     _check_pair("camera.velocity_max", s.camera.velocity_max, MAX_SPEED)
@@ -302,12 +234,34 @@ def _check_fields(s: Scenario) -> None:
     if not isinstance(s.robots, tuple):
         raise InputError("robots", s.robots, "expected a tuple of Robot")
     for i, r in enumerate(s.robots):
+        if not isinstance(r, Robot):
+            raise InputError(f"robots[{i}]", r, "expected a Robot")
         _check_trajectory(f"robots[{i}].trajectory", r.trajectory)
         _check_pair(f"robots[{i}].position", r.position)
         check_number(f"robots[{i}].sigma", r.sigma, positive=True, minimum=MIN_SIGMA, limit=MAX_SPEED)
         gain = check_number(f"robots[{i}].gain", r.gain, positive=True)
         if gain * s.tau >= 2.0:  # the discrete law (8), r ← r + τ k (r* − r), diverges for τ k ≥ 2
             raise InputError(f"robots[{i}].gain", gain, f"must be < 2 / tau = {2.0 / s.tau:g} (law (8) diverges)")
+
+
+def check_models(s: Scenario) -> None:
+    """The models of the camera, the robots and the sensor: each known (its registry) and its settings
+    valid (the model's own checks, naming the field as a scenario file would); the robots share one model."""
+    for name, record, kind in (("camera", s.camera, Camera), ("sensor", s.sensor, Sensor)):
+        if not isinstance(record, kind):
+            raise InputError(name, record, f"expected a {kind.__name__}")
+    CAMERA_MODELS.check(s.camera.model, "camera.model")
+    CAMERA_MODELS.get(s.camera.model).check(s.camera, "camera", s)
+    first = s.robots[0].model if s.robots else None
+    for i, r in enumerate(s.robots):
+        ROBOT_MODELS.check(r.model, f"robots[{i}].model")
+        if r.model != first:
+            kinds = sorted({x.model for x in s.robots})
+            raise InputError(f"robots[{i}].model", r.model, f"all robots must have the same model (here: "
+                             f"{', '.join(kinds)}; robots[0] is {first!r})")
+        ROBOT_MODELS.get(r.model).check(r, f"robots[{i}]", s)
+    SENSOR_MODELS.check(s.sensor.model, "sensor.model")
+    SENSOR_MODELS.get(s.sensor.model).check(s.sensor, "sensor", s)
 
 
 def validate(s: Scenario) -> Scenario:

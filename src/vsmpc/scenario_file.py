@@ -3,7 +3,9 @@
 
 Every rejection is an :class:`~vsmpc.errors.InputError` naming the field with its path
 (``robots[1].trajectory.radius``) and the offending value: unknown keys, missing keys, wrong
-types, NaN/inf, out-of-range values, malformed trajectory entries.
+types, NaN/inf, out-of-range values, malformed trajectory entries. The ``[camera]``, ``[sensor]``
+and ``[[robots]]`` tables are read by their model (:mod:`vsmpc.models`); the names of models,
+estimators and selection policies are checked against their registries, which imports none of them.
 """
 
 from __future__ import annotations
@@ -16,32 +18,26 @@ from typing import Any, Literal
 import numpy as np
 
 from vsmpc.errors import InputError
-from vsmpc.scenario import (
-    Camera,
-    ControllerSettings,
-    EstimatorSettings,
-    Robot,
-    Scenario,
-    Sensor,
-    SolverSettings,
-    Tolerance,
-    check_number,
-)
-from vsmpc.scenario_models import (
-    CAMERA_KINDS,
-    ROBOT_KINDS,
-    SENSOR_KINDS,
-    DoubleIntegrator,
-    Pinhole,
-    Unicycle,
-)
+from vsmpc.models import REGISTRIES, key_owner, other_keys
+from vsmpc.models.spec import DEFAULT_CAMERA, DEFAULT_ROBOT, DEFAULT_SENSOR
+from vsmpc.plugins import ESTIMATORS, SELECTIONS
+from vsmpc.scenario import ControllerSettings, EstimatorSettings, Scenario, SolverSettings, Tolerance, check_number
 from vsmpc.tables import Table
 from vsmpc.trajectory_file import KINDS, trajectory_from_table
 
 __all__ = ["KINDS", "PACKAGED", "from_dict", "load", "packaged_names", "to_dict"]
 
 _number = check_number
-_UNICYCLE_KEYS = ("offset", "speed_max", "turn_rate_max", "sigma_turn", "heading")
+
+
+def _model_table(table: Table, kind: str, default: str, **common: Any) -> Any:
+    """The record of a ``[camera]``, ``[sensor]`` or ``[[robots]]`` table, read by its model."""
+    model = table.registered("model", default, REGISTRIES[kind])
+    record = REGISTRIES[kind].get(model).read(table, **common)
+    if any(k not in table.used for k in table.data):  # keys of another model first, in that model's order
+        owned = other_keys(kind, model)
+        table.finish(lambda key: key_owner(kind, key, model), lambda key: owned.index(key) if key in owned else 10**6)
+    return record
 
 
 def from_dict(data: dict[str, Any], name: str = "scenario") -> Scenario:
@@ -58,53 +54,13 @@ def from_dict(data: dict[str, Any], name: str = "scenario") -> Scenario:
     steps = sim.integer("steps", minimum=1)
     sim.finish()
 
-    cam = root.table("camera")
-    camera_kind = cam.choice("model", "single-integrator", CAMERA_KINDS)
-    double = None
-    if camera_kind == "double-integrator" or cam.has("acceleration_min") or cam.has("acceleration_max"):
-        double = DoubleIntegrator(acceleration_min=cam.vec2("acceleration_min"),
-                                  acceleration_max=cam.vec2("acceleration_max"),
-                                  velocity=cam.vec2("velocity", [0.0, 0.0]))
-    camera = Camera(
-        position=cam.vec2("position"),
-        velocity_min=cam.vec2("velocity_min"),
-        velocity_max=cam.vec2("velocity_max"),
-        sigma=cam.number("sigma", positive=True),
-        model=camera_kind,
-        double_integrator=double,
-    )
-    cam.finish()
+    camera = _model_table(root.table("camera"), "camera", DEFAULT_CAMERA)
 
     lm = root.table("landmark")
     landmark = lm.vec2("position")
     lm.finish()
 
-    sen = root.table("sensor")
-    if sen.choice("model", "square", SENSOR_KINDS) == "pinhole":
-        for derived in ("fov_min", "fov_max", "sigma"):
-            if sen.has(derived):
-                raise InputError(f"sensor.{derived}", sen.data[derived], "is derived from the pinhole camera "
-                                 "(altitude, focal_length, image_size, pixel_sigma): leave it out")
-        control = sen.boolean("altitude_control", False)
-        need: Any = ... if control else 0.0
-        sensor = Sensor.from_pinhole(Pinhole(
-            altitude=sen.number("altitude", positive=True),
-            focal_length=sen.number("focal_length", positive=True),
-            image_size=sen.vec2("image_size"),
-            pixel_sigma=sen.number("pixel_sigma", positive=True),
-            altitude_control=control,
-            altitude_min=sen.number("altitude_min", need),
-            altitude_max=sen.number("altitude_max", need),
-            climb_rate=sen.number("climb_rate", need),
-            altitude_weight=sen.number("altitude_weight", 1.0),
-        ))
-    else:
-        sensor = Sensor(
-            fov_min=sen.vec2("fov_min"),
-            fov_max=sen.vec2("fov_max"),
-            sigma=sen.number("sigma", positive=True),
-        )
-    sen.finish()
+    sensor = _model_table(root.table("sensor"), "sensor", DEFAULT_SENSOR)
 
     tol = root.table("tolerance")
     tolerance = Tolerance(delta_plus=tol.number("delta_plus"), delta_minus=tol.number("delta_minus"))
@@ -126,9 +82,6 @@ def from_dict(data: dict[str, Any], name: str = "scenario") -> Scenario:
             cobyla_watchdog=sol.number("cobyla_watchdog", solver.cobyla_watchdog),
         )
         sol.finish()
-
-    from vsmpc.controllers import SELECTIONS  # the registries name the known kinds
-    from vsmpc.estimators import ESTIMATORS
 
     estimator = EstimatorSettings()
     if root.has("estimator"):
@@ -156,25 +109,8 @@ def from_dict(data: dict[str, Any], name: str = "scenario") -> Scenario:
         given = rt.vec2("position") if rt.has("position") else None
         trajectory = trajectory_from_table(rt.table("trajectory"), given)
         start = trajectory.position(np.zeros(1))[0]
-        robot_kind = rt.choice("model", "point", ROBOT_KINDS)
-        unicycle = None
-        if robot_kind == "unicycle" or any(rt.has(k) for k in _UNICYCLE_KEYS):
-            unicycle = Unicycle(offset=rt.number("offset", positive=True),
-                                speed_max=rt.number("speed_max", positive=True),
-                                turn_rate_max=rt.number("turn_rate_max", positive=True),
-                                sigma_turn=rt.number("sigma_turn", positive=True),
-                                heading=rt.number("heading") if rt.has("heading") else None)
-        robots.append(
-            Robot(
-                position=given if given is not None else (float(start[0]), float(start[1])),
-                sigma=rt.number("sigma", positive=True),
-                gain=rt.number("gain", positive=True),
-                trajectory=trajectory,
-                model=robot_kind,
-                unicycle=unicycle,
-            )
-        )
-        rt.finish()
+        position = given if given is not None else (float(start[0]), float(start[1]))
+        robots.append(_model_table(rt, "robot", DEFAULT_ROBOT, trajectory=trajectory, position=position))
     scenario_name = root.raw("name", name)
     if not isinstance(scenario_name, str):
         raise InputError("name", scenario_name, "expected a string")
@@ -226,24 +162,23 @@ def load(path: str | Path) -> Scenario:
     return from_dict(data, name=p.stem)
 
 
+def _model_dict(record: Any, kind: str, default: str) -> dict[str, Any]:
+    """A record's table, written by its model; ``model`` only when it is not the paper's."""
+    table = REGISTRIES[kind].get(record.model).write(record)
+    return table if record.model == default else {"model": record.model, **table}
 
 
 def to_dict(s: Scenario) -> dict[str, Any]:
     """The scenario as the tables of a TOML file (``from_dict(to_dict(s)) == s``).
 
-    The keys of the models beyond the paper's appear only when a model is chosen, so the paper's
-    scenario gives the same tables as before they existed (a sweep folder's settings still match)."""
-    out: dict[str, Any] = {
+    A model's keys appear only when it is chosen, so the paper's scenario gives the same tables as
+    before models existed (a sweep folder's settings still match)."""
+    return {
         "name": s.name,
         "simulation": {"tau": s.tau, "steps": s.steps, "horizon": s.horizon},
-        "camera": {
-            "position": list(s.camera.position),
-            "velocity_min": list(s.camera.velocity_min),
-            "velocity_max": list(s.camera.velocity_max),
-            "sigma": s.camera.sigma,
-        },
+        "camera": _model_dict(s.camera, "camera", DEFAULT_CAMERA),
         "landmark": {"position": list(s.landmark)},
-        "sensor": {"fov_min": list(s.sensor.fov_min), "fov_max": list(s.sensor.fov_max), "sigma": s.sensor.sigma},
+        "sensor": _model_dict(s.sensor, "sensor", DEFAULT_SENSOR),
         "tolerance": {"delta_plus": s.tolerance.delta_plus, "delta_minus": s.tolerance.delta_minus},
         "solver": {
             "penalty_weight": s.solver.penalty_weight,
@@ -256,34 +191,6 @@ def to_dict(s: Scenario) -> dict[str, Any]:
         "estimator": {"kind": s.estimator.kind},
         "controller": {"selection": s.controller.selection, "search": s.controller.search,
                        "search_after": s.controller.search_after, "search_spacing": s.controller.search_spacing},
-        "robots": [
-            {"position": list(r.position), "sigma": r.sigma, "gain": r.gain, "trajectory": r.trajectory.to_dict(),
-             **_unicycle_dict(r.unicycle)}
-            for r in s.robots
-        ],
+        "robots": [_model_dict(r, "robot", DEFAULT_ROBOT) for r in s.robots],
     }
-    di = s.camera.double_integrator
-    if s.camera.model != "single-integrator" or di is not None:
-        out["camera"]["model"] = s.camera.model
-        if di is not None:
-            out["camera"].update(acceleration_min=list(di.acceleration_min), acceleration_max=list(di.acceleration_max),
-                                 velocity=list(di.velocity))
-    pin = s.sensor.pinhole
-    if pin is not None:
-        out["sensor"] = {"model": "pinhole", "altitude": pin.altitude, "focal_length": pin.focal_length,
-                         "image_size": list(pin.image_size), "pixel_sigma": pin.pixel_sigma,
-                         "altitude_control": pin.altitude_control, "altitude_weight": pin.altitude_weight}
-        if pin.altitude_control:
-            out["sensor"].update(altitude_min=pin.altitude_min, altitude_max=pin.altitude_max,
-                                 climb_rate=pin.climb_rate)
-    return out
 
-
-def _unicycle_dict(u: Unicycle | None) -> dict[str, Any]:
-    if u is None:
-        return {}
-    out: dict[str, Any] = {"model": "unicycle", "offset": u.offset, "speed_max": u.speed_max,
-                           "turn_rate_max": u.turn_rate_max, "sigma_turn": u.sigma_turn}
-    if u.heading is not None:
-        out["heading"] = u.heading
-    return out

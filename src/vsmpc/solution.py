@@ -8,7 +8,8 @@ recompute its own residuals on the paper's formulation (:meth:`Solution.residual
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from collections.abc import Mapping
+from dataclasses import dataclass, field
 from typing import Protocol, runtime_checkable
 
 import numpy as np
@@ -35,8 +36,8 @@ class Solution:
         status: :class:`Status` flags.
         iterations: solver iterations (DAQP) or evaluations (COBYLA).
         backend: the backend's name.
-        climb: the planned climb rates w(t_k … t_{k+N−1}) [m/s], (N,), when the MPC chooses the
-            camera's altitude, else None.
+        inputs: the planned inputs the problem's parts add, by name, each (N, …) (a chosen altitude's
+            climb rates ``climb_rate`` [m/s]); empty for the paper's problem.
     """
 
     u: FloatArray
@@ -47,11 +48,11 @@ class Solution:
     status: int
     iterations: int
     backend: str
-    climb: FloatArray | None = None
+    inputs: Mapping[str, FloatArray] = field(default_factory=dict)
 
     def residuals(self, problem: MPCProblem, data: StepData) -> Evaluation:
         """Recompute objective and violations from ``u`` on the paper's formulation."""
-        return problem.evaluate(data, self.u, self.climb)
+        return problem.evaluate(data, self.u, self.inputs)
 
 
 class Backend(Protocol):
@@ -96,24 +97,22 @@ def finish(
     status: int,
     iterations: int,
     backend: str,
-    climb: FloatArray | None = None,
+    inputs: Mapping[str, FloatArray] | None = None,
 ) -> Solution:
     """Clip ``u`` to (16) (to the command bounds), evaluate it, and add the VIOLATION/FAILED flags
-    it deserves. ``climb`` (N,): the planned climb rates when the MPC chooses the altitude (clipped
-    to the climb-rate bound)."""
-    if problem.altitude is not None and climb is None:
-        climb = np.zeros(problem.horizon)
-    if not np.all(np.isfinite(u)) or (climb is not None and not np.all(np.isfinite(climb))):
-        return Solution(u, np.nan, np.nan, np.nan, solve_time, status | Status.FAILED, iterations, backend, climb)
+    it deserves. ``inputs``: the planned inputs of the problem's parts (each clipped to its bounds;
+    zeros for those not given)."""
+    plan = {**problem.default_plan(), **(inputs or {})} if problem.parts else {}
+    if not np.all(np.isfinite(u)) or not all(np.all(np.isfinite(v)) for v in plan.values()):
+        return Solution(u, np.nan, np.nan, np.nan, solve_time, status | Status.FAILED, iterations, backend, plan)
     bound = float(max(np.max(problem.u_min - u), np.max(u - problem.u_max), 0.0))
     if bound > 0:
         u = np.clip(u, problem.u_min, problem.u_max)
-    if climb is not None and problem.altitude is not None:
-        rate = problem.altitude.climb_rate
-        bound = max(bound, float(np.max(np.abs(climb))) - rate)
-        climb = np.clip(climb, -rate, rate)
-    c = problem.camera_positions(data.camera_model, u, data.camera_velocity)
-    objective, violation = problem.fast_evaluate(data, c, climb)
+    for part in problem.parts:
+        plan, excess = part.clip(plan)
+        bound = max(bound, excess)
+    c = problem.camera_positions(data.camera_model, u, data.state)
+    objective, violation = problem.fast_evaluate(data, c, plan)
     if violation > VIOLATION_TOL:
         status |= Status.VIOLATION
-    return Solution(u, objective, violation, bound, solve_time, int(status), iterations, backend, climb)
+    return Solution(u, objective, violation, bound, solve_time, int(status), iterations, backend, plan)

@@ -7,13 +7,20 @@ a key nobody read (:meth:`Table.finish`) is an :class:`~vsmpc.errors.InputError`
 
 from __future__ import annotations
 
-from typing import Any
+from collections.abc import Callable
+from typing import Any, Protocol
 
 from vsmpc.errors import InputError
 from vsmpc.limits import check_integer, check_number
-from vsmpc.scenario_models import Vec2
 
+Vec2 = tuple[float, float]
 _number = check_number
+
+
+class Names(Protocol):
+    """What :meth:`Table.registered` needs of a registry (:class:`vsmpc.registry.Registry`)."""
+
+    def check(self, name: object, field: str | None = None) -> str: ...
 
 
 class Table:
@@ -53,11 +60,9 @@ class Table:
             raise InputError(name, value, "expected a pair [x, y]")
         return (_number(f"{name}[0]", value[0]), _number(f"{name}[1]", value[1]))
 
-    def registered(self, key: str, default: str, registry: Any) -> str:
-        """A name that ``registry`` knows (its InputError names the field when it does not)."""
-        value = self.raw(key, default)
-        registry.get(value)
-        return str(value)
+    def registered(self, key: str, default: str, registry: Names) -> str:
+        """A name that ``registry`` knows (InputError naming this field and the known names when it does not)."""
+        return registry.check(self.raw(key, default), self._key(key))
 
     def choice(self, key: str, default: str, known: tuple[str, ...]) -> str:
         """One of the names ``known`` (InputError naming the field and the known names)."""
@@ -75,7 +80,14 @@ class Table:
     def table(self, key: str) -> Table:
         return Table(self.raw(key), self._key(key))
 
-    def finish(self) -> None:
-        unknown = sorted(set(self.data) - self.used)
+    def finish(self, hint: Callable[[str], str | None] | None = None,
+               order: Callable[[str], int] | None = None) -> None:
+        """Refuse a key nobody read, the first in the file first (or by ``order``); ``hint(key)`` may say what
+        it means elsewhere (``only for model = …``)."""
+        unknown = [k for k in self.data if k not in self.used]
+        if order is not None:
+            unknown.sort(key=order)
         if unknown:
-            raise InputError(self._key(unknown[0]), self.data[unknown[0]], "unknown key")
+            key = unknown[0]
+            problem = (hint(key) if hint is not None else None) or "unknown key"
+            raise InputError(self._key(key), self.data[key], problem)

@@ -6,8 +6,7 @@ from __future__ import annotations
 
 from vsmpc.errors import InputError
 from vsmpc.limits import check_number as _number
-from vsmpc.scenario_models import Vec2
-from vsmpc.tables import Table
+from vsmpc.tables import Table, Vec2
 from vsmpc.trajectories import Circle, Line, Lissajous, Static, Trajectory, Waypoints, phase_through
 
 KINDS = ("circle", "line", "waypoints", "lissajous", "static")

@@ -1,6 +1,7 @@
 """Position uncertainties p_j, their thresholds and the target selection, eqs (17)–(26).
 
-Index j = 0 is the camera (corrected by the landmark), j = i the robot i. σ_0 = σ_c.
+Index j = 0 is the camera (corrected by the landmark), j = i the robot i. σ_0 = σ_c. The tolerances
+(22) that the selection sets are in :mod:`vsmpc.problem`.
 """
 
 from __future__ import annotations
@@ -10,6 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from vsmpc.models import CAMERA_MODELS, ROBOT_MODELS
 from vsmpc.scenario import Scenario
 
 FloatArray = NDArray[np.float64]
@@ -17,12 +19,13 @@ BoolArray = NDArray[np.bool_]
 
 
 def sigmas(s: Scenario) -> FloatArray:
-    """σ_j for j = 0 … N_r: (σ_c, σ_1, …, σ_Nr) [m/s].
+    """σ_j for j = 0 … N_r: (σ_c, σ_1, …, σ_Nr) [m/s], each its model's noise bound
+    (:meth:`~vsmpc.models.spec.ModelSpec.noise_bound`).
 
-    For a unicycle robot σ_i is the isotropic bound max(σ_v, ℓ σ_ω) of its reference point's
-    linearised noise (:meth:`~vsmpc.scenario_models.Unicycle.isotropic_sigma`, docs/interpretation.md §13)."""
-    return np.array([s.camera.sigma, *(r.sigma if r.unicycle is None else r.unicycle.isotropic_sigma(r.sigma)
-                                       for r in s.robots)])
+    For the paper's models it is the scenario's σ; for a unicycle robot the isotropic bound
+    max(σ_v, ℓ σ_ω) of its reference point's linearised noise (docs/interpretation.md §13)."""
+    camera = CAMERA_MODELS.get(s.camera.model).noise_bound(s.camera)
+    return np.array([camera, *(ROBOT_MODELS.get(r.model).noise_bound(r) for r in s.robots)])
 
 
 @dataclass(frozen=True)
@@ -65,10 +68,3 @@ def select(p_pred: FloatArray, p_max: FloatArray) -> int:
     if excess[j] >= 0:  # some excess is ≥ 0 exactly when the largest is
         return j
     return int(p_pred.argmin())
-
-
-def tolerances(selected: int, n_targets: int, delta_minus: float, delta_plus: float) -> FloatArray:
-    """Eq. (22): δ_j = δ⁻ for the selected target, δ⁺ for all others."""
-    delta = np.full(n_targets, delta_plus)
-    delta[selected] = delta_minus
-    return delta

@@ -16,8 +16,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from vsmpc.errors import InputError
+from vsmpc.models import chain_refusal
 from vsmpc.scenario import MAX_HORIZON, Scenario
-from vsmpc.scenario_models import per_axis_refusal
 
 MEMORY_LIMIT = 4 * 2**30
 """Most memory one run may need [bytes] (4 GiB): its log, noise and desired paths, and the solver's
@@ -42,7 +42,7 @@ def check_runnable(s: Scenario, horizon: int, steps: int, solver: str = "dp") ->
     from vsmpc.horizon import report
     from vsmpc.uncertainty import thresholds
 
-    what = per_axis_refusal(s)
+    what = chain_refusal(s)
     if what is not None and solver in ("dp", "cobyla"):
         raise InputError("solver", solver, f"solves the paper's single-integrator camera at a fixed altitude only, "
                          f"not {what}: use solver 'qp'")

@@ -1,14 +1,11 @@
-"""Figures of the states the models beyond the paper add (docs/interpretation.md §13).
+"""Figures of the states and inputs the models beyond the paper add (docs/interpretation.md §13).
 
-- :func:`plot_camera_velocity` and :func:`plot_camera_acceleration`: a double-integrator camera's
-  velocity state against its bounds (16) and the accelerations it applied against theirs;
-- :func:`~vsmpc.plotting.plot_headings` (in the top view): unicycle headings as arrows along the
-  real paths, and here their angle over time;
-- :func:`plot_altitude`: the altitude the MPC chose, within [h_min, h_max], and the field of view
-  it gave.
-
-Each takes ``ax=`` and returns its artists; :func:`vehicles_figure` stacks the panels a run has
-(``vehicles.png`` of ``vsmpc run``). Bounds are read from the run's scenario when given.
+Each model declares its log arrays with how to draw them (:class:`~vsmpc.models.spec.LogArray`,
+:class:`~vsmpc.models.spec.Panel`): a double-integrator camera its velocity state against the
+bounds (16) and the accelerations it applied against theirs, unicycles their headings, a chosen
+altitude its altitude within [h_min, h_max] with the half view it gave. :func:`plot_panel` draws
+one such array on given axes and returns its artists; :func:`vehicles_figure` stacks the panels a
+run has (``vehicles.png`` of ``vsmpc run``). Nothing here knows a model.
 """
 
 from __future__ import annotations
@@ -22,56 +19,66 @@ from matplotlib.axes import Axes
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
+from vsmpc.models.spec import Panel
 from vsmpc.plotting import CAMERA_COLOR, DPI, PANEL_SIZE, robot_color, save
 from vsmpc.run_view import RunView
 
 AXIS_STYLE = {0: "-", 1: "--"}
 
 
-def has_vehicle_states(run: RunView) -> bool:
-    """Whether the run has any of the states of this module's panels."""
-    return any(k in run.arrays for k in ("camera_velocity", "altitude", "robots_heading"))
-
-
-def _per_axis(ax: Axes, run: RunView, key: str, color: str, symbol: str, ylabel: str, step: bool,
-              bounds: tuple[Any, Any] | None) -> list[Artist]:
-    """``run.arrays[key]`` (K, 2) against time, x solid and y dashed, with dotted ``bounds`` when given."""
-    a, out = run.arrays, list[Artist]()
-    for axis in (0, 1):
-        style: dict[str, Any] = {"color": color, "ls": AXIS_STYLE[axis], "lw": 1.0, "label": f"${symbol}_{'xy'[axis]}$"}
-        if step:  # a command held over its step
-            out += ax.step(a["t"], a[key][:, axis], where="post", **style)
-        else:
-            out += ax.plot(a["t"], a[key][:, axis], **style)
-    if bounds is not None:
-        for b in (*bounds[0], *bounds[1]):
-            out.append(ax.axhline(b, color="grey", lw=0.7, ls=":"))
-    ax.set_ylabel(ylabel)
+def panels(run: RunView) -> list[tuple[str, Panel]]:
+    """(array name, panel) of every model array of the run that has a panel, in the models' order."""
+    out = []
+    for a in run.extras:
+        if a.panel is not None:
+            out.append((a.name, a.panel(_record(run, a.name))))
     return out
 
 
-def plot_camera_velocity(ax: Axes, run: RunView, bounds: tuple[Any, Any] | None = None) -> list[Artist]:
-    """v_x, v_y(t_k) [m/s] of a double-integrator camera, with the bounds (16) when given."""
-    return _per_axis(ax, run, "camera_velocity", CAMERA_COLOR, "v", "velocity [m/s]", False, bounds)
+def _record(run: RunView, name: str) -> Any:
+    """The scenario record (camera, sensor or robot) whose model declared the array ``name``."""
+    from vsmpc.models import specs
+
+    s = run.scenario
+    cam, rob, sen = specs(s)
+    for spec, record in ((cam, s.camera), (sen, s.sensor), (rob, s.robots[0])):
+        if any(a.name == name for a in spec.arrays(record)):
+            return record
+    raise KeyError(name)
 
 
-def plot_camera_acceleration(ax: Axes, run: RunView, bounds: tuple[Any, Any] | None = None) -> list[Artist]:
-    """The accelerations a_x, a_y applied at each step [m/s²], with their bounds when given."""
-    return _per_axis(ax, run, "camera_acceleration", "tab:purple", "a", "acceleration [m/s²]", True, bounds)
+def has_vehicle_states(run: RunView) -> bool:
+    """Whether the run has any array a model draws."""
+    return bool(panels(run))
 
 
-def plot_altitude(ax: Axes, run: RunView, limits: tuple[float, float] | None = None) -> list[Artist]:
-    """h(t_k) [m], with [h_min, h_max] when given; the right axis shows the half field of view k_x h."""
+def plot_panel(ax: Axes, run: RunView, name: str, panel: Panel) -> list[Artist]:
+    """``run.arrays[name]`` against time as ``panel`` says, with its bounds dotted."""
     a, out = run.arrays, list[Artist]()
-    out += ax.plot(a["t"], a["altitude"], color=CAMERA_COLOR, lw=1.2, label="altitude $h$")
-    if limits is not None:
-        for b in limits:
-            out.append(ax.axhline(b, color="grey", lw=0.7, ls=":"))
-    ax.set_ylabel("altitude [m]")
-    if run.view_per_metre is not None:
-        k = float(run.view_per_metre[0])
-        right = ax.secondary_yaxis("right", functions=(lambda h: np.multiply(k, h), lambda s: np.divide(s, k)))
-        right.set_ylabel("half view [m]")
+    t, values = a["t"], a[name]
+    color = panel.color or CAMERA_COLOR
+    if panel.style == "axes":
+        for axis in (0, 1):
+            style: dict[str, Any] = {"color": color, "ls": AXIS_STYLE[axis], "lw": 1.0,
+                                     "label": f"${panel.symbol}_{'xy'[axis]}$"}
+            if panel.step:  # a command held over its step
+                out += ax.step(t, values[:, axis], where="post", **style)
+            else:
+                out += ax.plot(t, values[:, axis], **style)
+    elif panel.style == "robots":
+        for i in range(values.shape[1]):
+            y = np.unwrap(values[:, i]) if panel.unwrap else values[:, i]
+            out += ax.plot(t, y, color=robot_color(i), lw=1.0, label=f"${panel.symbol}_{{{i + 1}}}$")
+    else:
+        out += ax.plot(t, values, color=color, lw=1.2, label=f"${panel.symbol}$")
+    for b in panel.bounds:
+        out.append(ax.axhline(b, color="grey", lw=0.7, ls=":"))
+    ax.set_ylabel(panel.ylabel)
+    if panel.secondary is not None:
+        label, factor = panel.secondary
+        right = ax.secondary_yaxis("right", functions=(lambda v: np.multiply(factor, v),
+                                                       lambda v: np.divide(v, factor)))
+        right.set_ylabel(label)
         out.append(right)
     return out
 
@@ -79,33 +86,13 @@ def plot_altitude(ax: Axes, run: RunView, limits: tuple[float, float] | None = N
 def vehicles_figure(run: RunView) -> Figure:
     """The panels the run has, one above the other, against time (``PANEL_SIZE`` each), with the
     bounds of the run's scenario."""
-    a, scenario = run.arrays, run.scenario
-    panels: list[str] = []
-    if "camera_velocity" in a:
-        panels += ["velocity", "acceleration"]
-    if "altitude" in a:
-        panels.append("altitude")
-    if "robots_heading" in a:
-        panels.append("heading")
+    chosen = panels(run)
     w, h = PANEL_SIZE
-    fig = Figure(figsize=(w, h * len(panels)), dpi=DPI, layout="constrained")
+    fig = Figure(figsize=(w, h * len(chosen)), dpi=DPI, layout="constrained")
     FigureCanvasAgg(fig)
-    axes = fig.subplots(len(panels), 1, sharex=True, squeeze=False)[:, 0]
-    cam = getattr(scenario, "camera", None)
-    pin = getattr(getattr(scenario, "sensor", None), "pinhole", None)
-    for ax, name in zip(axes, panels, strict=True):
-        if name == "velocity":
-            plot_camera_velocity(ax, run, None if cam is None else (cam.velocity_min, cam.velocity_max))
-        elif name == "acceleration":
-            di = None if cam is None else cam.double_integrator
-            plot_camera_acceleration(ax, run, None if di is None else (di.acceleration_min, di.acceleration_max))
-        elif name == "altitude":
-            plot_altitude(ax, run, None if pin is None else (pin.altitude_min, pin.altitude_max))
-        else:
-            for i in range(run.n_robots):
-                ax.plot(a["t"], np.unwrap(a["robots_heading"][:, i]), color=robot_color(i), lw=1.0,
-                        label=f"$\\theta_{{{i + 1}}}$")
-            ax.set_ylabel("heading [rad]")
+    axes = fig.subplots(len(chosen), 1, sharex=True, squeeze=False)[:, 0]
+    for ax, (name, panel) in zip(axes, chosen, strict=True):
+        plot_panel(ax, run, name, panel)
         ax.grid(alpha=0.25)
         ax.legend(loc="upper right", fontsize=8, ncols=4)
     axes[-1].set_xlabel("t [s]")

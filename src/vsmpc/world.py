@@ -1,21 +1,26 @@
 """The simulated world: the real camera and robots, their actuation noise, and the camera's sensor.
 
-This is the *simulator* of the closed loop (in do-mpc's sense): it holds the real states c and
-r_i that nobody else sees, moves them with noise, x ← x + τ (u + n) (1), through the same vehicle
-models that the estimator uses for its noise-free models (3), and produces the step's
-measurements (9)–(12). The noise is a :class:`~vsmpc.noise.Noise` of standard normals drawn up
-front (docs/interpretation.md §10), scaled here by σ_c, σ_i and σ_s.
+This is the *simulator* of the closed loop (in do-mpc's sense) and one source of measurements for
+the agent (:mod:`vsmpc.messages`): it holds the real states c, r_i and the models' extra states
+(a double integrator's velocity, unicycles' headings, an altitude), which nobody else sees, moves
+them with noise through the same vehicle models the estimator uses for its noise-free models
+(x ← x + τ (u + n), (1), and (3)), and produces the step's measurements (9)–(12) with what is
+known on board. The noise is a :class:`~vsmpc.noise.Noise` of standard normals drawn up front
+(docs/interpretation.md §10), scaled here by the models (σ_c, σ_i; the sensor its σ_s).
 """
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 from numpy.typing import NDArray
 
+from vsmpc.messages import Command, Measurement
+from vsmpc.models import camera_model, robot_model, sensor_model
+from vsmpc.models.vehicle import CameraModel, RobotModel, SensorModel
 from vsmpc.noise import Noise
 from vsmpc.scenario import Scenario
-from vsmpc.sensing import AltitudeCamera, Measurement, SensorModel
-from vsmpc.vehicles import CameraModel, RobotModel
 
 FloatArray = NDArray[np.float64]
 
@@ -23,54 +28,47 @@ FloatArray = NDArray[np.float64]
 class World:
     """Real states, scaled noise and measurements of one run.
 
+    Args:
+        models: the runtime camera, robot and sensor models (default: built from the scenario).
+
     Attributes:
         camera: the real camera position c(t_k) [m], (2,).
         robots: the real robot positions r_i(t_k) [m], (N_r, 2).
-        headings: the robots' headings θ_i(t_k) [rad], (N_r,), for unicycles, else None.
-        altitude: the camera's altitude h(t_k) [m] when the MPC chooses it, else None.
+        state: the models' real extra states at t_k by log-array name (empty for the paper's).
     """
 
-    def __init__(self, scenario: Scenario, camera: CameraModel, robots: RobotModel, sensor: SensorModel) -> None:
-        self.camera_vehicle = camera
-        self.robot_vehicles = robots
-        self.sensor = sensor
-        self.sigma_camera = scenario.camera.sigma
+    def __init__(self, scenario: Scenario,
+                 models: tuple[CameraModel, RobotModel, SensorModel] | None = None) -> None:
+        if models is None:
+            models = (camera_model(scenario), robot_model(scenario), sensor_model(scenario))
+        self.camera_vehicle, self.robot_vehicles, self.sensor = models
         self.camera: FloatArray
         self.robots: FloatArray
-        self.headings: FloatArray | None = None
-        self.altitude: float | None = None
+        self.state: dict[str, Any] = {}
 
     def reset(self, noise: Noise) -> None:
-        """To the initial positions, with the noise of the new run (standard normals); before any step."""
-        self.camera = self.camera_vehicle.start.copy()
-        self.robots = self.robot_vehicles.start.copy()
-        self._n_camera = self.sigma_camera * noise.camera
-        rv = self.robot_vehicles
-        self._n_robots = rv.scale_noise(noise.robots)
-        self.headings = None if rv.start_heading is None else rv.start_heading.copy()
-        if isinstance(self.sensor, AltitudeCamera):
-            self.altitude = self.sensor.start_altitude
-            self._n_measure = noise.measurements  # scaled by σ_s(h) at each step
-        else:
-            self._n_measure = self.sensor.sigma * noise.measurements
+        """To the initial states, with the noise of the new run (standard normals); before any step."""
+        cam, rob, sen = self.camera_vehicle, self.robot_vehicles, self.sensor
+        self.camera = cam.start.copy()
+        self.robots = rob.start.copy()
+        self.state = {**cam.start_state(), **rob.start_state(), **sen.start_state()}
+        self._n_camera = cam.scale_noise(noise.camera)
+        self._n_robots = rob.scale_noise(noise.robots)
+        self._n_measure = noise.measurements  # standard normals, scaled by the sensor
 
     def measure(self, k: int) -> Measurement:
-        """The camera's measurements at t_k, (9)–(12), with the robots' headings when they have one."""
-        if isinstance(self.sensor, AltitudeCamera):
-            assert self.altitude is not None
-            m = self.sensor.measure(self.camera, self.robots, self._n_measure[k].copy(), self.altitude)
-        else:
-            m = self.sensor.measure(self.camera, self.robots, self._n_measure[k])
-        if self.headings is not None:
-            m = Measurement(m.values, m.seen, m.sigma, self.headings.copy())
-        return m
+        """The camera's measurements at t_k, (9)–(12), with the on-board states and the truth."""
+        m = self.sensor.measure(self.camera, self.robots, self._n_measure[k], self.state)
+        known = {name: np.copy(v) if isinstance(v, np.ndarray) else v for name, v in self.state.items()}
+        return Measurement(m.values, m.seen, m.sigma, known, {"camera": self.camera, "robots": self.robots})
 
-    def advance(self, k: int, u_camera: FloatArray, u_robots: FloatArray, altitude: float | None = None) -> None:
-        """Apply the inputs of step k with their noise: c, r_i (θ_i) at t_{k+1}, eq. (1); ``altitude``
-        h(t_{k+1}) when the MPC chooses it."""
-        self.camera = self.camera_vehicle.step(self.camera, u_camera, self._n_camera[k])
-        rv, n = self.robot_vehicles, self._n_robots[k]
-        self.robots = rv.step(self.robots, u_robots, n, self.headings)
-        self.headings = rv.turn(self.headings, u_robots, n)
-        if altitude is not None:
-            self.altitude = altitude
+    def apply(self, command: Command) -> None:
+        """Apply the command of step k with its noise: c, r_i and the extra states at t_{k+1}, eq. (1)."""
+        k, state = command.k, self.state
+        cam, rob, sen = self.camera_vehicle, self.robot_vehicles, self.sensor
+        velocity, camera_state, _ = cam.actuate(state, command.camera)
+        self.camera = cam.step(self.camera, velocity, self._n_camera[k])
+        n = self._n_robots[k]
+        self.robots = rob.step(self.robots, command.robots, n, state)
+        sensor_state, _ = sen.advance(state, command.inputs)
+        self.state = {**state, **camera_state, **rob.advance(state, command.robots, n), **sensor_state}

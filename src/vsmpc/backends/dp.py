@@ -10,8 +10,8 @@ plan it returns; it uses no BLAS, so its result does not depend on the machine's
 Its ``solve_time`` covers that whole call (vector update included), where the other backends'
 covers the solve alone.
 
-The chain form needs the paper's single-integrator camera (positions c_n = c_0 + τ Σ u); a
-problem built on another camera model is refused with a message that says so.
+The chain form needs the paper's problem (:attr:`~vsmpc.problem.MPCProblem.chain`: positions
+c_n = c_0 + τ Σ u, fixed boxes); a problem a model adds to is refused with a message that says so.
 """
 
 from __future__ import annotations
@@ -26,7 +26,6 @@ from vsmpc.compiled import NUMBA_ERROR, jit
 from vsmpc.errors import InputError
 from vsmpc.problem import VIOLATION_TOL, MPCProblem, StepData
 from vsmpc.solution import Solution, Status, finish
-from vsmpc.vehicles import SingleIntegrator
 
 FloatArray = NDArray[np.float64]
 
@@ -126,12 +125,11 @@ class DPBackend:
                 "the dp backend needs numba, which could not be imported (pip install numba): "
                 f"{NUMBA_ERROR}"
             ) from NUMBA_ERROR
-        if not isinstance(problem.camera, SingleIntegrator):
-            raise InputError("solver", "dp", f"solves the single-integrator camera only, not the "
-                             f"{problem.camera.name} camera of this scenario: use solver 'qp'")
-        if problem.altitude is not None:
-            raise InputError("solver", "dp", "solves a fixed altitude only (the chain is per axis); "
-                             "this scenario's MPC chooses the altitude: use solver 'qp'")
+        if not problem.chain:
+            from vsmpc.models import chain_refusal
+
+            what = chain_refusal(problem.scenario) or f"the {problem.camera.name} camera"
+            raise InputError("solver", "dp", f"solves the paper's per-axis chain only, not {what}: use solver 'qp'")
         self.problem = p = problem
         n = p.horizon
         self._work = np.empty(workspace_size(n))

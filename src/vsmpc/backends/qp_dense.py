@@ -1,24 +1,25 @@
-"""The exact backend for the models beyond the paper: the MPC as a convex QP in the states (DAQP).
+"""The exact backend for the problems the models beyond the paper's add to: a convex QP in the states (DAQP).
 
-Used by ``qp`` when the camera is a double integrator or the MPC chooses the altitude
-(:attr:`~vsmpc.problem.MPCProblem.general`); the paper's problem keeps :mod:`vsmpc.backends.qp`,
-bit for bit. As there, the variables are the predicted states, not the commands, which keeps the
-Hessian well conditioned (the accelerations' Hessian LᵀL spans five orders of magnitude at τ = 0.04 s
-and DAQP then needed hundreds of iterations and failed on a few steps), docs/interpretation.md §13:
+Used by ``qp`` when a model adds a part to the problem (:attr:`~vsmpc.problem.MPCProblem.chain` is
+False: a double-integrator camera, an altitude the MPC chooses); the paper's problem keeps
+:mod:`vsmpc.backends.qp`, bit for bit. The QP is assembled from the models' blocks
+(docs/interpretation.md §13), in this order:
 
-- per axis the positions c_1 … c_N; the single integrator's rates τ u⁻ ≤ c_n − c_{n−1} ≤ τ u⁺ (16);
-- a double integrator adds its velocities v_1 … v_N, within (16) as bounds, the equalities of the
-  exact zero-order hold c_n − c_{n−1} = τ/2 (v_{n−1} + v_n) and the rows τ a⁻ ≤ v_n − v_{n−1} ≤ τ a⁺;
-- a chosen altitude adds h_1 … h_N within [h_min, h_max] and ``|h_n − h_{n−1}|`` ≤ τ w_max.
+- **variables**: for each axis, the camera model's states (:attr:`~vsmpc.models.vehicle.CameraModel.qp_states`:
+  the positions c_1 … c_N, and a double integrator's velocities); then the parts' own variables (a
+  chosen altitude's h_1 … h_N); then for each axis the slacks s_n, t_n of the selected box (21) and
+  of the intersection of the others' boxes, with the exact L1 penalty W of :mod:`vsmpc.backends.qp`;
+- **rows**: for each axis, the camera model's rows (the rates (16) of the single integrator; the
+  hold and the accelerations of the double integrator), then the box rows c_n + s_n ≥ lower_n and
+  c_n − s_n ≤ upper_n (a part may add its variables to them: k h_n for an altitude, which ties the
+  axes together); then the parts' rows (the climb rates);
+- **cost**: (14) in c, plus the parts' terms.
 
-The selected target's box (21) and the intersection of the others' boxes are softened by slacks
-s_n and t_n with the exact L1 penalty W of :mod:`vsmpc.backends.qp`. With the altitude a box is
-linear in (c, h), c_n + k h_n + s_n ≥ lower_n + k H0 and c_n − k h_n − s_n ≤ upper_n − k H0 (the boxes
-are given at H0), which couples the axes: one QP for both. Without it each axis is its own QP, as
-in :mod:`vsmpc.backends.qp`. The cost is (14) in c, plus w_h Σ (h_n − h_min)². The matrices are
-built once per problem; each step updates the linear term and the bounds, and DAQP keeps its
-factorisation and active set between steps. The commands are the states' differences:
-u = Δc/τ, a = Δv/τ, w = Δh/τ.
+As in the states the Hessian stays well conditioned (the accelerations' Hessian LᵀL spans five
+orders of magnitude at τ = 0.04 s, and DAQP then needed hundreds of iterations and failed on a few
+steps). Each axis is its own QP unless a part couples them. The matrices are built once per
+problem; each step updates the linear term and the bounds, and DAQP keeps its factorisation and
+active set between steps. The commands are the states' differences, read back by the models.
 """
 
 from __future__ import annotations
@@ -30,120 +31,98 @@ import numpy as np
 from numpy.typing import NDArray
 
 from vsmpc.backends.qp import solve_workspace
+from vsmpc.models.vehicle import Key
 from vsmpc.problem import MPCProblem, StepData
 from vsmpc.solution import Solution, Status, finish
-from vsmpc.vehicles import DoubleIntegratorCamera
 
 FloatArray = NDArray[np.float64]
 INF = np.inf
 
 
-class _Model:
-    """One DAQP workspace over the axes ``axes`` (and the altitude when ``altitude``)."""
+class DenseModel:
+    """One DAQP workspace over the axes ``axes`` (:class:`~vsmpc.models.vehicle.DenseQP`)."""
 
-    def __init__(self, problem: MPCProblem, axes: tuple[int, ...], altitude: bool, double: bool) -> None:
+    def __init__(self, problem: MPCProblem, axes: tuple[int, ...]) -> None:
         p = self.problem = problem
         n = self.n = problem.horizon
-        self.axes, self.double, self.with_altitude = axes, double, altitude
-        cols: dict[tuple[str, int], int] = {}
+        self.tau = p.tau
+        self.axes = axes
+        camera, parts = p.camera, p.parts
+        self.eye, self.diff = np.eye(n), np.eye(n) - np.eye(n, k=-1)
+        cols: dict[Key, int] = {}
         nv = 0
         for a in axes:
-            for kind in (("c", "v") if double else ("c",)):
+            for kind in camera.qp_states:
                 cols[(kind, a)] = nv
                 nv += n
-        if altitude:
-            cols[("h", 0)] = nv
-            nv += n
+        for part in parts:
+            for kind in part.qp_variables:
+                cols[(kind, 0)] = nv
+                nv += n
         for a in axes:
             for kind in ("s", "t"):
                 cols[(kind, a)] = nv
                 nv += n
         self.cols, self.nv = cols, nv
-        eye, diff = np.eye(n), np.eye(n) - np.eye(n, k=-1)
-        half_sum = 0.5 * p.tau * (np.eye(n) + np.eye(n, k=-1))
-        rows: list[FloatArray] = []
-        self.rows: dict[tuple[str, int], int] = {}
-
-        def add(name: tuple[str, int], blocks: dict[tuple[str, int], FloatArray]) -> None:
-            r = np.zeros((n, nv))
-            for col, m in blocks.items():
-                r[:, cols[col]:cols[col] + n] = m
-            self.rows[name] = nv + sum(x.shape[0] for x in rows)
-            rows.append(r)
-
-        k = None if p.altitude is None else p.altitude.k
+        self._rows: list[FloatArray] = []
+        self.rows: dict[Key, int] = {}
         for a in axes:
-            if double:
-                add(("dyn", a), {("c", a): diff, ("v", a): -half_sum})  # = τ/2 v0 (+ c0 on the first)
-                add(("acc", a), {("v", a): diff})
-            else:
-                add(("rate", a), {("c", a): diff})
+            camera.qp_rows(self, a)
             for box, slack in (("sel", "s"), ("oth", "t")):
-                lo: dict[tuple[str, int], FloatArray] = {("c", a): eye, (slack, a): eye}
-                hi: dict[tuple[str, int], FloatArray] = {("c", a): eye, (slack, a): -eye}
-                if altitude and k is not None:
-                    lo[("h", 0)], hi[("h", 0)] = float(k[a]) * eye, -float(k[a]) * eye
-                add((f"{box}_lo", a), lo)
-                add((f"{box}_hi", a), hi)
-        if altitude:
-            add(("climb", 0), {("h", 0): diff})
-        self.A = np.vstack(rows)
+                lo: dict[Key, FloatArray] = {("c", a): self.eye, (slack, a): self.eye}
+                hi: dict[Key, FloatArray] = {("c", a): self.eye, (slack, a): -self.eye}
+                for part in parts:
+                    for key, coeff in part.qp_box_terms(a).items():
+                        lo[key], hi[key] = coeff * self.eye, -coeff * self.eye
+                self.add_rows((f"{box}_lo", a), lo)
+                self.add_rows((f"{box}_hi", a), hi)
+        for part in parts:
+            part.qp_rows(self)
+        self.A = np.vstack(self._rows)
         m = nv + self.A.shape[0]
         self.H = np.zeros((nv, nv))
         self.f = np.zeros(nv)
         self.bl, self.bu = np.full(m, -INF), np.full(m, INF)
         for a in axes:
             c = cols[("c", a)]
-            self.H[c:c + n, c:c + n] = p.hessian * eye
+            self.H[c:c + n, c:c + n] = p.hessian * self.eye
             for kind in ("s", "t"):
                 j = cols[(kind, a)]
                 self.f[j:j + n] = p.weight
                 self.bl[j:j + n] = 0.0
-            if double:
-                j = cols[("v", a)]
-                self.bl[j:j + n], self.bu[j:j + n] = p.camera.velocity_min[a], p.camera.velocity_max[a]
-                r = self.rows[("acc", a)]
-                self.bl[r:r + n], self.bu[r:r + n] = p.tau * p.u_min[a], p.tau * p.u_max[a]
-            else:
-                r = self.rows[("rate", a)]
-                self.bl[r:r + n], self.bu[r:r + n] = p.tau * p.u_min[a], p.tau * p.u_max[a]
-        if altitude:
-            alt = p.altitude
-            assert alt is not None
-            j = cols[("h", 0)]
-            self.H[j:j + n, j:j + n] = 2.0 * alt.weight * eye
-            self.f[j:j + n] = -2.0 * alt.weight * alt.minimum
-            self.bl[j:j + n], self.bu[j:j + n] = alt.minimum, alt.maximum
-            r = self.rows[("climb", 0)]
-            self.bl[r:r + n], self.bu[r:r + n] = -p.tau * alt.climb_rate, p.tau * alt.climb_rate
+            camera.qp_bounds(self, a)
+        for part in parts:
+            part.qp_bounds(self)
         self.model = daqp.Model()
         self.model.settings = {"eps_prox": -1.0, "primal_tol": 1e-9, "iter_limit": 5000}
         self.ready = False
 
+    # the models' view (DenseQP)
+    def col(self, key: Key) -> int:
+        return self.cols[key]
+
+    def row(self, key: Key) -> int:
+        return self.rows[key]
+
+    def add_rows(self, key: Key, blocks: dict[Key, FloatArray]) -> None:
+        r = np.zeros((self.n, self.nv))
+        for col, m in blocks.items():
+            r[:, self.cols[col]:self.cols[col] + self.n] = m
+        self.rows[key] = self.nv + sum(x.shape[0] for x in self._rows)
+        self._rows.append(r)
+
     def solve(self, data: StepData, others: tuple[FloatArray, FloatArray]) -> tuple[FloatArray, int, int]:
         p, n = self.problem, self.n
         sel = data.selected
-        alt = p.altitude
-        shift = None
-        if self.with_altitude and alt is not None:
-            h0 = alt.nominal if data.altitude is None else data.altitude
-            r = self.rows[("climb", 0)]
-            self.bl[r], self.bu[r] = h0 - p.tau * alt.climb_rate, h0 + p.tau * alt.climb_rate
-            shift = alt.k * alt.nominal  # the boxes are given at H0
+        shift: FloatArray | None = None
+        for part in p.parts:
+            s = part.qp_update(self, data)
+            if s is not None:
+                shift = s if shift is None else shift + s
         for a in self.axes:
-            c0 = float(data.camera_model[a])
             c = self.cols[("c", a)]
             self.f[c:c + n] = data.linear[:, a]
-            if self.double:
-                v0 = 0.0 if data.camera_velocity is None else float(data.camera_velocity[a])
-                r = self.rows[("dyn", a)]
-                self.bl[r:r + n] = self.bu[r:r + n] = 0.0
-                self.bl[r] = self.bu[r] = c0 + 0.5 * p.tau * v0
-                r = self.rows[("acc", a)]
-                self.bl[r], self.bu[r] = v0 + p.tau * p.u_min[a], v0 + p.tau * p.u_max[a]
-            else:
-                r = self.rows[("rate", a)]
-                self.bl[r], self.bu[r] = c0 + p.tau * p.u_min[a], c0 + p.tau * p.u_max[a]
+            p.camera.qp_update(self, a, data)
             k_h = 0.0 if shift is None else float(shift[a])
             for box, (lo, hi) in (("sel", (data.lower[sel][:, a], data.upper[sel][:, a])),
                                   ("oth", (others[0][:, a], others[1][:, a]))):
@@ -155,18 +134,17 @@ class _Model:
 
 
 class DenseQPBackend:
-    """Exact convex QP (DAQP) in the states, for double-integrator cameras and a chosen altitude."""
+    """Exact convex QP (DAQP) in the states, for problems a model adds to."""
 
     name = "qp"
     exact = True
 
     def __init__(self, problem: MPCProblem) -> None:
         self.problem = problem
-        self.double = isinstance(problem.camera, DoubleIntegratorCamera)
-        if problem.altitude is not None:
-            self.models = [_Model(problem, (0, 1), True, self.double)]
+        if any(part.couples_axes for part in problem.parts):
+            self.models = [DenseModel(problem, (0, 1))]
         else:
-            self.models = [_Model(problem, (a,), False, self.double) for a in (0, 1)]
+            self.models = [DenseModel(problem, (a,)) for a in (0, 1)]
 
     def reset(self) -> None:
         for m in self.models:
@@ -181,24 +159,16 @@ class DenseQPBackend:
             others = (np.full((n, 2), -INF), np.full((n, 2), INF))
         status, iterations = int(Status.OK), 0
         u = np.empty((n, 2))
-        climb = None
+        inputs: dict[str, FloatArray] = {}
         for model in self.models:
             x, flag, its = model.solve(data, others)
             iterations += its
             if flag < 0:
                 status |= Status.FAILED | (Status.EVAL_CAP if flag == -4 else Status.OK)
             for a in model.axes:
-                if self.double:
-                    j = model.cols[("v", a)]
-                    v0 = 0.0 if data.camera_velocity is None else float(data.camera_velocity[a])
-                    u[:, a] = np.diff(x[j:j + n], prepend=v0) / p.tau
-                else:
-                    j = model.cols[("c", a)]
-                    u[:, a] = np.diff(x[j:j + n], prepend=data.camera_model[a]) / p.tau
-            if model.with_altitude:
-                j = model.cols[("h", 0)]
-                h0 = p.altitude.nominal if data.altitude is None else data.altitude  # type: ignore[union-attr]
-                climb = np.diff(x[j:j + n], prepend=h0) / p.tau
+                u[:, a] = p.camera.qp_command(model, a, x, data)
+            for part in p.parts:
+                inputs.update(part.qp_plan(model, x, data))
         elapsed = time.perf_counter() - start
         return finish(p, data, u, solve_time=elapsed, status=status, iterations=iterations, backend=self.name,
-                      climb=climb)
+                      inputs=inputs)

@@ -50,7 +50,7 @@ examples:
 
 
 def _version() -> str:
-    from vsmpc import __version__
+    from vsmpc._version import __version__
 
     return __version__
 

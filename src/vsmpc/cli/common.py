@@ -37,6 +37,12 @@ class DefaultsFormatter(argparse.HelpFormatter):
         return text + " (default: %(default)s)"
 
 
+def choices_help(registry: Any, what: str) -> str:
+    """``what`` and every member of ``registry`` with its one line (``dp: exact chain solver; qp: …``),
+    generated from the registry, plug-ins included (their lines are not imported)."""
+    return f"{what}: " + "; ".join(f"{n}: {registry.summary(n, load=False)}" for n in registry.names())
+
+
 def add_scenario_argument(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("scenario", nargs="?", help="scenario TOML file or packaged name (default: the paper's)")
 

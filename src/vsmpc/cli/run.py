@@ -9,15 +9,13 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from vsmpc.cli.common import DefaultsFormatter, add_scenario_argument, horizon_arg, load_scenario
+from vsmpc.cli.common import DefaultsFormatter, add_scenario_argument, choices_help, horizon_arg, load_scenario
 from vsmpc.errors import InputError
 from vsmpc.horizon import report
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    from vsmpc.backends import BACKENDS, DEFAULT_SOLVER
-    from vsmpc.controllers import CONTROLLERS, SELECTIONS
-    from vsmpc.estimators import ESTIMATORS
+    from vsmpc.plugins import BACKENDS, CONTROLLERS, DEFAULT_SOLVER, ESTIMATORS, SELECTIONS
 
     run = sub.add_parser(
         "run",
@@ -29,17 +27,15 @@ def register(sub: argparse._SubParsersAction) -> None:
     run.add_argument("--horizon", type=horizon_arg, default=None,
                      help="prediction horizon N, or 'auto' for eq. (27) (default: the scenario's)")
     run.add_argument("--solver", default=None, choices=BACKENDS.names(),
-                     help=f"{DEFAULT_SOLVER} (default; qp for a double-integrator camera or a chosen altitude): exact "
-                     "chain solver (numba); qp: exact convex QP (DAQP); "
-                     "cobyla: the paper's NLopt COBYLA")
+                     help=choices_help(BACKENDS, f"the MPC backend (default: {DEFAULT_SOLVER}, or qp for the models "
+                                       f"{DEFAULT_SOLVER} cannot fly)"))
     run.add_argument("--controller", default="mpc", choices=CONTROLLERS.names(),
-                     help="camera controller: the paper's MPC, or a baseline scheduler (see README)")
+                     help=choices_help(CONTROLLERS, "camera controller") + " (default: mpc)")
     run.add_argument("--estimator", default=None, choices=ESTIMATORS.names(),
-                     help="paper: the paper's scalar uncertainties; kalman: a joint Kalman filter "
-                     "(default: the scenario's [estimator] kind, paper)")
+                     help=choices_help(ESTIMATORS, "the estimator (default: the scenario's [estimator] kind)"))
     run.add_argument("--selection", default=None, choices=SELECTIONS.names(),
-                     help="the MPC's selection policy: paper (rule (20)), lookahead, round-robin, greedy "
-                     "(default: the scenario's [controller] selection, paper)")
+                     help=choices_help(SELECTIONS, "the MPC's selection policy (default: the scenario's [controller] "
+                                       "selection)"))
     run.add_argument("--search", default=None, choices=("on", "off"),
                      help="search around the target's model after a miss (default: the scenario's, off)")
     run.add_argument("--seed", type=int, default=0, help="seed of numpy.random.default_rng for all noise")
@@ -75,15 +71,9 @@ def cmd_horizon(args: argparse.Namespace) -> int:
     print(f"d_max (31) = d_m (33) + d_r (32) = {rep.d_m:.4f} + {rep.d_r:.4f} = {rep.d_max:.4f} m  ({legs})")
     if rep.d_max_closed_form is not None:
         print(f"d_max by (31)-(33) in closed form (circles): {rep.d_max_closed_form:.4f} m")
-    from vsmpc.horizon import a_cmin
+    from vsmpc.models import CAMERA_MODELS
 
-    accel = a_cmin(s)
-    if accel is None:
-        print(f"N from (27): d_max / (tau u_cmin) = {rep.d_max:.4f} / ({s.tau} * {rep.u_cmin}) = "
-              f"{rep.n_ratio:.3f} -> N = {rep.n_auto}")
-    else:
-        print(f"N from (27), double integrator: the least steps of tau = {s.tau} s that cross d_max = "
-              f"{rep.d_max:.4f} m from rest at a_cmin = {accel} m/s^2, u_cmin = {rep.u_cmin} m/s -> N = {rep.n_auto}")
+    print(CAMERA_MODELS.get(s.camera.model).describe_crossing(s.camera, s.tau, rep.d_max, rep.n_ratio, rep.n_auto))
     n_min = min(rep.n_min)
     print(f"horizon checked: N = {rep.horizon}")
     print(f"(28) as printed,  N >= min Nmin_j = {n_min:.3f}: {'holds' if rep.printed_check else 'fails'}")

@@ -22,7 +22,7 @@ DIR holds sweep.json (settings), results.jsonl (one row per run), summary.csv, r
 
 
 def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg,unused-ignore]
-    from vsmpc.backends import BACKENDS, DEFAULT_SOLVER
+    from vsmpc.plugins import BACKENDS, CONTROLLERS, DEFAULT_SOLVER, ESTIMATORS, SELECTIONS
 
     p = sub.add_parser(
         "sweep",
@@ -39,15 +39,15 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg,
     p.add_argument("--horizon", default=None, metavar="N[,N...]",
                    help="horizons to sweep, integers >= 1 or 'auto' (default: the scenario's)")
     p.add_argument("--solver", default=None, metavar="S[,S...]",
-                   help=f"solvers to sweep: {', '.join(BACKENDS.names())} (default: {DEFAULT_SOLVER}; qp for a "
-                   "double-integrator camera or a chosen altitude)")
+                   help=f"solvers to sweep: {', '.join(BACKENDS.names())} (default: {DEFAULT_SOLVER}, or qp for the "
+                   f"models {DEFAULT_SOLVER} cannot fly)")
     p.add_argument("--controller", default="mpc", metavar="C[,C...]",
-                   help="camera controllers to compare: mpc, round-robin, greedy (default: mpc)")
+                   help=f"camera controllers to compare: {', '.join(CONTROLLERS.names())} (default: mpc)")
     p.add_argument("--estimator", default=None, metavar="E[,E...]",
-                   help="estimators to sweep: paper, kalman (the same as --set estimator.kind=E1,E2; "
-                        "default: the scenario's)")
+                   help=f"estimators to sweep: {', '.join(ESTIMATORS.names())} (the same as --set "
+                        "estimator.kind=E1,E2; default: the scenario's)")
     p.add_argument("--selection", default=None, metavar="P[,P...]",
-                   help="the MPC's selection policies to sweep: paper, lookahead, round-robin, greedy "
+                   help=f"the MPC's selection policies to sweep: {', '.join(SELECTIONS.names())} "
                         "(the same as --set controller.selection=P1,P2)")
     p.add_argument("--search", default=None, metavar="on|off[,...]",
                    help="sweep the search on a miss: on, off, or on,off (the same as --set controller.search=...)")

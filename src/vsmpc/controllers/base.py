@@ -14,8 +14,9 @@ velocity of one step (:meth:`vsmpc.ClosedLoop.step`).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-from typing import Protocol
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any, Protocol
 
 import numpy as np
 from numpy.typing import NDArray
@@ -40,11 +41,10 @@ class Observation:
         thresholds: p_max_j, eq. (23) [m²], (N_r+1,).
         seen: which targets were seen at t_k, (N_r+1,).
         desired_window: r_i*(t_k … t_{k+N−1}) [m], (N, N_r, 2).
-        camera_velocity: v(t_k) [m/s], (2,), of a double-integrator camera, else None.
-        robots_heading: θ_i(t_k) [rad], (N_r,), of unicycle robots, else None.
-        altitude: h(t_k) [m] when the MPC chooses the altitude, else None.
         uncertainty_growth: the estimator's per-step growth of each p_j while unseen [m²], (N_r+1,)
             (τ²σ_j² for the paper's, (18)), or None when not known.
+        known: the on-board states of the step by log-array name, from the step's measurement
+            (:attr:`vsmpc.messages.Measurement.known`): empty for the paper's models.
     """
 
     k: int
@@ -55,10 +55,23 @@ class Observation:
     thresholds: FloatArray
     seen: BoolArray
     desired_window: FloatArray
-    camera_velocity: FloatArray | None = None
-    robots_heading: FloatArray | None = None
-    altitude: float | None = None
     uncertainty_growth: FloatArray | None = None
+    known: Mapping[str, Any] = field(default_factory=dict)
+
+    @property
+    def camera_velocity(self) -> FloatArray | None:
+        """v(t_k) [m/s], (2,), of a camera whose velocity is a state (``known``), else None."""
+        return self.known.get("camera_velocity")
+
+    @property
+    def robots_heading(self) -> FloatArray | None:
+        """θ_i(t_k) [rad], (N_r,), of robots with headings (``known``), else None."""
+        return self.known.get("robots_heading")
+
+    @property
+    def altitude(self) -> float | None:
+        """h(t_k) [m] when the MPC chooses the altitude (``known``), else None."""
+        return self.known.get("altitude")
 
     @property
     def ratio(self) -> FloatArray:

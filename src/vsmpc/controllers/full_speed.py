@@ -3,9 +3,10 @@
 They fly at full speed towards their target's *model* position (the landmark m, or the robot's
 model one step ahead under (8)), with the velocity bounds (16): u = clip((goal − c_m)/τ, u⁻, u⁺),
 which is full speed until the last step of the approach and then lands on the goal. No
-optimisation: they show what the MPC's anticipation buys. A double-integrator camera is given
-the acceleration towards that velocity, a = clip((u − v)/τ, a⁻, a⁺); the altitude stays where
-it is. ``round-robin`` and ``greedy`` are this
+optimisation: they show what the MPC's anticipation buys. A camera whose command is not the
+velocity is given the command towards that velocity by its model (a double integrator's
+acceleration, a = clip((u − v)/τ, a⁻, a⁺)); an altitude stays where it is. ``round-robin`` and
+``greedy`` are this
 controller with the selection policies of the same names (:mod:`vsmpc.controllers.selection`).
 """
 
@@ -17,6 +18,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from vsmpc.controllers.base import Observation, SelectionPolicy
+from vsmpc.controllers.selection import GreedySelection, RoundRobinSelection
+from vsmpc.models import camera_model
 from vsmpc.scenario import Scenario
 from vsmpc.solution import Solution, Status
 
@@ -36,9 +39,7 @@ class FullSpeedController:
         self.u_min = np.array(scenario.camera.velocity_min, dtype=float)
         self.u_max = np.array(scenario.camera.velocity_max, dtype=float)
         self.gain = np.array([r.gain for r in scenario.robots])
-        di = scenario.camera.double_integrator if scenario.camera.model == "double-integrator" else None
-        self.a_min = None if di is None else np.array(di.acceleration_min, dtype=float)
-        self.a_max = None if di is None else np.array(di.acceleration_max, dtype=float)
+        self.camera = camera_model(scenario)
 
     def reset(self) -> None:
         self.selection.reset()
@@ -57,6 +58,16 @@ class FullSpeedController:
         start = time.perf_counter()
         goal = self.goal(target, obs.robots_model, obs.desired_window[0])
         u = np.clip((goal - obs.camera_model) / self.tau, self.u_min, self.u_max)[None]
-        if self.a_min is not None and obs.camera_velocity is not None:  # the acceleration towards u
-            u = np.clip((u - obs.camera_velocity) / self.tau, self.a_min, self.a_max)
+        u = self.camera.command_towards(u, obs.known)  # the velocity itself for the paper's camera
         return Solution(u, np.nan, np.nan, 0.0, time.perf_counter() - start, int(Status.OK), 0, self.name)
+
+
+def round_robin(scenario: Scenario, horizon: int, solver: str,
+                selection: SelectionPolicy | None) -> FullSpeedController:
+    """The factory of the ``round-robin`` controller (``selection`` replaces its own)."""
+    return FullSpeedController(scenario, selection or RoundRobinSelection())
+
+
+def greedy(scenario: Scenario, horizon: int, solver: str, selection: SelectionPolicy | None) -> FullSpeedController:
+    """The factory of the ``greedy`` controller (``selection`` replaces its own)."""
+    return FullSpeedController(scenario, selection or GreedySelection())

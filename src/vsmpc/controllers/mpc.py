@@ -29,6 +29,7 @@ from vsmpc.backends import DEFAULT_SOLVER, SECOND_EXACT, make_backend
 from vsmpc.controllers.base import Observation, SelectionPolicy, shift
 from vsmpc.controllers.search import Search
 from vsmpc.controllers.selection import PaperSelection
+from vsmpc.models.vehicle import CameraModel, RobotModel, SensorModel
 from vsmpc.problem import MPCProblem, StepData
 from vsmpc.scenario import Scenario
 from vsmpc.solution import Backend, LeanBackend, Solution, Status, finish
@@ -49,6 +50,7 @@ class MPCController:
     Args:
         retry: the backend to retry a failed step on (default: :data:`~vsmpc.backends.SECOND_EXACT`
             of ``solver``; None for no retry).
+        models: the runtime camera, robot and sensor models to share (default: built from the scenario).
     """
 
     name = "mpc"
@@ -61,8 +63,9 @@ class MPCController:
         backend: Backend | None = None,
         selection: SelectionPolicy | None = None,
         retry: str | None = "auto",
+        models: tuple[CameraModel, RobotModel, SensorModel] | None = None,
     ) -> None:
-        self.problem = MPCProblem(scenario, horizon)
+        self.problem = MPCProblem(scenario, horizon, *(models or ()))
         self.backend = backend if backend is not None else make_backend(solver, self.problem, scenario)
         self.selection: SelectionPolicy = selection if selection is not None else PaperSelection()
         self._retry_choice = retry
@@ -88,7 +91,7 @@ class MPCController:
     def retry_solver(self) -> str | None:
         """Name of the backend a failed step is retried on (None: no retry)."""
         if self._retry_choice == "auto":
-            if self.problem.general:  # only the dense QP solves it: no second exact backend
+            if not self.problem.chain:  # only the dense QP solves it: no second exact backend
                 return None
             return SECOND_EXACT.get(self.backend.name)
         return self._retry_choice
@@ -123,8 +126,7 @@ class MPCController:
         data: StepData | None = None
         try:
             if self._lean:  # no warm start: the lean backends have no iterations
-                pred = p.predict_robots(obs.robots_model, obs.desired_window, out=self._pred,
-                                        headings=obs.robots_heading)
+                pred = p.predict_robots(obs.robots_model, obs.desired_window, out=self._pred, state=obs.known)
                 sol = self._backend.solve_step(obs.camera_model, pred, target)  # type: ignore[attr-defined]
             else:
                 data = self._data(obs, target)
@@ -140,8 +142,7 @@ class MPCController:
 
     def _data(self, obs: Observation, target: int) -> StepData:
         return self.problem.update(obs.k, obs.camera_model, obs.robots_model, target, obs.desired_window,
-                                   headings=obs.robots_heading, camera_velocity=obs.camera_velocity,
-                                   altitude=obs.altitude)
+                                   state=obs.known)
 
     def _warm(self) -> FloatArray | None:
         """The previous plan shifted by one step (the warm start, and the fallback)."""
@@ -166,7 +167,17 @@ class MPCController:
                 assert second is not None
                 return finish(p, data, second.u, solve_time=spent + second.solve_time,
                               status=int(Status.RETRIED | kept | second.status),
-                              iterations=iterations + second.iterations, backend=self.solver)
+                              iterations=iterations + second.iterations, backend=self.solver, inputs=second.inputs)
         fallback = warm if warm is not None else np.zeros((p.horizon, 2))  # clipped to (16) by finish
         return finish(p, data, fallback, solve_time=spent, status=int(Status.FAILED | Status.FALLBACK | kept),
                       iterations=iterations, backend=self.solver)
+
+
+def make(scenario: Scenario, horizon: int, solver: str, selection: SelectionPolicy | None) -> MPCController:
+    """The factory of the ``mpc`` controller: the MPC with ``selection``, else the scenario's
+    ``[controller] selection`` (rule (20) by default)."""
+    if selection is None and scenario.controller.selection != "paper":
+        from vsmpc.controllers import make_selection
+
+        selection = make_selection(scenario.controller.selection, scenario)
+    return MPCController(scenario, horizon, solver, selection=selection)

@@ -8,10 +8,12 @@
 
 A new policy is one class with ``name``, ``reset()`` and ``select(obs)`` (see
 :class:`~vsmpc.controllers.base.SelectionPolicy`) and one ``SELECTIONS.register`` line in
-:mod:`vsmpc.controllers`.
+:mod:`vsmpc.plugins`.
 """
 
 from __future__ import annotations
+
+from typing import Any
 
 import numpy as np
 
@@ -58,3 +60,18 @@ class GreedySelection:
 
     def select(self, obs: Observation) -> int:
         return int(np.argmax(obs.ratio))
+
+
+def paper(scenario: Any) -> PaperSelection:
+    """The factory of ``paper`` (the policy needs nothing of the scenario)."""
+    return PaperSelection()
+
+
+def round_robin(scenario: Any) -> RoundRobinSelection:
+    """The factory of ``round-robin``."""
+    return RoundRobinSelection()
+
+
+def greedy(scenario: Any) -> GreedySelection:
+    """The factory of ``greedy``."""
+    return GreedySelection()

@@ -98,9 +98,11 @@ class CameraVelocityEnv(VsmpcEnv):
                  steps: int | None = None) -> None:
         super().__init__(scenario, horizon, solver, steps)
         cam = self.scenario.camera
-        if cam.model != "single-integrator":
+        if not self.loop.camera_vehicle.velocity_input:
+            from vsmpc.models import velocity_cameras
+
             raise InputError("camera.model", cam.model, "CameraVelocity-v0 commands the velocity: it needs the "
-                             "single-integrator camera (TargetSelection-v0 flies any camera)")
+                             f"{' or '.join(velocity_cameras())} camera (TargetSelection-v0 flies any camera)")
         self.action_space = spaces.Box(np.array(cam.velocity_min), np.array(cam.velocity_max), (2,), np.float64)
 
     def step(self, action: Any) -> tuple[dict[str, NDArray[Any]], float, bool, bool, dict[str, Any]]:

@@ -2,7 +2,7 @@
 
 An estimator is stepped three times per step by the closed loop (docs/interpretation.md §1):
 
-1. :meth:`Estimator.correct` with the step's :class:`~vsmpc.sensing.Measurement`: corrects the
+1. :meth:`Estimator.correct` with the step's :class:`~vsmpc.messages.Measurement`: corrects the
    models of the targets in view, eqs (9)–(12), and their uncertainties, eq. (17);
 2. :meth:`Estimator.predict`: the uncertainties N steps ahead that selection (20) compares with
    the thresholds, eq. (19);
@@ -21,10 +21,10 @@ from typing import Protocol
 import numpy as np
 from numpy.typing import NDArray
 
+from vsmpc.messages import Measurement
+from vsmpc.models.vehicle import CameraModel, RobotModel
 from vsmpc.scenario import Scenario
-from vsmpc.sensing import Measurement
 from vsmpc.uncertainty import sigmas, thresholds
-from vsmpc.vehicles import CameraModel, RobotModel
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
@@ -40,7 +40,6 @@ class Estimator(Protocol):
         uncertainty: p_j [m²], (N_r+1,): the variance selection (20) compares with p_max_j.
         thresholds: p_max_j [m²], eq. (23), (N_r+1,).
         n_min: Nmin_j, eqs (25)–(26), (N_r+1,).
-        robots_heading: the robots' headings θ_i [rad], (N_r,), for unicycles (known on board), else None.
         covariance: the marginal covariance of the camera model (index 0) and of each robot
             model's position error [m²], (N_r+1, 2, 2); for the paper's estimator p_j · I.
     """
@@ -51,7 +50,6 @@ class Estimator(Protocol):
     uncertainty: FloatArray
     thresholds: FloatArray
     n_min: FloatArray
-    robots_heading: FloatArray | None
     growth: FloatArray
     """Per-step growth of each p_j while unseen [m²], (N_r+1,): the slope of :meth:`predict`."""
 
@@ -63,7 +61,8 @@ class Estimator(Protocol):
         ...
 
     def correct(self, measurement: Measurement) -> BoolArray:
-        """Fuse the targets in view; returns which targets corrected their model, (N_r+1,)."""
+        """Fuse the targets in view (and take the measurement's on-board states, which the models need
+        to move); returns which targets corrected their model, (N_r+1,)."""
         ...
 
     def predict(self, horizon: int) -> FloatArray:

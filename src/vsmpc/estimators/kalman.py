@@ -28,13 +28,16 @@ P_jj · I (the axes are independent).
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+from typing import Any
+
 import numpy as np
 from numpy.typing import NDArray
 
 from vsmpc.estimators.base import EstimatorSetup, zero_seen
+from vsmpc.messages import Measurement
+from vsmpc.models.vehicle import CameraModel, RobotModel
 from vsmpc.scenario import Scenario
-from vsmpc.sensing import Measurement
-from vsmpc.vehicles import CameraModel, RobotModel
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
@@ -74,7 +77,8 @@ class KalmanEstimator:
         self.P = self.sigma_s**2 * self._eye
         """The joint covariance per axis, (N_r+1, N_r+1) [m²]."""
         self.seen = zero_seen(self.n_targets)
-        self.robots_heading: FloatArray | None = None
+        self.known: Mapping[str, Any] = {**self.camera.start_state(), **self.robots.start_state()}
+        """The on-board states of the last measurement, advanced by :meth:`propagate`."""
         self._publish()
 
     def _publish(self) -> None:
@@ -90,6 +94,8 @@ class KalmanEstimator:
     def correct(self, measurement: Measurement) -> BoolArray:
         seen = np.asarray(measurement.seen, dtype=bool)
         self.seen = seen
+        if measurement.known:
+            self.known = measurement.known
         if seen.any():
             h = measurement_matrix(self.n_targets, seen)
             y = measurement.values[seen].copy()
@@ -112,7 +118,9 @@ class KalmanEstimator:
     def propagate(self, u_camera: FloatArray, u_robots: FloatArray) -> None:
         mean = np.empty_like(self.mean)
         mean[0] = self.camera.step(self.mean[0], u_camera)
-        mean[1:] = self.robots.step(self.mean[1:], u_robots)
+        mean[1:] = self.robots.step(self.mean[1:], u_robots, state=self.known)
+        self.known = {**self.known, **self.robots.advance(self.known, u_robots)}
         self.mean = mean
         self.P = self.P + self.process
         self._publish()
+

@@ -1,17 +1,18 @@
-"""The joint Kalman filter with both axes in one state, for unicycle robots (docs/interpretation.md §11, §13).
+"""The joint Kalman filter with both axes in one state, for robots whose noise is not isotropic (§11, §13).
 
-A unicycle's reference point P moves by τ R(θ) (v + n_v, ℓ (ω + n_ω)) (:mod:`vsmpc.unicycle`): its
-noise is the linearised τ R(θ) (n_v, ℓ n_ω), with covariance Q_i = τ² R(θ_i) diag(σ_v², ℓ²σ_ω²) R(θ_i)ᵀ,
+The robot model gives each robot's one-step drift covariance Q_i (2 × 2) at the step's on-board
+states (:meth:`~vsmpc.models.vehicle.RobotModel.process_covariance`): for a unicycle, whose reference
+point P moves by τ R(θ) (v + n_v, ℓ (ω + n_ω)), the linearised τ² R(θ_i) diag(σ_v², ℓ²σ_ω²) R(θ_i)ᵀ,
 which couples the axes unless σ_v = ℓ σ_ω. The state is then z = [x-axis of c, r_1 … r_Nr,
-y-axis of the same] (2n entries, n = N_r + 1), with Q built each step at the known headings, and
+y-axis of the same] (2n entries, n = N_r + 1), with Q built each step at the known states, and
 the filter of :mod:`vsmpc.estimators.kalman` otherwise unchanged: the same measurements (the
 block-diagonal H), simultaneous fusion and the Joseph form.
 
 The uncertainty that enters (19)–(20) is the largest eigenvalue of the 2×2 covariance of the
 error that decides whether the target is seen (c for the landmark, r_i − c for robot i),
-predicted N steps ahead as P + N Q at the current headings; the thresholds are those of
-:mod:`vsmpc.estimators.kalman` with σ_i the isotropic bound max(σ_v, ℓ σ_ω), which keeps
-p_max_i = σ_s² + δ⁻²/9.
+predicted N steps ahead as P + N Q at the current states; the thresholds are those of
+:mod:`vsmpc.estimators.kalman` with σ_i the model's noise bound (a unicycle's isotropic
+max(σ_v, ℓ σ_ω)), which keeps p_max_i = σ_s² + δ⁻²/9.
 """
 
 from __future__ import annotations
@@ -19,8 +20,11 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
+from vsmpc.estimators.base import Estimator
 from vsmpc.estimators.kalman import KalmanEstimator, measurement_matrix
-from vsmpc.sensing import Measurement
+from vsmpc.messages import Measurement
+from vsmpc.models.vehicle import CameraModel, RobotModel
+from vsmpc.scenario import Scenario
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
@@ -33,7 +37,7 @@ def largest_eigenvalue(c: FloatArray) -> FloatArray:
 
 
 class JointKalmanEstimator(KalmanEstimator):
-    """:class:`KalmanEstimator` over both axes at once, with the unicycles' linearised noise."""
+    """:class:`KalmanEstimator` over both axes at once, with the robot model's (linearised) noise."""
 
     name = "kalman"
 
@@ -42,26 +46,21 @@ class JointKalmanEstimator(KalmanEstimator):
         self.mean = np.concatenate([self.camera.start[None], self.robots.start]).astype(float)
         self.P = self.sigma_s**2 * np.eye(2 * n)
         """The joint covariance, (2n, 2n) [m²], x-axis entries first."""
-        assert self.robots.start_heading is not None
-        self.robots_heading = self.robots.start_heading.copy()
+        self.known = {**self.camera.start_state(), **self.robots.start_state()}
         self.seen = np.zeros(n, dtype=bool)
-        self._input_var = self.robots.input_sigma ** 2  # type: ignore[attr-defined]
-        self._offset = self.robots.offset  # type: ignore[attr-defined]
         self._publish()
 
     def _q(self) -> FloatArray:
-        """Q (2n, 2n) at the current headings [m²]."""
-        n, tau = self.n_targets, self.tau
+        """Q (2n, 2n) at the current on-board states [m²]."""
+        n = self.n_targets
         q = np.zeros((2 * n, 2 * n))
         q[0, 0] = q[n, n] = self.process[0, 0]
-        th = self.robots_heading
-        assert th is not None
-        cos, sin = np.cos(th), np.sin(th)
-        var_v, var_l = self._input_var[:, 0], self._offset**2 * self._input_var[:, 1]
+        cov = self.robots.process_covariance(self.known)
         i = np.arange(1, n)
-        q[i, i] = tau**2 * (cos**2 * var_v + sin**2 * var_l)
-        q[n + i, n + i] = tau**2 * (sin**2 * var_v + cos**2 * var_l)
-        q[i, n + i] = q[n + i, i] = tau**2 * cos * sin * (var_v - var_l)
+        q[i, i] = cov[:, 0, 0]
+        q[n + i, n + i] = cov[:, 1, 1]
+        q[i, n + i] = cov[:, 0, 1]
+        q[n + i, i] = cov[:, 1, 0]
         return q
 
     def _blocks(self, p: FloatArray) -> FloatArray:
@@ -88,8 +87,8 @@ class JointKalmanEstimator(KalmanEstimator):
     def correct(self, measurement: Measurement) -> BoolArray:
         seen = np.asarray(measurement.seen, dtype=bool)
         self.seen = seen
-        if measurement.headings is not None:
-            self.robots_heading = measurement.headings
+        if measurement.known:
+            self.known = measurement.known
         if seen.any():
             n = self.n_targets
             r = self.sigma_s**2 if measurement.sigma is None else measurement.sigma**2
@@ -116,11 +115,19 @@ class JointKalmanEstimator(KalmanEstimator):
         return self._visibility(self.P + horizon * self._q())
 
     def propagate(self, u_camera: FloatArray, u_robots: FloatArray) -> None:
-        q = self._q()  # the noise enters at the headings of this step
+        q = self._q()  # the noise enters at the states of this step
         mean = np.empty_like(self.mean)
         mean[0] = self.camera.step(self.mean[0], u_camera)
-        mean[1:] = self.robots.step(self.mean[1:], u_robots, headings=self.robots_heading)
-        self.robots_heading = self.robots.turn(self.robots_heading, u_robots)
+        mean[1:] = self.robots.step(self.mean[1:], u_robots, state=self.known)
+        self.known = {**self.known, **self.robots.advance(self.known, u_robots)}
         self.mean = mean
         self.P = self.P + q
         self._publish()
+
+
+def make_kalman(scenario: Scenario, camera: CameraModel, robots: RobotModel) -> Estimator:
+    """The factory of ``kalman``: per axis when the robots' noise is isotropic in every state (the paper's
+    points, :class:`KalmanEstimator`), over both axes at once otherwise (:class:`JointKalmanEstimator`)."""
+    if robots.isotropic:
+        return KalmanEstimator(scenario, camera, robots)
+    return JointKalmanEstimator(scenario, camera, robots)

@@ -8,21 +8,25 @@
 - Propagation: c_m ← c_m + τ u_c, r_im ← r_im + τ u_i (3), through the vehicle models the
   simulation uses too; p_j ← p_j + τ² σ_j² (18).
 - Thresholds p_max_j (23) from Nmin_j (25)–(26), kept real-valued (§5).
-- Beyond the paper (§13): unicycle robots move their models with the known headings, and σ_j is
-  the isotropic bound of their linearised noise; with a camera at a variable altitude a sighting
-  resets p_j to σ_s(h)² of that step.
+- Beyond the paper (§13): the models move through the robot model with the measurement's on-board
+  states (a unicycle's known headings), and σ_j is the model's noise bound (the isotropic bound of a
+  unicycle's linearised noise); a sighting resets p_j to the measurement's σ_s² (σ_s(h)² of a camera
+  at a variable altitude).
 """
 
 from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from vsmpc.estimators.base import EstimatorSetup, zero_seen
+from vsmpc.messages import Measurement
+from vsmpc.models.vehicle import CameraModel, RobotModel
 from vsmpc.scenario import Scenario
-from vsmpc.sensing import Measurement
 from vsmpc.uncertainty import predict, propagate
-from vsmpc.vehicles import CameraModel, RobotModel
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
@@ -48,8 +52,8 @@ class PaperEstimator:
         self.robots_model = self.robots.start.copy()
         self.uncertainty = np.full(self.sigmas.size, self.sigma_s**2)
         self.seen = zero_seen(self.sigmas.size)
-        start = self.robots.start_heading
-        self.robots_heading = None if start is None else start.copy()
+        self.known: Mapping[str, Any] = {**self.camera.start_state(), **self.robots.start_state()}
+        """The on-board states of the last measurement (the robots' headings), advanced by :meth:`propagate`."""
         self._sigma_s = self.sigma_s
 
     def correct(self, measurement: Measurement) -> BoolArray:
@@ -60,8 +64,8 @@ class PaperEstimator:
         if measurement.sigma is not None:  # a camera at a variable altitude: σ_s(h) of this step
             self._sigma_s = measurement.sigma
         self.uncertainty = np.where(seen, self._sigma_s**2, self.uncertainty)
-        if measurement.headings is not None:  # known on board
-            self.robots_heading = measurement.headings
+        if measurement.known:  # known on board
+            self.known = measurement.known
         self.seen = seen
         return seen
 
@@ -75,6 +79,6 @@ class PaperEstimator:
 
     def propagate(self, u_camera: FloatArray, u_robots: FloatArray) -> None:
         self.camera_model = self.camera.step(self.camera_model, u_camera)
-        self.robots_model = self.robots.step(self.robots_model, u_robots, headings=self.robots_heading)
-        self.robots_heading = self.robots.turn(self.robots_heading, u_robots)
+        self.robots_model = self.robots.step(self.robots_model, u_robots, state=self.known)
+        self.known = {**self.known, **self.robots.advance(self.known, u_robots)}
         self.uncertainty = propagate(self.uncertainty, self.tau, self.sigmas)

@@ -1,0 +1,146 @@
+"""The agent: what runs on board, apart from the world that gives it measurements.
+
+An :class:`Agent` is the estimator, the controller (with its selection policy) and the robots' law
+(8), stepped three times per step (docs/interpretation.md §1):
+
+1. :meth:`Agent.observe` ``(k, measurement) -> Observation``: the estimator corrects the models in
+   view (12), (17) and predicts the uncertainties N steps ahead (19);
+2. :meth:`Agent.act` ``(observation) -> Command``: the controller selects a target ((20) for the
+   paper's MPC) and plans the camera's commands for it ((13)–(16), (21), (22)); the robots' law
+   gives their inputs from the corrected models; the models' actuators clip what is applied;
+3. :meth:`Agent.propagate` ``(command)``: the estimator moves its models (3) and grows the
+   uncertainties (18).
+
+It reads nothing but its measurements (:class:`~vsmpc.messages.Measurement`, which carry what is
+known on board), so anything that produces measurements and takes commands drives it: the
+simulated :class:`~vsmpc.world.World` (:class:`~vsmpc.closed_loop.ClosedLoop`), a run's log
+(:func:`vsmpc.replay`), or real hardware (docs, "Driving the agent").
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from vsmpc.controllers import Controller, Observation, SelectionPolicy, make_controller
+from vsmpc.errors import InputError
+from vsmpc.estimators import Estimator, make_estimator
+from vsmpc.messages import Command, Measurement
+from vsmpc.models import camera_model, robot_model, sensor_model
+from vsmpc.models.vehicle import CameraModel, RobotModel, SensorModel
+from vsmpc.plugins import DEFAULT_SOLVER
+from vsmpc.scenario import Scenario
+
+FloatArray = NDArray[np.float64]
+
+NO_TARGET = -1
+"""The target of a step whose velocity was given with no target."""
+
+
+class Agent:
+    """Estimator, controller and the robots' law of one scenario at one horizon.
+
+    Args:
+        scenario: the scenario (its plan: the desired paths; its models and settings).
+        horizon: the prediction horizon N.
+        desired: r_i*(t_k) for k = 0 … K+N−1 [m], (K+N, N_r, 2), sampled once
+            (:func:`vsmpc.dynamics.desired_table`); its length bounds the steps the agent can run.
+        solver: the MPC backend, for the ``mpc`` controller.
+        controller: a controller name (``mpc``, ``round-robin``, ``greedy``) or object.
+        selection: a selection policy name or object replacing the controller's own.
+        estimator: an estimator name or object (default: the scenario's ``[estimator] kind``).
+        models: the runtime camera, robot and sensor models (default: built from the scenario).
+    """
+
+    def __init__(
+        self,
+        scenario: Scenario,
+        horizon: int,
+        desired: FloatArray,
+        *,
+        solver: str = DEFAULT_SOLVER,
+        controller: Controller | str | None = None,
+        selection: SelectionPolicy | str | None = None,
+        estimator: Estimator | str | None = None,
+        models: tuple[CameraModel, RobotModel, SensorModel] | None = None,
+    ) -> None:
+        s = scenario
+        self.scenario = s
+        self.horizon = int(horizon)
+        self.desired = desired
+        if models is None:
+            models = (camera_model(s), robot_model(s), sensor_model(s))
+        self.camera, self.robots, self.sensor = models
+        if estimator is None or isinstance(estimator, str):
+            name = s.estimator.kind if estimator is None else estimator
+            self.estimator: Estimator = make_estimator(name, s, self.camera, self.robots)
+        else:
+            self.estimator = estimator
+        if controller is None or isinstance(controller, str):
+            self.controller: Controller = make_controller(controller or "mpc", s, self.horizon, solver, selection)
+        else:
+            self.controller = controller
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the run: the estimator's models back to t_0, the controller's state cleared."""
+        self.estimator.reset()
+        self.controller.reset()
+
+    # ------------------------------------------------------------------ the three calls
+    def observe(self, k: int, measurement: Measurement) -> Observation:
+        """Correct the models with the measurement of t_k and predict (19): the observation of step k."""
+        est = self.estimator
+        seen = est.correct(measurement)
+        predicted = est.predict(self.horizon)
+        return Observation(k, est.camera_model, est.robots_model, est.uncertainty, predicted, est.thresholds, seen,
+                           self.desired[k:k + self.horizon], getattr(est, "growth", None), measurement.known)
+
+    def act(self, obs: Observation, *, target: int | None = None, velocity: Any = None) -> Command:
+        """The command of step ``obs.k``: the controller's target and plan (``target`` flies to that target
+        instead of the policy's; ``velocity`` applies that camera velocity [m/s], clipped to (16), without
+        asking the controller), the robots' law (8), each clipped by its model's actuator."""
+        k, known = obs.k, obs.known
+        solution = None
+        if velocity is None:
+            j = self.controller.select(obs) if target is None else target
+            solution = self.controller.plan(obs, j)
+            command = solution.u[0]
+            first = {name: plan[0] for name, plan in solution.inputs.items()}
+        else:
+            j = NO_TARGET if target is None else target
+            if not self.camera.velocity_input:
+                raise InputError("velocity", velocity, f"the {self.camera.name} camera takes its plan's commands, not "
+                                 "a velocity; step(target=...) flies to a target")
+            command = self._check_velocity(velocity)
+            first = {}
+        mean, _, applied = self.camera.actuate(known, command)
+        robots = self.robots.control(self.desired[k], obs.robots_model, known)  # law (8)
+        _, inputs = self.sensor.advance(known, first)
+        return Command(k, j, applied, robots, mean, inputs, solution,
+                       solution is not None and self.controller.searching)
+
+    def input_arrays(self, command: Command) -> dict[str, Any]:
+        """The command's entries of the models' input log arrays, by name (a double integrator's
+        accelerations, unicycles' (v, ω), a climb rate; none for the paper's models)."""
+        out: dict[str, Any] = dict(command.inputs)
+        if self.camera.input_array is not None:
+            out[self.camera.input_array] = command.camera
+        if self.robots.input_array is not None:
+            out[self.robots.input_array] = command.robots
+        return out
+
+    def propagate(self, command: Command) -> None:
+        """Move the estimator's models with the step's commands (3) and grow the uncertainties (18)."""
+        self.estimator.propagate(command.velocity, command.robots)
+
+    def _check_velocity(self, velocity: Any) -> FloatArray:
+        try:
+            u = np.asarray(velocity, dtype=float)
+        except (TypeError, ValueError):
+            u = np.full(1, np.nan)
+        if u.shape != (2,) or not np.all(np.isfinite(u)):
+            raise InputError("velocity", velocity, "expected a finite pair [u_x, u_y] in m/s")
+        return np.clip(u, self.camera.velocity_min, self.camera.velocity_max)
