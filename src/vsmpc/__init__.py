@@ -55,8 +55,8 @@ if TYPE_CHECKING:
     from vsmpc.errors import InputError
     from vsmpc.messages import Command, Measurement
     from vsmpc.models import CAMERA_MODELS, ROBOT_MODELS, SENSOR_MODELS
-    from vsmpc.plugins import BACKENDS, CONTROLLERS, ESTIMATORS, SELECTIONS
     from vsmpc.playback import replay
+    from vsmpc.plugins import BACKENDS, CONTROLLERS, ESTIMATORS, SELECTIONS
     from vsmpc.runlog import RunLog
     from vsmpc.scenario import Scenario, paper_scenario
     from vsmpc.scenario_file import load

@@ -47,7 +47,8 @@ SELECTIONS.register("lookahead", "vsmpc.controllers.lookahead:LookaheadSelection
 ESTIMATORS: Registry[Any] = Registry("estimator", "estimator.kind", plugin="estimator")
 """Estimators by name: a factory ``(scenario, camera model, robot model) -> Estimator``."""
 ESTIMATORS.register("paper", "vsmpc.estimators.paper:PaperEstimator", "the paper's scalar uncertainties (17)-(19)")
-ESTIMATORS.register("kalman", "vsmpc.estimators.kalman_joint:make_kalman", "a joint Kalman filter over camera and robots")
+ESTIMATORS.register("kalman", "vsmpc.estimators.kalman_joint:make_kalman",
+                    "a joint Kalman filter over camera and robots")
 ESTIMATORS.register("oracle", "vsmpc.estimators.oracle:OracleEstimator",
                     "the real positions as models (upper-bound studies, simulation only)")
 
