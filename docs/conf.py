@@ -23,6 +23,29 @@ napoleon_google_docstring = True
 html_theme = "alabaster"
 suppress_warnings = ["myst.header"]
 os.environ.setdefault("MPLBACKEND", "Agg")
+
+
+def _plugin_page() -> None:
+    """``generated/plugins.md``: every member of every registry, from the registries themselves."""
+    from pathlib import Path
+
+    from vsmpc.plugins import REGISTRIES, SET_BY, table
+
+    lines = ["# Plug-ins", "", "Generated from the registries at every build (``vsmpc.plugins.table()``): the "
+             "built-in members and any plug-in installed where the docs were built. How to add one: the "
+             "tutorial \"Extending vsmpc\".", ""]
+    for kind in REGISTRIES:
+        name, where = SET_BY[kind]
+        lines += [f"## {kind} (`vsmpc.{name}`, named by {where})", "", "| name | what it is | where it lives |",
+                  "|---|---|---|"]
+        lines += [f"| `{r['name']}` | {r['summary']} | `{r['target']}` |" for r in table() if r["kind"] == kind]
+        lines.append("")
+    out = Path(__file__).parent / "generated" / "plugins.md"
+    out.parent.mkdir(exist_ok=True)
+    out.write_text("\n".join(lines), encoding="utf-8")
+
+
+_plugin_page()
 sphinx_gallery_conf = {
     "examples_dirs": "tutorials",
     "gallery_dirs": "generated/tutorials",

@@ -25,3 +25,18 @@ def test_readme_python_api_examples_run(capsys):
     exec(compile(blocks[1], "README-policy", "exec"), {})
     out = capsys.readouterr().out
     assert out.startswith("max p/p_max per target:")
+
+
+def test_the_plugin_table_is_the_registries():
+    from vsmpc.plugins import markdown_table
+
+    assert markdown_table() in README.read_text(encoding="utf-8")
+
+
+def test_the_run_log_table_names_every_array():
+    from vsmpc.runlog import schema
+
+    text = README.read_text(encoding="utf-8")
+    section = text[text.index("## The run log"):text.index("## Python API")]
+    for name in schema():
+        assert f"`{name}`" in section, name

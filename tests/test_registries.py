@@ -75,8 +75,8 @@ def test_the_checks_fail_on_a_broken_member():
         with pytest.raises(AssertionError, match="wrong-for-test: its name"):
             testing.check_selection("wrong-for-test")
     finally:
-        SELECTIONS._targets.pop("wrong-for-test")
-        SELECTIONS._loaded.pop("wrong-for-test", None)
+        SELECTIONS.unregister("wrong-for-test")
+    assert "wrong-for-test" not in SELECTIONS
 
 
 def test_backend_registry_errors_name_the_field():

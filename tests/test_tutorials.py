@@ -10,8 +10,20 @@ import pytest
 TUTORIALS = sorted((Path(__file__).parents[1] / "docs" / "tutorials").glob("t*_*.py"))
 
 
-def test_there_are_seven_tutorials():
-    assert [p.name[:2] for p in TUTORIALS] == ["t1", "t2", "t3", "t4", "t5", "t6", "t7"]
+def test_there_are_eight_tutorials():
+    assert [p.name[:2] for p in TUTORIALS] == ["t1", "t2", "t3", "t4", "t5", "t6", "t7", "t8"]
+
+
+@pytest.fixture(autouse=True)
+def _registries_restored():
+    """A tutorial may register plug-ins (t8 does): they are removed after it, as a fresh process would be."""
+    from vsmpc.plugins import REGISTRIES
+
+    before = {kind: set(reg.names()) for kind, reg in REGISTRIES.items()}
+    yield
+    for kind, reg in REGISTRIES.items():
+        for name in set(reg.names()) - before[kind]:
+            reg.unregister(name)
 
 
 @pytest.mark.parametrize("path", TUTORIALS, ids=lambda p: p.stem)

@@ -98,8 +98,8 @@ def replay(source: RunLog | str | Path, **agent_options: Any) -> Replay:
         s, horizon, solver, controller, arrays = _from_folder(Path(source))
     missing = [n for n in ("measurement", "measurement_sigma") if n not in arrays]
     if missing:
-        raise InputError("RUN_DIR", ", ".join(missing), "the log has no measurements (written by vsmpc < 0.3): "
-                         "run it again to replay it")
+        raise InputError("RUN_DIR", ", ".join(missing), "the log has no measurements (written before logs held "
+                         "them): run it again to replay it")
     from vsmpc.validation import check_runnable
 
     steps = int(arrays["t"].size)

@@ -61,6 +61,27 @@ REGISTRIES: dict[str, Registry[Any]] = {
 }
 """Every registry by its entry-point kind (:data:`vsmpc.registry.KINDS`)."""
 
+SET_BY = {
+    "solver": ("BACKENDS", "`--solver`"),
+    "controller": ("CONTROLLERS", "`--controller`"),
+    "selection": ("SELECTIONS", "`[controller] selection`, `--selection`"),
+    "estimator": ("ESTIMATORS", "`[estimator] kind`, `--estimator`"),
+    "camera": ("CAMERA_MODELS", "`[camera] model`"),
+    "robot": ("ROBOT_MODELS", "`[[robots]] model`"),
+    "sensor": ("SENSOR_MODELS", "`[sensor] model`"),
+}
+"""Each registry's name in :mod:`vsmpc` and where a user names its members."""
+
+
+def markdown_table() -> str:
+    """The README's plug-in table: one row per registry, with where its members are named and their
+    names (from the registries themselves; a test holds the README to it)."""
+    lines = ["| registry | named by | members |", "|---|---|---|"]
+    for kind, reg in REGISTRIES.items():
+        name, where = SET_BY[kind]
+        lines.append(f"| `vsmpc.{name}` | {where} | {', '.join(f'`{n}`' for n in reg.names())} |")
+    return "\n".join(lines)
+
 
 def table() -> list[dict[str, str]]:
     """One row per member of every registry: kind, name, field, what it is, where it lives, where it

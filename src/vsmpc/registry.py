@@ -106,6 +106,13 @@ class Registry(Generic[T]):
             self._add(name, target, summary, "registered")
         return target
 
+    def unregister(self, name: str) -> None:
+        """Remove ``name`` (a member registered in code, e.g. by a notebook or a test that cleans up)."""
+        with self._lock:
+            self.check(name)
+            for table in (self._targets, self._summaries, self._origin, self._loaded):
+                table.pop(name, None)
+
     def _add(self, name: str, target: T | str, summary: str, origin: str) -> None:
         if name in self._targets:
             raise ValueError(f"{self.kind} {name!r} is registered already")
