@@ -130,3 +130,19 @@ def test_the_hardware_example_runs_with_its_fake_clock_and_camera(capsys):
     runpy.run_path(str(EXAMPLES / "hardware_loop.py"), run_name="__main__")
     out = capsys.readouterr().out
     assert "commands equal to the simulated run's: True" in out
+
+
+def test_the_layout_names_targets_and_states_apart():
+    from vsmpc.layout import Layout
+
+    paper = Layout(n_robots=2)
+    assert paper.target_names() == ["landmark", "robot 1", "robot 2"]
+    assert paper.state_names() == ["camera", "robot 1", "robot 2"]
+    assert [t.state for t in paper.targets] == [0, 1, 2]  # the landmark corrects the camera's state
+    assert paper.labels()[0] == "camera/landmark"
+    fleet = Layout(n_robots=2, n_cameras=2, n_landmarks=3)  # more cameras and landmarks are additions
+    assert fleet.target_names()[:3] == ["landmark", "landmark", "landmark"] and fleet.n_targets == 5
+    assert fleet.state_names() == ["camera", "camera", "robot 1", "robot 2"]
+    assert [t.state for t in fleet.targets[3:]] == [2, 3]
+    obs = vsmpc.ClosedLoop(vsmpc.paper_scenario(), steps=3).observation
+    assert obs.layout == paper

@@ -117,3 +117,42 @@ def test_models_are_found_by_file_name_with_the_paper_s_first():
         for name in reg.names():
             target = reg.target(name)
             assert target == f"vsmpc.models.{kind}.{name.replace('-', '_')}:MODEL", target
+
+
+SHARED = ["closed_loop.py", "world.py", "agent.py", "problem.py", "solution.py", "scenario_file.py", "scenario.py",
+          "playback.py", "estimators/base.py", "backends/qp_dense.py", "horizon.py", "validation.py"]
+"""The code that runs every model: it asks the models and never which model it has."""
+
+
+def _model_words() -> tuple[set[str], set[str]]:
+    import vsmpc.models as models
+
+    names = {n for reg in REGISTRIES.values() for n in reg.names()}
+    classes = set()
+    for reg in REGISTRIES.values():
+        for n in reg.names():
+            module = __import__(reg.target(n).split(":")[0], fromlist=["MODEL"])
+            classes |= {k for k, v in vars(module).items() if isinstance(v, type) and v.__module__ == module.__name__}
+    assert models  # the registries were read
+    return names, classes
+
+
+@pytest.mark.parametrize("relative", SHARED + [f"controllers/{p.name}" for p in
+                                               sorted((Path(vsmpc.__file__).parent / "controllers").glob("*.py"))])
+def test_shared_code_names_no_model(relative):
+    import ast
+
+    path = Path(vsmpc.__file__).parent / relative
+    tree = ast.parse(path.read_text(encoding="utf-8"))
+    docstrings = {id(node.body[0].value) for node in ast.walk(tree)
+                  if isinstance(node, (ast.Module, ast.FunctionDef, ast.ClassDef, ast.AsyncFunctionDef))
+                  and node.body and isinstance(node.body[0], ast.Expr) and isinstance(node.body[0].value, ast.Constant)}
+    names, classes = _model_words()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Constant) and isinstance(node.value, str) and id(node) not in docstrings:
+            assert node.value not in names, f"{relative}:{node.lineno} names the model {node.value!r}"
+        if isinstance(node, ast.Call) and getattr(node.func, "id", None) == "isinstance" and len(node.args) == 2:
+            used = {n.id for n in ast.walk(node.args[1]) if isinstance(n, ast.Name)}
+            assert not used & classes, f"{relative}:{node.lineno} asks whether it has a {used & classes}"
+        if isinstance(node, ast.Name):
+            assert node.id not in classes, f"{relative}:{node.lineno} uses the model class {node.id}"

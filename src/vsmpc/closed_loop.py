@@ -41,6 +41,7 @@ from vsmpc.controllers import Controller, Observation, SelectionPolicy
 from vsmpc.errors import InputError
 from vsmpc.estimators import Estimator
 from vsmpc.horizon import resolve
+from vsmpc.layout import Layout
 from vsmpc.messages import Command, Measurement
 from vsmpc.models import camera_model, log_arrays, robot_model, sensor_model
 from vsmpc.models.spec import LogArray
@@ -223,9 +224,9 @@ class ClosedLoop:
         return StepRecord(k, cmd.target, cmd.velocity, sol, cmd)
 
     def _check_target(self, target: int) -> int:
-        n = self.scenario.n_robots + 1
-        if isinstance(target, bool) or not isinstance(target, (int, np.integer)) or not 0 <= target < n:
-            raise InputError("target", target, f"must be an integer from 0 (landmark) to {n - 1}")
+        names = Layout(self.scenario.n_robots).target_names()
+        if isinstance(target, bool) or not isinstance(target, (int, np.integer)) or not 0 <= target < len(names):
+            raise InputError("target", target, f"must be an integer from 0 ({names[0]}) to {len(names) - 1}")
         return int(target)
 
     # ------------------------------------------------------------------ the log

@@ -42,6 +42,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from vsmpc.errors import InputError
+from vsmpc.layout import target_name
 from vsmpc.models import CAMERA_MODELS
 from vsmpc.models.camera import slowest_speed
 from vsmpc.scenario import MAX_HORIZON, Scenario
@@ -60,10 +61,7 @@ class Leg:
     distance: float
 
     def describe(self) -> str:
-        def name(j: int) -> str:
-            return "landmark" if j == 0 else f"robot {j}"
-
-        return f"{name(self.a)} -> {name(self.b)}"
+        return f"{target_name(self.a)} -> {target_name(self.b)}"
 
 
 @dataclass(frozen=True)

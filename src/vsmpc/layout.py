@@ -21,6 +21,11 @@ from dataclasses import dataclass
 from typing import Literal
 
 
+def target_name(j: int) -> str:
+    """Target j of the paper's layout (one landmark): ``landmark`` (j = 0), ``robot j``."""
+    return "landmark" if j == 0 else f"robot {j}"
+
+
 @dataclass(frozen=True)
 class Target:
     """A target: what is corrected. ``kind`` landmark or robot, ``index`` 0-based within its kind,
@@ -72,6 +77,14 @@ class Layout:
     def target_names(self) -> list[str]:
         """The targets' names (``landmark``, ``robot 1``, …)."""
         return [t.name for t in self.targets]
+
+    def state_names(self) -> list[str]:
+        """The estimated states' names (``camera``, ``robot 1``, …)."""
+        return [s.name for s in self.states]
+
+    def labels(self) -> list[str]:
+        """Every target as the summaries print it (:meth:`label`)."""
+        return [self.label(j) for j in range(self.n_targets)]
 
     def label(self, j: int) -> str:
         """Target j as the summaries print it: ``camera/landmark`` for the paper's landmark (the

@@ -29,6 +29,7 @@ from matplotlib.patches import Rectangle
 from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
 from numpy.typing import NDArray
 
+from vsmpc import layout
 from vsmpc.results import visit_start_mask
 from vsmpc.run_view import REQUIRED, RunView
 
@@ -60,8 +61,8 @@ def robot_color(i: int) -> str:
     return _ROBOT_PATH_COLORS[i % len(_ROBOT_PATH_COLORS)]
 
 
-def target_name(j: int) -> str:
-    return "landmark" if j == 0 else f"robot {j}"
+target_name = layout.target_name
+"""Target j's name (``landmark``, ``robot j``), :func:`vsmpc.layout.target_name`."""
 
 
 # ----------------------------------------------------------------------------------------

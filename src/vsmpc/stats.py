@@ -34,6 +34,7 @@ from typing import Any
 import numpy as np
 
 from vsmpc.atomic import write_bytes, write_with
+from vsmpc.layout import Layout
 
 Z95 = 1.959963984540054
 """The 97.5 % quantile of the standard normal distribution (a two-sided 95 % interval)."""
@@ -59,8 +60,13 @@ def wilson(k: int, n: int, z: float = Z95) -> tuple[float, float]:
 
 
 def target_names(n_targets: int) -> list[str]:
-    """``landmark``, ``robot1``, ``robot2``, … (target 0 is the camera/landmark)."""
-    return ["landmark"] + [f"robot{i}" for i in range(1, n_targets)]
+    """``landmark``, ``robot1``, ``robot2``, …: the targets' names as column suffixes (:class:`vsmpc.layout.Layout`)."""
+    return [name.replace(" ", "") for name in Layout(n_targets - 1).target_names()]
+
+
+def state_names(n_states: int) -> list[str]:
+    """``camera``, ``robot1``, ``robot2``, …: the estimated states' names as column values."""
+    return [name.replace(" ", "") for name in Layout(n_states - 1).state_names()]
 
 
 def _pct(values: Sequence[float], q: float) -> float:

@@ -39,7 +39,7 @@ def cmd_consistency(args: argparse.Namespace) -> int:
     from vsmpc.atomic import write_with
     from vsmpc.errors import InputError
     from vsmpc.progress import progress
-    from vsmpc.stats import target_names, write_csv
+    from vsmpc.stats import state_names, write_csv
     from vsmpc.sweep import SETTINGS_FILE, Sweep, cell_key, load_rows
     from vsmpc.sweep.engines import run_log
 
@@ -61,7 +61,7 @@ def cmd_consistency(args: argparse.Namespace) -> int:
                 group.append(task)
     if not by_cell:
         raise InputError("SWEEP_DIR", str(folder), "has no finished runs")
-    names = target_names(sweep.scenario.n_robots + 1)
+    names = state_names(sweep.scenario.n_robots + 1)  # the NEES is of each estimated state
     results = []
     with progress(sum(len(g) for g in by_cell.values()), "consistency", "run", enabled=not args.quiet) as bar:
         for tasks in by_cell.values():

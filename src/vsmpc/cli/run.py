@@ -12,6 +12,7 @@ from typing import Any
 from vsmpc.cli.common import DefaultsFormatter, add_scenario_argument, choices_help, horizon_arg, load_scenario
 from vsmpc.errors import InputError
 from vsmpc.horizon import report
+from vsmpc.layout import Layout
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -62,7 +63,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 def cmd_horizon(args: argparse.Namespace) -> int:
     s = load_scenario(args.scenario, args.horizon)
     rep = report(s)
-    names = ["camera/landmark"] + [f"robot {i + 1}" for i in range(s.n_robots)]
+    names = Layout(s.n_robots).labels()
     print(f"scenario {s.name}: tau = {s.tau} s, delta- = {s.tolerance.delta_minus} m")
     print(f"{'target':<18}{'Nmin_j (25)-(26)':>18}{'p_max_j (23)':>16}")
     for name, nm, pm in zip(names, rep.n_min, rep.p_max, strict=True):
@@ -197,7 +198,7 @@ def print_summary(log: Any, m: dict[str, Any], folder: Path) -> None:
           f"{'yes' if m['strict'] else 'no'}")
     print(f"{'target':<18}{'err nominal [m]':>16}{'err desired [m]':>16}{'steps seen':>12}{'visits':>8}"
           f"{'max p/p_max':>13}")
-    names = ["camera/landmark"] + [f"robot {i + 1}" for i in range(s.n_robots)]
+    names = Layout(s.n_robots).labels()
     for j, name in enumerate(names):
         en = f"{m['tracking_error_nominal'][j - 1]:.4f}" if j else "-"
         ed = f"{m['tracking_error_desired'][j - 1]:.4f}" if j else "-"

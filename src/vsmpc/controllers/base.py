@@ -21,6 +21,7 @@ from typing import Any, Protocol
 import numpy as np
 from numpy.typing import NDArray
 
+from vsmpc.layout import Layout
 from vsmpc.scenario import Scenario
 from vsmpc.solution import Solution
 
@@ -81,6 +82,11 @@ class Observation:
     @property
     def n_targets(self) -> int:
         return int(self.uncertainty.size)
+
+    @property
+    def layout(self) -> Layout:
+        """Who is who along the target axis (the uncertainties, ``seen``) and the state axis (the models)."""
+        return Layout(n_robots=int(self.robots_model.shape[0]))
 
 
 class SelectionPolicy(Protocol):
