@@ -118,3 +118,15 @@ def test_the_package_has_few_floors():
 def test_the_floor_count_counts_the_longest_chain():
     graph = {"a": {"b", "c"}, "b": {"c"}, "c": set(), "d": set()}
     assert floors(graph) == (3, ["a", "b", "c"])
+
+
+def test_importing_vsmpc_and_its_command_line_loads_no_heavy_module():
+    """numba, matplotlib, scipy, DAQP and NLopt load when a part that needs them is first used, not before:
+    ``import vsmpc``, the command line's parser (``vsmpc --help``) and the loop's classes import none."""
+    import subprocess
+    import sys
+
+    code = ("import sys, vsmpc, vsmpc.cli; vsmpc.cli.build_parser(); vsmpc.ClosedLoop; vsmpc.Agent; vsmpc.replay; "
+            "print(sorted(m for m in ('numba', 'matplotlib', 'scipy', 'daqp', 'nlopt') if m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.strip() == "[]", out
