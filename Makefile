@@ -6,7 +6,7 @@ STAMP_RUN := $(VENV)/.stamp-run
 STAMP_DEV := $(VENV)/.stamp-dev
 STAMP_DOCS := $(VENV)/.stamp-docs
 
-.PHONY: run test bench figures lint clean docs test-lowest
+.PHONY: run test test-slow bench figures lint clean docs test-lowest
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -23,10 +23,15 @@ $(STAMP_DEV): pyproject.toml | $(BIN)/python
 run: $(STAMP_RUN)
 	$(BIN)/vsmpc run --out runs/paper --force
 
+# the team's inner loop (under 4 minutes): every test but the long ones, which CI runs too (make test-slow)
 test: $(STAMP_DEV)
 	$(BIN)/ruff check src tests benchmarks studies examples docs
 	$(BIN)/mypy
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q -m "not slow"
+
+# the long tests (the wheel in a fresh venv, COBYLA at N = 22, the large property profile, ...): CI runs them
+test-slow: $(STAMP_DEV)
+	$(BIN)/python -m pytest -q -m slow
 
 $(STAMP_DOCS): pyproject.toml | $(BIN)/python
 	$(BIN)/python -m pip install --quiet -e '.[dev,dask,docs]'

@@ -22,8 +22,12 @@ from vsmpc.registry import Registry
 MODELS = Path(__file__).parent / "models"
 
 
-@pytest.mark.parametrize("name", BACKENDS.names())
-@pytest.mark.parametrize("horizon", [1, 5, 22])
+BACKEND_CASES = [pytest.param(name, n, id=f"{n}-{name}",
+                               marks=[pytest.mark.slow] if (name, n) == ("cobyla", 22) else [])  # 30 s: CI only
+                  for n in (1, 5, 22) for name in BACKENDS.names()]
+
+
+@pytest.mark.parametrize(("name", "horizon"), BACKEND_CASES)
 def test_backend_conformance(name, horizon):
     testing.check_backend(name, horizons=(horizon,))
 

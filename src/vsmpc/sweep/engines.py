@@ -10,6 +10,7 @@ import multiprocessing
 import os
 import signal
 import socket
+import threading
 import time
 import traceback
 from collections.abc import Callable, Iterator, Sequence
@@ -41,15 +42,18 @@ def run_metrics(task: Task) -> dict[str, Any]:
 
 def run_log(task: Task) -> RunLog:
     """The run log of one task (the run :func:`run_metrics` summarises)."""
-    loop = _closed_loop(task.scenario, task.horizon, task.solver, task.steps, task.controller)
+    loop = _closed_loop(task.scenario, task.horizon, task.solver, task.steps, task.controller, threading.get_ident())
     loop.reset(seed=task.seed)
     while not loop.done:
         loop.step()
     return loop.log()
 
 
-@functools.lru_cache(maxsize=4)
-def _closed_loop(scenario: Scenario, horizon: int, solver: str, steps: int | None, controller: str) -> ClosedLoop:
+@functools.lru_cache(maxsize=8)
+def _closed_loop(scenario: Scenario, horizon: int, solver: str, steps: int | None, controller: str,
+                 thread: int) -> ClosedLoop:
+    """The cell's loop of this thread (a Dask worker runs several tasks at once in threads: a loop is
+    never shared between two of them)."""
     from vsmpc.closed_loop import ClosedLoop
 
     return ClosedLoop(scenario, horizon=horizon, solver=solver, steps=steps, controller=controller)
