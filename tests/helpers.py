@@ -20,8 +20,9 @@ def recorded_states(horizon: int, steps: int = 120, seed: int = 0, scenario: Sce
     problem = MPCProblem(s, horizon)
     desired = dynamics.desired_table(tuple(r.trajectory for r in s.robots), s.tau, steps + horizon)
     data = [
-        problem.update(k, log["camera_model"][k], log["robots_model"][k], int(log["selected"][k]),
-                       desired[k : k + horizon])
+        problem.update(
+            k, log["camera_model"][k], log["robots_model"][k], int(log["selected"][k]), desired[k : k + horizon]
+        )
         for k in range(steps)
     ]
     return problem, data
@@ -62,8 +63,12 @@ def hard_qp(problem: MPCProblem, data: StepData) -> np.ndarray | None:
         settings.verbose = False
         settings.tol_gap_abs = settings.tol_gap_rel = settings.tol_feas = 1e-10
         solver = clarabel.DefaultSolver(
-            sp.csc_matrix(problem.hessian * np.eye(n)), data.linear[:, axis], a_mat, np.concatenate(b),
-            [clarabel.NonnegativeConeT(a_mat.shape[0])], settings,
+            sp.csc_matrix(problem.hessian * np.eye(n)),
+            data.linear[:, axis],
+            a_mat,
+            np.concatenate(b),
+            [clarabel.NonnegativeConeT(a_mat.shape[0])],
+            settings,
         )
         result = solver.solve()
         if str(result.status) != "Solved":

@@ -34,17 +34,21 @@ def test_every_packaged_scenario_replays_bit_for_bit_from_its_run_folder(name, t
             assert np.array_equal(again.arrays[extra], logged[extra])
 
 
-@pytest.mark.parametrize(("name", "options"), [
-    ("crowd", {"selection": "lookahead", "search": True}),
-    ("three-robots", {"estimator": "kalman"}),
-    ("unicycles", {"estimator": "kalman", "selection": "lookahead"}),
-    ("paper", {"estimator": "oracle"}),
-])
+@pytest.mark.parametrize(
+    ("name", "options"),
+    [
+        ("crowd", {"selection": "lookahead", "search": True}),
+        ("three-robots", {"estimator": "kalman"}),
+        ("unicycles", {"estimator": "kalman", "selection": "lookahead"}),
+        ("paper", {"estimator": "oracle"}),
+    ],
+)
 def test_replay_holds_for_every_estimator_and_policy(name, options):
     s = vsmpc.load(name)
     est = options.pop("estimator", "paper")
-    s = s.with_(estimator=dataclasses.replace(s.estimator, kind=est),
-                controller=dataclasses.replace(s.controller, **options))
+    s = s.with_(
+        estimator=dataclasses.replace(s.estimator, kind=est), controller=dataclasses.replace(s.controller, **options)
+    )
     log = vsmpc.simulate(s, seed=3, steps=250)
     assert not vsmpc.replay(log).differences(log.arrays)
 
@@ -74,8 +78,11 @@ def test_the_log_holds_what_the_world_measured():
 
 def test_nothing_of_the_agent_reads_the_world():
     """The agent's side imports no simulator: its modules never name the world, the noise or the loop."""
-    agent_side = [SRC / "agent.py", *sorted((SRC / "controllers").glob("*.py")),
-                  *sorted((SRC / "estimators").glob("*.py"))]
+    agent_side = [
+        SRC / "agent.py",
+        *sorted((SRC / "controllers").glob("*.py")),
+        *sorted((SRC / "estimators").glob("*.py")),
+    ]
     for path in agent_side:
         for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
             if isinstance(node, ast.ImportFrom) and node.module:

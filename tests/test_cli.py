@@ -62,8 +62,10 @@ def test_noise_file_option(tmp_path):
     n = draw_noise(3, 20, 2)
     np.savez(tmp_path / "n.npz", camera=n.camera, robots=n.robots, measurements=n.measurements)
     assert main(["run", "--steps", "20", "--seed", "3", "--out", str(tmp_path / "a"), "--no-figures"]) == 0
-    assert main(["run", "--steps", "20", "--noise", str(tmp_path / "n.npz"), "--out", str(tmp_path / "b"),
-                 "--no-figures"]) == 0
+    assert (
+        main(["run", "--steps", "20", "--noise", str(tmp_path / "n.npz"), "--out", str(tmp_path / "b"), "--no-figures"])
+        == 0
+    )
     with np.load(tmp_path / "a" / "run.npz") as a, np.load(tmp_path / "b" / "run.npz") as b:
         assert np.array_equal(a["camera"], b["camera"])
 
@@ -75,8 +77,7 @@ BAD_SCENARIOS = {
     "nan": (PAPER.replace("sigma = 0.09 ", "sigma = nan "), "robots[0].sigma: must be finite"),
     "negative_sigma": (PAPER.replace("sigma = 0.08 ", "sigma = -0.08 "), "robots[1].sigma: must be > 0"),
     "fov": (PAPER.replace("fov_min = [-0.08, -0.08]", "fov_min = [0.08, -0.08]"), "sensor.fov_min[0]"),
-    "velocity": (PAPER.replace("velocity_min = [-2.0, -2.0]", "velocity_min = [-2.0, 3.0]"),
-                 "camera.velocity_min[1]"),
+    "velocity": (PAPER.replace("velocity_min = [-2.0, -2.0]", "velocity_min = [-2.0, 3.0]"), "camera.velocity_min[1]"),
     "horizon": (PAPER.replace("horizon = 22 ", "horizon = 0 "), "simulation.horizon"),
     "no_robots": ("robots = []\n" + PAPER.split("[[robots]]")[0], "robots: at least one robot"),
 }
@@ -136,9 +137,11 @@ def test_horizon_rule_warnings(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "N = 40 > min Nmin_j = 34.19" in err
     slow = tmp_path / "slow.toml"
-    slow.write_text(PAPER.replace("velocity_min = [-2.0, -2.0]", "velocity_min = [-0.5, -0.5]")
-                    .replace("velocity_max = [2.0, 2.0]", "velocity_max = [0.5, 0.5]")
-                    .replace("horizon = 22 ", 'horizon = "auto" '))
+    slow.write_text(
+        PAPER.replace("velocity_min = [-2.0, -2.0]", "velocity_min = [-0.5, -0.5]")
+        .replace("velocity_max = [2.0, 2.0]", "velocity_max = [0.5, 0.5]")
+        .replace("horizon = 22 ", 'horizon = "auto" ')
+    )
     assert main(["run", str(slow), "--steps", "5", "--out", str(tmp_path / "b"), "--no-figures"]) == 0
     err = capsys.readouterr().err
     assert "the horizon rule fails for this scenario: (27) needs N >= 88" in err

@@ -137,11 +137,18 @@ def test_bad_velocity_is_an_input_error(bad):
         loop.step(velocity=bad)
 
 
-@pytest.mark.parametrize(("kwargs", "field"), [({"horizon": 0}, "horizon"), ({"steps": 0}, "steps"),
-                                               ({"horizon": 2.5}, "horizon"), ({"solver": "gurobi"}, "solver"),
-                                               ({"controller": "random"}, "controller"),
-                                               ({"selection": "lazy"}, "controller.selection"),
-                                               ({"estimator": "ukf"}, "estimator.kind")])
+@pytest.mark.parametrize(
+    ("kwargs", "field"),
+    [
+        ({"horizon": 0}, "horizon"),
+        ({"steps": 0}, "steps"),
+        ({"horizon": 2.5}, "horizon"),
+        ({"solver": "gurobi"}, "solver"),
+        ({"controller": "random"}, "controller"),
+        ({"selection": "lazy"}, "controller.selection"),
+        ({"estimator": "ukf"}, "estimator.kind"),
+    ],
+)
 def test_bad_arguments_name_the_field(kwargs, field):
     with pytest.raises(InputError) as info:
         vsmpc.ClosedLoop(vsmpc.paper_scenario(), **kwargs)

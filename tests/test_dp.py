@@ -132,8 +132,9 @@ def clarabel_axis(h, f, w, boxes, c0, d_lo, d_hi):
     opts.verbose = False
     opts.tol_gap_abs = opts.tol_gap_rel = opts.tol_feas = 1e-11
     opts.max_iter = 400
-    result = clarabel.DefaultSolver(p_mat, q, a_mat, np.concatenate(rhs),
-                                    [clarabel.NonnegativeConeT(a_mat.shape[0])], opts).solve()
+    result = clarabel.DefaultSolver(
+        p_mat, q, a_mat, np.concatenate(rhs), [clarabel.NonnegativeConeT(a_mat.shape[0])], opts
+    ).solve()
     assert str(result.status) in ("Solved", "AlmostSolved")
     return np.asarray(result.x[:n])
 
@@ -304,10 +305,14 @@ def test_results_do_not_depend_on_blas_threads(tmp_path):
     script.write_text(_THREADS_SCRIPT)
     here = str(Path(__file__).parent)
     for threads in ("1", "2"):
-        env = dict(os.environ, OPENBLAS_NUM_THREADS=threads, OMP_NUM_THREADS=threads, MKL_NUM_THREADS=threads,
-                   PYTHONPATH=here + os.pathsep + os.environ.get("PYTHONPATH", ""))
-        subprocess.run([sys.executable, str(script), str(tmp_path / f"t{threads}-")], check=True, env=env,
-                       timeout=300)
+        env = dict(
+            os.environ,
+            OPENBLAS_NUM_THREADS=threads,
+            OMP_NUM_THREADS=threads,
+            MKL_NUM_THREADS=threads,
+            PYTHONPATH=here + os.pathsep + os.environ.get("PYTHONPATH", ""),
+        )
+        subprocess.run([sys.executable, str(script), str(tmp_path / f"t{threads}-")], check=True, env=env, timeout=300)
     for solver in ("dp", "qp"):
         one, two = (np.load(tmp_path / f"t{n}-{solver}.npy") for n in ("1", "2"))
         assert np.array_equal(one, two)
@@ -333,7 +338,8 @@ def test_a_later_process_loads_the_compiled_step_from_the_cache(tmp_path):
     env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "cache"))
     counts = []
     for _ in range(2):
-        out = subprocess.run([sys.executable, "-c", _CACHE_SCRIPT], env=env, capture_output=True, text=True,
-                             check=True, timeout=300).stdout.split()
+        out = subprocess.run(
+            [sys.executable, "-c", _CACHE_SCRIPT], env=env, capture_output=True, text=True, check=True, timeout=300
+        ).stdout.split()
         counts.append((int(out[0]), int(out[1])))
     assert counts[0] == (0, 1) and counts[1] == (1, 0)

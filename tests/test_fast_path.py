@@ -70,8 +70,9 @@ def _reference(s: Scenario, n: int, weight: float, cm, rm, selected: int, window
     settings.verbose = False
     settings.tol_gap_abs = settings.tol_gap_rel = settings.tol_feas = 1e-11
     settings.tol_ktratio = 1e-9
-    solver = clarabel.DefaultSolver(sp.csc_matrix(np.triu(p_full)), q, sp.csc_matrix(gm), h,
-                                    [clarabel.NonnegativeConeT(h.size)], settings)
+    solver = clarabel.DefaultSolver(
+        sp.csc_matrix(np.triu(p_full)), q, sp.csc_matrix(gm), h, [clarabel.NonnegativeConeT(h.size)], settings
+    )
     sol = solver.solve()
     assert str(sol.status) in ("Solved", "AlmostSolved"), sol.status
     u = np.asarray(sol.x[:nu])

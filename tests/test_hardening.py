@@ -136,8 +136,12 @@ def test_sigterm_and_sigkill_leave_no_temporary_folder_behind(tmp_path):
     proc.wait(timeout=30)
     stale = [p for p in tmp_path.iterdir() if p.name.startswith(".run.")]
     assert len(stale) == 1  # SIGKILL cannot be caught: the next command cleans it up and says so
-    done = subprocess.run([*VSMPC, "run", "--steps", "5", "--out", str(out), "--no-figures", "--quiet"],
-                          capture_output=True, text=True, timeout=120)
+    done = subprocess.run(
+        [*VSMPC, "run", "--steps", "5", "--out", str(out), "--no-figures", "--quiet"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert done.returncode == 0 and f"removed {stale[0]}" in done.stderr
     assert [p.name for p in tmp_path.iterdir()] == ["run"]
 
@@ -196,8 +200,10 @@ def test_a_full_disk_is_one_line_and_exit_1_on_the_command_line(tmp_path, monkey
         raise OSError(errno.ENOSPC, "No space left on device")
 
     monkeypatch.setattr(_Appender, "append", full)
-    assert main(["sweep", "--seeds", "0:2", "--steps", "20", "--workers", "1", "--quiet",
-                 "--out", str(tmp_path / "s")]) == 1
+    assert (
+        main(["sweep", "--seeds", "0:2", "--steps", "20", "--workers", "1", "--quiet", "--out", str(tmp_path / "s")])
+        == 1
+    )
     _one_line(capsys.readouterr().err)
 
 
@@ -206,8 +212,24 @@ def test_two_sweeps_started_together_never_mix(tmp_path):
     folder: one writes, the other is refused; the folder holds one sweep's settings and its rows."""
     for trial in range(4):
         out = tmp_path / f"t{trial}"
-        cmds = [[*VSMPC, "sweep", "--seeds", "0:3", "--steps", "30", "--horizon", str(n), "--workers", "1",
-                 "--quiet", "--out", str(out)] for n in (5, 7)]
+        cmds = [
+            [
+                *VSMPC,
+                "sweep",
+                "--seeds",
+                "0:3",
+                "--steps",
+                "30",
+                "--horizon",
+                str(n),
+                "--workers",
+                "1",
+                "--quiet",
+                "--out",
+                str(out),
+            ]
+            for n in (5, 7)
+        ]
         procs = [subprocess.Popen(c, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True) for c in cmds]
         results = [(p.wait(timeout=180), p.stderr.read() if p.stderr else "") for p in procs]
         codes = sorted(rc for rc, _ in results)
@@ -224,21 +246,28 @@ def test_two_sweeps_started_together_never_mix(tmp_path):
 
 def test_sigterm_stops_a_sweep_cleanly(tmp_path):
     out = tmp_path / "s"
-    proc = subprocess.Popen([*VSMPC, "sweep", "--seeds", "0:400", "--workers", "2", "--quiet", "--out", str(out)],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        [*VSMPC, "sweep", "--seeds", "0:400", "--workers", "2", "--quiet", "--out", str(out)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     _wait_for(lambda: (out / "results.jsonl").exists() and (out / "results.jsonl").stat().st_size > 0)
     proc.send_signal(signal.SIGTERM)
     _, err = proc.communicate(timeout=60)
     assert proc.returncode in (1, 130) and "Traceback" not in err and "BrokenPipe" not in err, err
 
 
-@pytest.mark.parametrize(("args", "expect"), [
-    (["--timeout", "inf"], "--timeout: must be > 0"),
-    (["--timeout", "nan"], "--timeout: must be > 0"),
-    (["--seeds", "0:10000000000"], "--seeds: at most 1000000 seeds"),
-    (["--scheduler", "tcp://no such host"], "--scheduler: expected tcp://HOST:PORT"),
-    (["--scheduler", "tcp://localhost:99999"], "--scheduler: expected tcp://HOST:PORT"),
-])
+@pytest.mark.parametrize(
+    ("args", "expect"),
+    [
+        (["--timeout", "inf"], "--timeout: must be > 0"),
+        (["--timeout", "nan"], "--timeout: must be > 0"),
+        (["--seeds", "0:10000000000"], "--seeds: at most 1000000 seeds"),
+        (["--scheduler", "tcp://no such host"], "--scheduler: expected tcp://HOST:PORT"),
+        (["--scheduler", "tcp://localhost:99999"], "--scheduler: expected tcp://HOST:PORT"),
+    ],
+)
 def test_bad_sweep_options_are_one_line_and_leave_nothing(args, expect, tmp_path, capsys):
     argv = ["sweep", "--seeds", "0:2", "--steps", "10", "--out", str(tmp_path / "s"), *args]
     if "--seeds" in args:
@@ -269,23 +298,29 @@ def run_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return out
 
 
-@pytest.mark.parametrize(("name", "make", "expect"), [
-    ("camera", lambda a: np.where(np.arange(a.size).reshape(a.shape) == 3, np.nan, a), "run.npz[camera]"),
-    ("robots", lambda a: a[:, :1], "run.npz[robots]"),
-    ("selected", lambda a: a + 7, "run.npz[selected]"),
-    ("seen", lambda a: a.astype(float), "run.npz[seen]"),
-    ("uncertainty", lambda a: -a, "run.npz[uncertainty]"),
-    ("t", lambda a: a[:0], "run.npz[t]"),
-    ("threshold", lambda a: a.astype(str), "run.npz[threshold]"),
-])
+@pytest.mark.parametrize(
+    ("name", "make", "expect"),
+    [
+        ("camera", lambda a: np.where(np.arange(a.size).reshape(a.shape) == 3, np.nan, a), "run.npz[camera]"),
+        ("robots", lambda a: a[:, :1], "run.npz[robots]"),
+        ("selected", lambda a: a + 7, "run.npz[selected]"),
+        ("seen", lambda a: a.astype(float), "run.npz[seen]"),
+        ("uncertainty", lambda a: -a, "run.npz[uncertainty]"),
+        ("t", lambda a: a[:0], "run.npz[t]"),
+        ("threshold", lambda a: a.astype(str), "run.npz[threshold]"),
+    ],
+)
 @pytest.mark.parametrize("command", ["plot", "animate", "compare"])
 def test_tampered_run_folders_are_one_line(name, make, expect, command, run_dir, tmp_path, capsys):
     with np.load(run_dir / "run.npz") as f:
         value = make(f[name])
     bad = tmp_path / "bad"
     _tamper(run_dir, bad, name, value)
-    argv = {"plot": ["plot", str(bad)], "animate": ["animate", str(bad), "--quiet"],
-            "compare": ["compare", str(run_dir), str(bad), "--out", str(tmp_path / "c.png")]}[command]
+    argv = {
+        "plot": ["plot", str(bad)],
+        "animate": ["animate", str(bad), "--quiet"],
+        "compare": ["compare", str(run_dir), str(bad), "--out", str(tmp_path / "c.png")],
+    }[command]
     before = _listing(bad)
     assert main(argv) == 2
     err = capsys.readouterr().err
@@ -293,8 +328,17 @@ def test_tampered_run_folders_are_one_line(name, make, expect, command, run_dir,
     assert expect in err and _listing(bad) == before
 
 
-@pytest.mark.parametrize(("option", "value"), [("--stride", "1000000000"), ("--stride", "0"), ("--fps", "1e9"),
-                                               ("--fps", "nan"), ("--dpi", "100000"), ("--stride", "31")])
+@pytest.mark.parametrize(
+    ("option", "value"),
+    [
+        ("--stride", "1000000000"),
+        ("--stride", "0"),
+        ("--fps", "1e9"),
+        ("--fps", "nan"),
+        ("--dpi", "100000"),
+        ("--stride", "31"),
+    ],
+)
 def test_absurd_animation_options_are_refused(option, value, run_dir, capsys):
     assert main(["animate", str(run_dir), option, value, "--quiet"]) == 2
     _one_line(capsys.readouterr().err)
@@ -302,11 +346,14 @@ def test_absurd_animation_options_are_refused(option, value, run_dir, capsys):
 
 
 # ---------------------------------------------------------------------------- sizes
-@pytest.mark.parametrize(("argv", "expect"), [
-    (["run", "--steps", "1000000000000"], "simulation.steps: the run would need about"),
-    (["run", "--horizon", "10000", "--solver", "qp"], "simulation.horizon: the run would need about"),
-    (["run", "--horizon", "10001"], "simulation.horizon: must be <= 10000"),
-])
+@pytest.mark.parametrize(
+    ("argv", "expect"),
+    [
+        (["run", "--steps", "1000000000000"], "simulation.steps: the run would need about"),
+        (["run", "--horizon", "10000", "--solver", "qp"], "simulation.horizon: the run would need about"),
+        (["run", "--horizon", "10001"], "simulation.horizon: must be <= 10000"),
+    ],
+)
 def test_runs_too_large_for_memory_are_refused_before_they_start(argv, expect, tmp_path, capsys):
     start = time.perf_counter()
     assert main([*argv, "--out", str(tmp_path / "r"), "--no-figures"]) == 2
@@ -423,8 +470,9 @@ def test_any_value_in_any_field_is_exit_2_or_a_finite_run(path, value, tmp_path_
     (folder / "s.toml").write_text(_toml(doc))
     out, err = io.StringIO(), io.StringIO()
     with redirect_stdout(out), redirect_stderr(err):
-        rc = main(["run", str(folder / "s.toml"), "--steps", "4", "--out", str(folder / "run"), "--no-figures",
-                   "--quiet"])
+        rc = main(
+            ["run", str(folder / "s.toml"), "--steps", "4", "--out", str(folder / "run"), "--no-figures", "--quiet"]
+        )
     assert rc in (0, 2), (path, value, err.getvalue())
     if rc == 2:
         _one_line(err.getvalue())

@@ -105,9 +105,10 @@ def floors(graph: dict[str, set[str]]) -> tuple[int, list[str]]:
     return len(longest), longest
 
 
-MAX_FLOORS = 15
+MAX_FLOORS = 16
 """The longest chain of imports between the package's modules (every import counted, top-level, inside
-functions and for type checking): 19 before the models became modules and the registries lazy."""
+functions and for type checking): 19 before the models became modules and the registries lazy, 15 after,
+16 with the compiled loop (``vsmpc.engine``) above the components whose kernels it calls."""
 
 
 def test_the_package_has_few_floors():
@@ -126,7 +127,9 @@ def test_importing_vsmpc_and_its_command_line_loads_no_heavy_module():
     import subprocess
     import sys
 
-    code = ("import sys, vsmpc, vsmpc.cli; vsmpc.cli.build_parser(); vsmpc.ClosedLoop; vsmpc.Agent; vsmpc.replay; "
-            "print(sorted(m for m in ('numba', 'matplotlib', 'scipy', 'daqp', 'nlopt') if m in sys.modules))")
+    code = (
+        "import sys, vsmpc, vsmpc.cli; vsmpc.cli.build_parser(); vsmpc.ClosedLoop; vsmpc.Agent; vsmpc.replay; "
+        "print(sorted(m for m in ('numba', 'matplotlib', 'scipy', 'daqp', 'nlopt') if m in sys.modules))"
+    )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert out.strip() == "[]", out

@@ -128,8 +128,10 @@ def test_covariance_is_the_covariance_of_the_errors_over_2000_runs():
 
 def test_kalman_nees_is_inside_its_band_over_50_paper_runs_and_the_paper_estimator_is_not():
     s = vsmpc.paper_scenario()
-    per = {est: [consistency.nees(vsmpc.simulate(s, seed=seed, estimator=est).arrays) for seed in range(50)]
-           for est in ("kalman", "paper")}
+    per = {
+        est: [consistency.nees(vsmpc.simulate(s, seed=seed, estimator=est).arrays) for seed in range(50)]
+        for est in ("kalman", "paper")
+    }
     lo, hi = consistency.band(50)
     kalman = consistency.of_runs({}, per["kalman"]).series.mean(axis=0)
     paper = consistency.of_runs({}, per["paper"]).series.mean(axis=0)
@@ -145,9 +147,13 @@ def test_band_is_the_chi_square_band_of_a_mean():
 
 
 def test_nees_of_a_known_error():
-    arrays = {"camera": np.array([[1.0, 0.0]]), "camera_model": np.zeros((1, 2)),
-              "robots": np.array([[[0.0, 2.0]]]), "robots_model": np.zeros((1, 1, 2)),
-              "covariance": np.array([[[[2.0, 0.0], [0.0, 2.0]], [[1.0, 0.5], [0.5, 1.0]]]])}
+    arrays = {
+        "camera": np.array([[1.0, 0.0]]),
+        "camera_model": np.zeros((1, 2)),
+        "robots": np.array([[[0.0, 2.0]]]),
+        "robots_model": np.zeros((1, 1, 2)),
+        "covariance": np.array([[[[2.0, 0.0], [0.0, 2.0]], [[1.0, 0.5], [0.5, 1.0]]]]),
+    }
     eps = consistency.nees(arrays)
     assert eps[0, 0] == pytest.approx(0.5) and eps[0, 1] == pytest.approx(4.0 / 0.75)
 
@@ -178,8 +184,11 @@ def test_kalman_thresholds_keep_the_meaning_of_23():
 def test_estimator_kind_from_a_scenario_file(tmp_path):
     from vsmpc.scenario_file import load, to_dict
 
-    text = (Path(__file__).parents[1] / "scenarios" / "paper.toml").read_text().replace(
-        'kind = "paper"', 'kind = "kalman"')
+    text = (
+        (Path(__file__).parents[1] / "scenarios" / "paper.toml")
+        .read_text()
+        .replace('kind = "paper"', 'kind = "kalman"')
+    )
     (tmp_path / "k.toml").write_text(text)
     s = load(tmp_path / "k.toml")
     assert s.estimator.kind == "kalman" and to_dict(s)["estimator"] == {"kind": "kalman"}
@@ -197,14 +206,45 @@ def test_run_and_sweep_take_estimator_and_consistency_reads_the_sweep(tmp_path, 
     assert summary["scenario"]["estimator"] == {"kind": "kalman"}
     assert np.load(out / "run.npz")["covariance"].shape == (30, 3, 2, 2)
     sweep = tmp_path / "sweep"
-    assert main(["sweep", "--seeds", "0:4", "--steps", "60", "--estimator", "paper,kalman", "--workers", "1",
-                 "--quiet", "--out", str(sweep)]) == 0
+    assert (
+        main(
+            [
+                "sweep",
+                "--seeds",
+                "0:4",
+                "--steps",
+                "60",
+                "--estimator",
+                "paper,kalman",
+                "--workers",
+                "1",
+                "--quiet",
+                "--out",
+                str(sweep),
+            ]
+        )
+        == 0
+    )
     assert main(["consistency", str(sweep)]) == 0
     text = capsys.readouterr().out
     assert "estimator.kind=kalman" in text and "estimator.kind=paper" in text and "mean NEES" in text
     rows = (sweep / "consistency.csv").read_text().splitlines()
     assert len(rows) == 1 + 2 * 3 and (sweep / "nees.png").stat().st_size > 10_000
-    assert main(["sweep", "--seeds", "0:4", "--estimator", "paper", "--set", "estimator.kind=kalman",
-                 "--out", str(tmp_path / "both")]) == 2
+    assert (
+        main(
+            [
+                "sweep",
+                "--seeds",
+                "0:4",
+                "--estimator",
+                "paper",
+                "--set",
+                "estimator.kind=kalman",
+                "--out",
+                str(tmp_path / "both"),
+            ]
+        )
+        == 2
+    )
     assert main(["consistency", str(tmp_path)]) == 2
     assert "SWEEP_DIR: not a sweep folder" in capsys.readouterr().err

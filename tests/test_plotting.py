@@ -168,8 +168,10 @@ def test_from_folder_rejects_missing_arrays(run, tmp_path):
 def vehicle_runs():
     from vsmpc.scenario_file import load
 
-    return {name: RunView.from_log(simulate(load(name), solver="qp", seed=1, steps=60))
-            for name in ("agile-uav", "unicycles", "altitude")}
+    return {
+        name: RunView.from_log(simulate(load(name), solver="qp", seed=1, steps=60))
+        for name in ("agile-uav", "unicycles", "altitude")
+    }
 
 
 @pytest.mark.parametrize("name", ["agile-uav", "altitude", "unicycles"])

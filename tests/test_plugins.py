@@ -77,8 +77,11 @@ def site(tmp_path_factory):
     (info / "METADATA").write_text("Metadata-Version: 2.1\nName: vsmpc-fake-plugin\nVersion: 1.0\n")
     (info / "entry_points.txt").write_text(ENTRY_POINTS)
     scenario = (Path(__file__).parent / "models" / "robot-point.toml").read_text()
-    (root / "fake.toml").write_text(scenario.replace('name = "robot-point"', 'name = "fake"')
-                                    .replace("gain = 1.0", 'gain = 1.0\nmodel = "fake-point"'))
+    (root / "fake.toml").write_text(
+        scenario.replace('name = "robot-point"', 'name = "fake"').replace(
+            "gain = 1.0", 'gain = 1.0\nmodel = "fake-point"'
+        )
+    )
     return root
 
 
@@ -91,8 +94,24 @@ def test_plugins_run_from_vsmpc_run(site):
     help_text = _run(site, "-m", "vsmpc", "run", "--help").stdout
     for name in ("fake-qp", "nearest", "plain"):
         assert name in help_text
-    r = _run(site, "-m", "vsmpc", "run", "fake.toml", "--solver", "fake-qp", "--selection", "nearest",
-             "--estimator", "plain", "--steps", "40", "--no-figures", "--out", "run")
+    r = _run(
+        site,
+        "-m",
+        "vsmpc",
+        "run",
+        "fake.toml",
+        "--solver",
+        "fake-qp",
+        "--selection",
+        "nearest",
+        "--estimator",
+        "plain",
+        "--steps",
+        "40",
+        "--no-figures",
+        "--out",
+        "run",
+    )
     assert r.returncode == 0, r.stderr
     doc = json.loads((site / "run" / "summary.json").read_text())
     assert doc["solver"] == "fake-qp" and doc["scenario"]["robots"][0]["model"] == "fake-point"
@@ -100,16 +119,35 @@ def test_plugins_run_from_vsmpc_run(site):
 
 
 def test_plugins_run_in_a_sweep_on_two_workers(site):
-    r = _run(site, "-m", "vsmpc", "sweep", "fake.toml", "--seeds", "0:2", "--solver", "fake-qp,dp",
-             "--selection", "nearest,paper", "--steps", "30", "--workers", "2", "--quiet", "--out", "sweep")
+    r = _run(
+        site,
+        "-m",
+        "vsmpc",
+        "sweep",
+        "fake.toml",
+        "--seeds",
+        "0:2",
+        "--solver",
+        "fake-qp,dp",
+        "--selection",
+        "nearest,paper",
+        "--steps",
+        "30",
+        "--workers",
+        "2",
+        "--quiet",
+        "--out",
+        "sweep",
+    )
     assert r.returncode == 0, r.stderr
     rows = [json.loads(line) for line in (site / "sweep" / "results.jsonl").read_text().splitlines()]
     assert len(rows) == 8 and all(row["status"] == "ok" for row in rows)
 
 
 def test_an_unknown_name_lists_the_plugins_and_the_checks_pass(site):
-    r = _run(site, "-m", "vsmpc", "run", "fake.toml", "--steps", "5", "--no-figures", "--out", "x",
-             "--selection", "nope")
+    r = _run(
+        site, "-m", "vsmpc", "run", "fake.toml", "--steps", "5", "--no-figures", "--out", "x", "--selection", "nope"
+    )
     assert r.returncode == 2 and "nearest" in r.stderr
     check = """
 import vsmpc

@@ -37,6 +37,6 @@ def test_the_run_log_table_names_every_array():
     from vsmpc.runlog import schema
 
     text = README.read_text(encoding="utf-8")
-    section = text[text.index("## The run log"):text.index("## Python API")]
+    section = text[text.index("## The run log") : text.index("## Python API")]
     for name in schema():
         assert f"`{name}`" in section, name

@@ -22,9 +22,13 @@ from vsmpc.registry import Registry
 MODELS = Path(__file__).parent / "models"
 
 
-BACKEND_CASES = [pytest.param(name, n, id=f"{n}-{name}",
-                               marks=[pytest.mark.slow] if (name, n) == ("cobyla", 22) else [])  # 30 s: CI only
-                  for n in (1, 5, 22) for name in BACKENDS.names()]
+BACKEND_CASES = [
+    pytest.param(
+        name, n, id=f"{n}-{name}", marks=[pytest.mark.slow] if (name, n) == ("cobyla", 22) else []
+    )  # 30 s: CI only
+    for n in (1, 5, 22)
+    for name in BACKENDS.names()
+]
 
 
 @pytest.mark.parametrize(("name", "horizon"), BACKEND_CASES)
@@ -123,8 +127,20 @@ def test_models_are_found_by_file_name_with_the_paper_s_first():
             assert target == f"vsmpc.models.{kind}.{name.replace('-', '_')}:MODEL", target
 
 
-SHARED = ["closed_loop.py", "world.py", "agent.py", "problem.py", "solution.py", "scenario_file.py", "scenario.py",
-          "playback.py", "estimators/base.py", "backends/qp_dense.py", "horizon.py", "validation.py"]
+SHARED = [
+    "closed_loop.py",
+    "world.py",
+    "agent.py",
+    "problem.py",
+    "solution.py",
+    "scenario_file.py",
+    "scenario.py",
+    "playback.py",
+    "estimators/base.py",
+    "backends/qp_dense.py",
+    "horizon.py",
+    "validation.py",
+]
 """The code that runs every model: it asks the models and never which model it has."""
 
 
@@ -141,16 +157,23 @@ def _model_words() -> tuple[set[str], set[str]]:
     return names, classes
 
 
-@pytest.mark.parametrize("relative", SHARED + [f"controllers/{p.name}" for p in
-                                               sorted((Path(vsmpc.__file__).parent / "controllers").glob("*.py"))])
+@pytest.mark.parametrize(
+    "relative",
+    SHARED + [f"controllers/{p.name}" for p in sorted((Path(vsmpc.__file__).parent / "controllers").glob("*.py"))],
+)
 def test_shared_code_names_no_model(relative):
     import ast
 
     path = Path(vsmpc.__file__).parent / relative
     tree = ast.parse(path.read_text(encoding="utf-8"))
-    docstrings = {id(node.body[0].value) for node in ast.walk(tree)
-                  if isinstance(node, (ast.Module, ast.FunctionDef, ast.ClassDef, ast.AsyncFunctionDef))
-                  and node.body and isinstance(node.body[0], ast.Expr) and isinstance(node.body[0].value, ast.Constant)}
+    docstrings = {
+        id(node.body[0].value)
+        for node in ast.walk(tree)
+        if isinstance(node, (ast.Module, ast.FunctionDef, ast.ClassDef, ast.AsyncFunctionDef))
+        and node.body
+        and isinstance(node.body[0], ast.Expr)
+        and isinstance(node.body[0].value, ast.Constant)
+    }
     names, classes = _model_words()
     for node in ast.walk(tree):
         if isinstance(node, ast.Constant) and isinstance(node.value, str) and id(node) not in docstrings:

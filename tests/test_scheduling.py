@@ -24,8 +24,16 @@ from vsmpc.sweep.spec import apply_set
 def _obs(camera, robots, seen, p=None, k=0) -> Observation:
     n = len(seen)
     p = np.full(n, 1e-4) if p is None else np.asarray(p, dtype=float)
-    return Observation(k, np.asarray(camera, dtype=float), np.asarray(robots, dtype=float), p, p,
-                       np.full(n, 5e-4), np.asarray(seen, dtype=bool), np.zeros((22, n - 1, 2)))
+    return Observation(
+        k,
+        np.asarray(camera, dtype=float),
+        np.asarray(robots, dtype=float),
+        p,
+        p,
+        np.full(n, 5e-4),
+        np.asarray(seen, dtype=bool),
+        np.zeros((22, n - 1, 2)),
+    )
 
 
 def test_square_rings_are_rings_nearest_cells_first():
@@ -146,10 +154,13 @@ def test_controller_table_in_scenario_files_and_its_errors():
     assert np.allclose(loop.controller.search.cell, 0.6 * 0.16)  # the default spacing, paper's 0.16 m view
     wide = apply_set(s, "controller.search_spacing", 0.9)  # a sweep axis, as --set controller.search_spacing=...
     assert np.allclose(vsmpc.ClosedLoop(wide, steps=3).controller.search.cell, 0.9 * 0.16)
-    for bad, field in (({"selection": "tsp"}, "controller.selection"), ({"search": "yes"}, "controller.search"),
-                       ({"search_after": 0}, "controller.search_after"),
-                       ({"search_spacing": 1.5}, "controller.search_spacing"),
-                       ({"search_spacing": 0.0}, "controller.search_spacing")):
+    for bad, field in (
+        ({"selection": "tsp"}, "controller.selection"),
+        ({"search": "yes"}, "controller.search"),
+        ({"search_after": 0}, "controller.search_after"),
+        ({"search_spacing": 1.5}, "controller.search_spacing"),
+        ({"search_spacing": 0.0}, "controller.search_spacing"),
+    ):
         d["controller"] = bad
         with pytest.raises(InputError, match=field.replace(".", r"\.")):
             from_dict(d)
@@ -165,22 +176,71 @@ def test_defaults_are_the_paper_controller():
 
 def test_run_and_sweep_take_selection_and_search(tmp_path, capsys):
     out = tmp_path / "run"
-    assert main(["run", "--selection", "lookahead", "--search", "on", "--steps", "40", "--out", str(out),
-                 "--no-figures", "--quiet"]) == 0
+    assert (
+        main(
+            [
+                "run",
+                "--selection",
+                "lookahead",
+                "--search",
+                "on",
+                "--steps",
+                "40",
+                "--out",
+                str(out),
+                "--no-figures",
+                "--quiet",
+            ]
+        )
+        == 0
+    )
     doc = json.loads((out / "summary.json").read_text())
     assert doc["scenario"]["controller"]["selection"] == "lookahead" and doc["scenario"]["controller"]["search"]
     assert "search_phases" in doc["metrics"]
     assert main(["run", "--selection", "lookahead", "--controller", "round-robin", "--out", str(tmp_path / "x")]) == 2
     assert "applies to the MPC controller" in capsys.readouterr().err
     sweep = tmp_path / "sweep"
-    assert main(["sweep", "--seeds", "0:2", "--steps", "30", "--selection", "paper,lookahead", "--search", "off,on",
-                 "--workers", "1", "--quiet", "--out", str(sweep)]) == 0
+    assert (
+        main(
+            [
+                "sweep",
+                "--seeds",
+                "0:2",
+                "--steps",
+                "30",
+                "--selection",
+                "paper,lookahead",
+                "--search",
+                "off,on",
+                "--workers",
+                "1",
+                "--quiet",
+                "--out",
+                str(sweep),
+            ]
+        )
+        == 0
+    )
     rows = [json.loads(line) for line in (sweep / "results.jsonl").read_text().splitlines()]
     cells = {(r["cell"]["controller.selection"], r["cell"]["controller.search"]) for r in rows}
     assert cells == {("paper", False), ("paper", True), ("lookahead", False), ("lookahead", True)}
     assert main(["sweep", "--seeds", "0:2", "--search", "maybe", "--out", str(tmp_path / "y")]) == 2
-    assert main(["sweep", "--seeds", "0:2", "--selection", "paper", "--set", "controller.selection=lookahead",
-                 "--out", str(tmp_path / "z")]) == 2
+    assert (
+        main(
+            [
+                "sweep",
+                "--seeds",
+                "0:2",
+                "--selection",
+                "paper",
+                "--set",
+                "controller.selection=lookahead",
+                "--out",
+                str(tmp_path / "z"),
+            ]
+        )
+        == 2
+    )
     assert not (tmp_path / "y").exists() and not (tmp_path / "z").exists()
 
 

@@ -33,10 +33,22 @@ def test_same_seed_bit_identical(run22):
 def test_log_shapes_and_dtypes(run22):
     k, nr = 375, 2
     shapes = {
-        "t": (k,), "camera": (k, 2), "camera_model": (k, 2), "landmark": (2,), "robots": (k, nr, 2),
-        "robots_model": (k, nr, 2), "robots_desired": (k, nr, 2), "robots_nominal": (k, nr, 2),
-        "u_camera": (k, 2), "uncertainty": (k, nr + 1), "uncertainty_predicted": (k, nr + 1),
-        "threshold": (nr + 1,), "selected": (k,), "seen": (k, nr + 1), "solve_time": (k,), "solver_status": (k,),
+        "t": (k,),
+        "camera": (k, 2),
+        "camera_model": (k, 2),
+        "landmark": (2,),
+        "robots": (k, nr, 2),
+        "robots_model": (k, nr, 2),
+        "robots_desired": (k, nr, 2),
+        "robots_nominal": (k, nr, 2),
+        "u_camera": (k, 2),
+        "uncertainty": (k, nr + 1),
+        "uncertainty_predicted": (k, nr + 1),
+        "threshold": (nr + 1,),
+        "selected": (k,),
+        "seen": (k, nr + 1),
+        "solve_time": (k,),
+        "solver_status": (k,),
     }
     for key, shape in shapes.items():
         assert run22[key].shape == shape, key
@@ -92,10 +104,15 @@ def test_noise_file_replay_equals_seeded_run(tmp_path):
     ("arrays", "fragment"),
     [
         ({"camera": np.zeros((60, 2)), "robots": np.zeros((60, 2, 2))}, "measurements"),
-        ({"camera": np.zeros((59, 2)), "robots": np.zeros((60, 2, 2)), "measurements": np.zeros((60, 3, 2))},
-         "camera"),
-        ({"camera": np.zeros((60, 2), dtype=int), "robots": np.zeros((60, 2, 2)),
-          "measurements": np.zeros((60, 3, 2))}, "float"),
+        ({"camera": np.zeros((59, 2)), "robots": np.zeros((60, 2, 2)), "measurements": np.zeros((60, 3, 2))}, "camera"),
+        (
+            {
+                "camera": np.zeros((60, 2), dtype=int),
+                "robots": np.zeros((60, 2, 2)),
+                "measurements": np.zeros((60, 3, 2)),
+            },
+            "float",
+        ),
     ],
 )
 def test_bad_noise_files(tmp_path, arrays, fragment):
@@ -128,8 +145,9 @@ def test_faulty_backend_never_stops_the_run():
     s = paper_scenario()
     ctrl = MPCController(s, 22)
     # raise on every 7th call, NaN on every 5th (raising wins on calls 35 and 70)
-    ctrl.backend = FaultyBackend(QPBackend(ctrl.problem),
-                                 lambda c: "raise" if c % 7 == 0 else "nan" if c % 5 == 0 else None)
+    ctrl.backend = FaultyBackend(
+        QPBackend(ctrl.problem), lambda c: "raise" if c % 7 == 0 else "nan" if c % 5 == 0 else None
+    )
     log = simulate(s, steps=70, controller=ctrl)
     status = log["solver_status"]
     faults = np.count_nonzero(status & Status.FALLBACK)

@@ -113,8 +113,9 @@ def test_two_workers_equal_one_worker(reference: dict[str, Any], tmp_path: Path)
 
 def test_dask_local_cluster_equals_local_pool(reference: dict[str, Any], tmp_path: Path) -> None:
     distributed = pytest.importorskip("distributed")
-    with distributed.LocalCluster(n_workers=1, threads_per_worker=2, processes=True, host="127.0.0.1",
-                                  dashboard_address=None, silence_logs=40) as cluster:
+    with distributed.LocalCluster(
+        n_workers=1, threads_per_worker=2, processes=True, host="127.0.0.1", dashboard_address=None, silence_logs=40
+    ) as cluster:
         address = cluster.scheduler_address
         assert address.startswith("tcp://127.0.0.1:")
         outcome = run_sweep(small_sweep(), tmp_path / "dask", scheduler=address)
@@ -158,10 +159,26 @@ def test_resume_after_truncated_line(reference: dict[str, Any], tmp_path: Path) 
 def test_resume_after_kill_9(tmp_path: Path) -> None:
     """A real `vsmpc sweep` killed with SIGKILL (with its workers), then resumed by the same command."""
     out = tmp_path / "killed"
-    args = ["sweep", "--seeds", "0:40", "--horizon", "22", "--steps", "120", "--workers", "1", "--quiet",
-            "--out", str(out)]
-    proc = subprocess.Popen([sys.executable, "-m", "vsmpc", *args], start_new_session=True,
-                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    args = [
+        "sweep",
+        "--seeds",
+        "0:40",
+        "--horizon",
+        "22",
+        "--steps",
+        "120",
+        "--workers",
+        "1",
+        "--quiet",
+        "--out",
+        str(out),
+    ]
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "vsmpc", *args],
+        start_new_session=True,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+    )
     path = out / RESULTS_FILE
     deadline = time.monotonic() + 30
     try:
@@ -191,8 +208,10 @@ def test_a_dying_worker_is_replaced_and_its_run_is_an_error_row(reference: dict[
     assert outcome.ran == 6
     errors = [r for r in outcome.rows if r["status"] == "error"]
     assert [r["seed"] for r in errors] == [2, 2]  # both cells, each tried twice
-    assert all(r["error"].startswith("WorkerDied: the worker process died running this run (exit code 3), 2 times")
-               for r in errors)
+    assert all(
+        r["error"].startswith("WorkerDied: the worker process died running this run (exit code 3), 2 times")
+        for r in errors
+    )
     good = [r for r in reference["rows"] if r["seed"] != 2]
     assert compared([r for r in outcome.rows if r["status"] == "ok"]) == good
     assert run_sweep(small_sweep(), out, workers=1, retry_errors=True).ran == 2
@@ -210,7 +229,8 @@ def test_a_run_over_the_time_limit_is_an_error_row(reference: dict[str, Any], tm
     assert len(errors) == 1 and errors[0]["seed"] == 0 and errors[0]["horizon"] == 5
     assert errors[0]["error"].startswith("TimeoutError: the run took more than 8 s (--timeout)")
     assert compared([r for r in outcome.rows if r["status"] == "ok"]) == [
-        r for r in reference["rows"] if not (r["seed"] == 0 and r["horizon"] == 5)]
+        r for r in reference["rows"] if not (r["seed"] == 0 and r["horizon"] == 5)
+    ]
 
 
 def test_corrupt_middle_line_is_refused(reference: dict[str, Any], tmp_path: Path) -> None:
@@ -316,8 +336,9 @@ def test_parse_set_values() -> None:
         ("robots.x.sigma=1", "--set robots.x.sigma: robots is a list: expected an index"),
     ],
 )
-def test_set_errors_name_the_field(option: str, needle: str, tmp_path: Path,
-                                   capsys: pytest.CaptureFixture[str]) -> None:
+def test_set_errors_name_the_field(
+    option: str, needle: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     out = tmp_path / "never"
     rc = main(["sweep", "--seeds", "0:2", "--set", option, "--out", str(out)])
     err = capsys.readouterr().err
@@ -339,8 +360,7 @@ def test_set_errors_name_the_field(option: str, needle: str, tmp_path: Path,
         (["--seeds", "0:2", "--steps", "0"], "--steps: must be >= 1"),
     ],
 )
-def test_other_input_errors(args: list[str], needle: str, tmp_path: Path,
-                            capsys: pytest.CaptureFixture[str]) -> None:
+def test_other_input_errors(args: list[str], needle: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     out = tmp_path / "never"
     assert main(["sweep", *args, "--out", str(out)]) == 2
     assert needle in capsys.readouterr().err
@@ -349,8 +369,19 @@ def test_other_input_errors(args: list[str], needle: str, tmp_path: Path,
 
 def test_cli_sweep_resume_and_refuse_other_settings(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     out = tmp_path / "cli"
-    base = ["sweep", "--seeds", "0:2", "--horizon", "1,5", "--set", "robots.0.sigma=0.05,0.09", "--steps", "30",
-            "--out", str(out)]
+    base = [
+        "sweep",
+        "--seeds",
+        "0:2",
+        "--horizon",
+        "1,5",
+        "--set",
+        "robots.0.sigma=0.05,0.09",
+        "--steps",
+        "30",
+        "--out",
+        str(out),
+    ]
     assert main([*base, "--workers", "1"]) == 0
     printed = capsys.readouterr().out
     assert "success [95% CI]" in printed and "robots.0.sigma" in printed
@@ -358,10 +389,27 @@ def test_cli_sweep_resume_and_refuse_other_settings(tmp_path: Path, capsys: pyte
         assert (out / name).stat().st_size > 0
     assert (out / "rates.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     header = (out / "summary.csv").read_text().splitlines()[0].split(",")
-    for col in ("horizon", "solver", "robots.0.sigma", "runs", "success_rate", "success_lo", "success_hi",
-                "strict_rate", "strict_lo", "strict_hi", "track_median_m", "track_p95_m", "track_max_m",
-                "visits_robot1", "corrections_landmark", "solve_median_us", "solve_p99_us", "errors",
-                "camera_path_median_m"):
+    for col in (
+        "horizon",
+        "solver",
+        "robots.0.sigma",
+        "runs",
+        "success_rate",
+        "success_lo",
+        "success_hi",
+        "strict_rate",
+        "strict_lo",
+        "strict_hi",
+        "track_median_m",
+        "track_p95_m",
+        "track_max_m",
+        "visits_robot1",
+        "corrections_landmark",
+        "solve_median_us",
+        "solve_p99_us",
+        "errors",
+        "camera_path_median_m",
+    ):
         assert col in header
     assert len((out / "summary.csv").read_text().splitlines()) == 1 + 4
     before = (out / RESULTS_FILE).read_bytes()
@@ -370,8 +418,13 @@ def test_cli_sweep_resume_and_refuse_other_settings(tmp_path: Path, capsys: pyte
     assert "0 runs now, 8 already done" in capsys.readouterr().out
     assert (out / RESULTS_FILE).read_bytes() == before
     # different settings are refused, and nothing is written
-    for changed in (["--seeds", "1:3"], ["--horizon", "1,5,10"], ["--steps", "31"],
-                    ["--set", "camera.sigma=0.05"], ["--solver", "cobyla"]):
+    for changed in (
+        ["--seeds", "1:3"],
+        ["--horizon", "1,5,10"],
+        ["--steps", "31"],
+        ["--set", "camera.sigma=0.05"],
+        ["--solver", "cobyla"],
+    ):
         args = [*base, *changed]
         assert main(args) == 2
         err = capsys.readouterr().err
@@ -379,8 +432,9 @@ def test_cli_sweep_resume_and_refuse_other_settings(tmp_path: Path, capsys: pyte
         assert (out / RESULTS_FILE).read_bytes() == before
 
 
-def test_a_sweep_is_extended_with_more_seeds_without_recomputing(tmp_path: Path,
-                                                                  capsys: pytest.CaptureFixture[str]) -> None:
+def test_a_sweep_is_extended_with_more_seeds_without_recomputing(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     """More seeds in the same command: only the new seeds run, and the rows equal a fresh sweep's."""
     base = ["sweep", "--horizon", "5", "--steps", "30", "--workers", "1", "--quiet"]
     out, fresh = tmp_path / "grow", tmp_path / "fresh"
@@ -414,8 +468,20 @@ def test_summary_parquet_when_pyarrow_is_installed(reference: dict[str, Any], tm
 
 def test_controller_axis(tmp_path, capsys):
     out = tmp_path / "ctl"
-    argv = ["sweep", "--seeds", "0:2", "--controller", "mpc,greedy", "--steps", "30", "--workers", "1",
-            "--out", str(out), "--quiet"]
+    argv = [
+        "sweep",
+        "--seeds",
+        "0:2",
+        "--controller",
+        "mpc,greedy",
+        "--steps",
+        "30",
+        "--workers",
+        "1",
+        "--out",
+        str(out),
+        "--quiet",
+    ]
     assert main(argv) == 0
     rows = load_rows(out)
     assert sorted({r["cell"]["controller"] for r in rows}) == ["greedy", "mpc"]

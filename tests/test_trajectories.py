@@ -116,24 +116,29 @@ def test_all_kinds_load_from_tables():
 BAD = [
     ({"kind": "spiral"}, "robots[0].trajectory.kind"),
     ({"kind": "circle", "centre": [0, 0], "radius": -1, "angular_speed": 1}, "robots[0].trajectory.radius"),
-    ({"kind": "circle", "centre": [0, 0], "radius": 1, "angular_speed": 1, "direction": "up"},
-     "robots[0].trajectory.direction"),
+    (
+        {"kind": "circle", "centre": [0, 0], "radius": 1, "angular_speed": 1, "direction": "up"},
+        "robots[0].trajectory.direction",
+    ),
     ({"kind": "circle", "centre": [0], "radius": 1, "angular_speed": 1}, "robots[0].trajectory.centre"),
     ({"kind": "line", "start": [0, 0]}, "robots[0].trajectory.velocity: missing"),
     ({"kind": "static", "position": [0, "x"]}, "robots[0].trajectory.position[1]"),
-    ({"kind": "lissajous", "centre": [0, 0], "amplitude": [1, 1], "frequency": [1, float("nan")]},
-     "robots[0].trajectory.frequency[1]"),
+    (
+        {"kind": "lissajous", "centre": [0, 0], "amplitude": [1, 1], "frequency": [1, float("nan")]},
+        "robots[0].trajectory.frequency[1]",
+    ),
     ({"kind": "waypoints", "points": [[0, 0]], "speed": 1}, "robots[0].trajectory.points"),
     ({"kind": "waypoints", "points": [[0, 0], [1, 1]]}, "exactly one of 'speed'"),
     ({"kind": "waypoints", "points": [[0, 0], [1, 1]], "speed": 1, "times": [0, 1]}, "exactly one of 'speed'"),
     ({"kind": "waypoints", "points": [[0, 0], [1, 1]], "times": [0, 0]}, "robots[0].trajectory.times[1]"),
-    ({"kind": "waypoints", "points": [[0, 0], [1, 1]], "times": [0, 1], "closed": True},
-     "robots[0].trajectory.times"),
+    ({"kind": "waypoints", "points": [[0, 0], [1, 1]], "times": [0, 1], "closed": True}, "robots[0].trajectory.times"),
     ({"kind": "waypoints", "points": [[0, 0], [0, 0], [1, 1]], "speed": 1}, "robots[0].trajectory.points[1]"),
     ({"kind": "waypoints", "points": [[0, 0], [1, 1]], "speed": 1, "end": "loop"}, "robots[0].trajectory.end"),
     ({"kind": "waypoints", "points": [[0, 0], [1, 1]], "speed": 0}, "robots[0].trajectory.speed"),
-    ({"kind": "circle", "centre": [0, 0], "radius": 1, "angular_speed": 1, "colour": "red"},
-     "robots[0].trajectory.colour: unknown key"),
+    (
+        {"kind": "circle", "centre": [0, 0], "radius": 1, "angular_speed": 1, "colour": "red"},
+        "robots[0].trajectory.colour: unknown key",
+    ),
 ]
 
 

@@ -41,8 +41,10 @@ STEPS = 150
 @pytest.fixture(scope="module")
 def runs():
     """One run of each example scenario (qp, the solver they need), seed 4."""
-    return {name: vsmpc.simulate(vsmpc.load(name), solver="qp", seed=4, steps=STEPS)
-            for name in ("agile-uav", "unicycles", "altitude")}
+    return {
+        name: vsmpc.simulate(vsmpc.load(name), solver="qp", seed=4, steps=STEPS)
+        for name in ("agile-uav", "unicycles", "altitude")
+    }
 
 
 # ------------------------------------------------------------------ scenario keys
@@ -63,8 +65,11 @@ def test_the_paper_scenario_has_no_model_keys():
 def test_pinhole_at_a_fixed_altitude_is_the_paper_sensor_bit_for_bit():
     s = vsmpc.paper_scenario()
     pin = s.with_(sensor=Pinhole(altitude=1.0, focal_length=500.0, image_size=(80.0, 80.0), pixel_sigma=2.5).sensor())
-    assert (pin.sensor.fov_min, pin.sensor.fov_max, pin.sensor.sigma) == (s.sensor.fov_min, s.sensor.fov_max,
-                                                                          s.sensor.sigma)
+    assert (pin.sensor.fov_min, pin.sensor.fov_max, pin.sensor.sigma) == (
+        s.sensor.fov_min,
+        s.sensor.fov_max,
+        s.sensor.sigma,
+    )
     for n in (1, 22):
         for seed in (0, 1):
             a = vsmpc.simulate(s, horizon=n, seed=seed, solver="qp")
@@ -152,8 +157,9 @@ def test_unicycles_without_saturation_move_as_the_paper_robots():
     desired = pts.start + 0.01
     state = uni.start_state()
     u = uni.control(desired, pts.start, state)
-    assert np.allclose(uni.step(pts.start, u, state=state), pts.step(pts.start, pts.control(desired, pts.start, {})),
-                       atol=1e-14)
+    assert np.allclose(
+        uni.step(pts.start, u, state=state), pts.step(pts.start, pts.control(desired, pts.start, {})), atol=1e-14
+    )
 
 
 def test_unicycle_noise_bound_of_the_paper_estimator():
@@ -165,17 +171,19 @@ def test_unicycle_noise_bound_of_the_paper_estimator():
 
 def _measurements(rng, n_targets, seen_p=0.4):
     seen = rng.random(n_targets) < seen_p
-    return Measurement(rng.normal(0, 0.05, (n_targets, 2)), seen, None,
-                       {"robots_heading": rng.uniform(-3, 3, n_targets - 1)})
+    return Measurement(
+        rng.normal(0, 0.05, (n_targets, 2)), seen, None, {"robots_heading": rng.uniform(-3, 3, n_targets - 1)}
+    )
 
 
 def test_joint_kalman_equals_the_per_axis_filter_when_the_noise_is_isotropic():
     """With σ_v = ℓ σ_ω the linearised noise is isotropic: both axes decouple and the joint filter's
     covariance must be the per-axis filter's, block for block, whatever the headings."""
     s = vsmpc.load("unicycles")
-    robots = tuple(dataclasses.replace(r, settings=dataclasses.replace(r.settings,
-                                                                       sigma_turn=r.sigma / r.settings.offset))
-                   for r in s.robots)
+    robots = tuple(
+        dataclasses.replace(r, settings=dataclasses.replace(r.settings, sigma_turn=r.sigma / r.settings.offset))
+        for r in s.robots
+    )
     s = s.with_(robots=robots)
     cam, rob = camera_model(s), robot_model(s)
     joint = JointKalmanEstimator(s, cam, rob)
@@ -264,11 +272,10 @@ def _clarabel_in_commands(problem: MPCProblem, data):
         return slice(block * n, (block + 1) * n)
 
     for a in (0, 1):
-        free = np.full(n, data.camera_model[a]) + (tau * velocity[a] * np.arange(1, n + 1)
-                                                    if double else 0.0)
+        free = np.full(n, data.camera_model[a]) + (tau * velocity[a] * np.arange(1, n + 1) if double else 0.0)
         P[var(a), var(a)] = p.hessian * L.T @ L
         q[var(a)] = L.T @ (p.hessian * free + data.linear[:, a])
-    q[na * n:] = p.weight
+    q[na * n :] = p.weight
     h0 = float(data.state["altitude"]) if alt is not None else None
     if alt is not None:
         Lh = tau * tri
@@ -290,10 +297,11 @@ def _clarabel_in_commands(problem: MPCProblem, data):
             v0 = velocity[a]
             le([(a, tau * tri)], np.full(n, p.camera.velocity_max[a] - v0))
             le([(a, -tau * tri)], np.full(n, -(p.camera.velocity_min[a] - v0)))
-        free = np.full(n, data.camera_model[a]) + (tau * velocity[a] * np.arange(1, n + 1)
-                                                    if double else 0.0)
-        for slack, lo, hi in ((na + a, data.lower[data.selected][:, a], data.upper[data.selected][:, a]),
-                              (na + 2 + a, data.others_lower[:, a], data.others_upper[:, a])):
+        free = np.full(n, data.camera_model[a]) + (tau * velocity[a] * np.arange(1, n + 1) if double else 0.0)
+        for slack, lo, hi in (
+            (na + a, data.lower[data.selected][:, a], data.upper[data.selected][:, a]),
+            (na + 2 + a, data.others_lower[:, a], data.others_upper[:, a]),
+        ):
             k_a = 0.0 if alt is None else float(alt.k[a])
             wide = 0.0 if alt is None else k_a * (h0 - alt.nominal)
             coeff_lo = [(a, -L), (slack, -eye)] + ([(2, -k_a * tau * tri)] if alt is not None else [])
@@ -312,8 +320,14 @@ def _clarabel_in_commands(problem: MPCProblem, data):
     settings = clarabel.DefaultSettings()
     settings.verbose = False
     settings.tol_gap_abs = settings.tol_gap_rel = settings.tol_feas = 1e-10
-    solver = clarabel.DefaultSolver(sp.csc_matrix(P), q, sp.csc_matrix(A[finite]), b[finite],
-                                    [clarabel.NonnegativeConeT(int(finite.sum()))], settings)
+    solver = clarabel.DefaultSolver(
+        sp.csc_matrix(P),
+        q,
+        sp.csc_matrix(A[finite]),
+        b[finite],
+        [clarabel.NonnegativeConeT(int(finite.sum()))],
+        settings,
+    )
     result = solver.solve()
     assert str(result.status) in ("Solved", "AlmostSolved")
     x = np.asarray(result.x)
@@ -346,14 +360,16 @@ def test_dense_qp_reaches_the_optimum_of_an_independent_formulation(name):
     for k in range(0, 60, 3):
         for target in range(s.n_robots + 1):
             state = {name: log[name][k] for name in ("camera_velocity", "altitude") if name in log.arrays}
-            data = problem.update(k, log["camera_model"][k], log["robots_model"][k], target, desired[k:k + n],
-                                  state=state)
+            data = problem.update(
+                k, log["camera_model"][k], log["robots_model"][k], target, desired[k : k + n], state=state
+            )
             sol = backend.solve(data)
             assert not sol.status & int(vsmpc.runlog.Status.FAILED)
             u_ref, climb_ref = _clarabel_in_commands(problem, data)
             ours = _penalised(problem, data, sol)
-            ref = _penalised(problem, data, dataclasses.replace(sol, u=u_ref, inputs={} if climb_ref is None
-                                                                else {CLIMB: climb_ref}))
+            ref = _penalised(
+                problem, data, dataclasses.replace(sol, u=u_ref, inputs={} if climb_ref is None else {CLIMB: climb_ref})
+            )
             assert ours <= ref + 1e-7 * max(1.0, abs(ref)), (k, target, ours, ref)  # never worse than Clarabel
             assert ours >= ref - 1e-6 * max(1.0, abs(ref)), (k, target, ours, ref)  # and Clarabel is exact too
             c = problem.camera_positions(data.camera_model, sol.u, data.state)
@@ -423,26 +439,35 @@ from hypothesis import strategies as st  # noqa: E402
 
 
 @settings(max_examples=150, deadline=None)
-@given(h=st.floats(0.05, 100.0), f=st.floats(10.0, 5000.0), w=st.floats(8.0, 4000.0), hh=st.floats(8.0, 4000.0),
-       px=st.floats(0.05, 10.0))
+@given(
+    h=st.floats(0.05, 100.0),
+    f=st.floats(10.0, 5000.0),
+    w=st.floats(8.0, 4000.0),
+    hh=st.floats(8.0, 4000.0),
+    px=st.floats(0.05, 10.0),
+)
 def test_pinhole_derives_its_view_and_round_trips(h, f, w, hh, px):
     pin = Pinhole(altitude=h, focal_length=f, image_size=(w, hh), pixel_sigma=px)
     half = min(h * (w / 2) / f, h * (hh / 2) / f)  # δ⁻ = −s_max, as the paper, on the narrower axis
-    s = vsmpc.paper_scenario().with_(sensor=pin.sensor(),
-                                     tolerance=Tolerance(delta_plus=max(2.0, 2 * half), delta_minus=-half))
+    s = vsmpc.paper_scenario().with_(
+        sensor=pin.sensor(), tolerance=Tolerance(delta_plus=max(2.0, 2 * half), delta_minus=-half)
+    )
     assert s.sensor.fov_max == (h * (w / 2) / f, h * (hh / 2) / f) and s.sensor.fov_min == tuple(
-        -v for v in s.sensor.fov_max)
+        -v for v in s.sensor.fov_max
+    )
     assert s.sensor.sigma == h * px / f
     assert from_dict(to_dict(s), name=s.name) == s
 
 
 @settings(max_examples=150, deadline=None)
-@given(v0=st.tuples(st.floats(-2, 2), st.floats(-2, 2)), cmd=st.tuples(st.floats(-1e4, 1e4), st.floats(-1e4, 1e4)),
-       a=st.floats(0.01, 100.0))
+@given(
+    v0=st.tuples(st.floats(-2, 2), st.floats(-2, 2)),
+    cmd=st.tuples(st.floats(-1e4, 1e4), st.floats(-1e4, 1e4)),
+    a=st.floats(0.01, 100.0),
+)
 def test_double_integrator_actuation_keeps_every_bound(v0, cmd, a):
     s = vsmpc.load("agile-uav")
-    di = dataclasses.replace(s.camera.settings, acceleration_min=(-a, -a), acceleration_max=(a, a),
-                             velocity=v0)
+    di = dataclasses.replace(s.camera.settings, acceleration_min=(-a, -a), acceleration_max=(a, a), velocity=v0)
     cam = camera_model(s.with_(camera=dataclasses.replace(s.camera, settings=di)))
     mean, state, applied = cam.actuate({"camera_velocity": np.array(v0)}, np.array(cmd))
     v_next = state["camera_velocity"]

@@ -15,8 +15,12 @@ ROOT = Path(__file__).parents[1]
 @pytest.fixture(scope="module")
 def dist(tmp_path_factory: pytest.TempPathFactory) -> Path:
     out = tmp_path_factory.mktemp("dist")
-    subprocess.run([sys.executable, "-m", "build", "--sdist", "--wheel", "-o", str(out), str(ROOT)], check=True,
-                   capture_output=True, timeout=600)
+    subprocess.run(
+        [sys.executable, "-m", "build", "--sdist", "--wheel", "-o", str(out), str(ROOT)],
+        check=True,
+        capture_output=True,
+        timeout=600,
+    )
     return out
 
 
@@ -25,8 +29,17 @@ def test_the_sdist_carries_what_its_tests_need(dist):
     (sdist,) = dist.glob("vsmpc-*.tar.gz")
     with tarfile.open(sdist) as tar:
         names = {n.split("/", 1)[1] for n in tar.getnames() if "/" in n}
-    for needed in ("tests/conftest.py", "tests/helpers.py", "tests/data/bad/manifest.toml", "scenarios/paper.toml",
-                   "src/vsmpc/scenarios/paper.toml", "LICENSE", "CITATION.cff", "CHANGELOG.md", "Makefile"):
+    for needed in (
+        "tests/conftest.py",
+        "tests/helpers.py",
+        "tests/data/bad/manifest.toml",
+        "scenarios/paper.toml",
+        "src/vsmpc/scenarios/paper.toml",
+        "LICENSE",
+        "CITATION.cff",
+        "CHANGELOG.md",
+        "Makefile",
+    ):
         assert needed in names, needed
     assert not any("__pycache__" in n or n.endswith((".nbi", ".nbc")) for n in names)
 
@@ -40,22 +53,46 @@ def test_the_wheel_installs_in_a_fresh_venv_and_runs_from_another_folder(dist, t
     subprocess.run(pip, check=True, timeout=900, capture_output=True)
     elsewhere = tmp_path / "elsewhere"
     elsewhere.mkdir()
-    run = subprocess.run([str(venv / "bin" / "vsmpc"), "run", "paper", "--steps", "20", "--no-figures", "--out",
-                          "out"], cwd=elsewhere, capture_output=True, text=True, timeout=600)
+    run = subprocess.run(
+        [str(venv / "bin" / "vsmpc"), "run", "paper", "--steps", "20", "--no-figures", "--out", "out"],
+        cwd=elsewhere,
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
     assert run.returncode == 0, run.stderr
     assert (elsewhere / "out" / "summary.json").exists() and "success" in run.stdout
-    listed = subprocess.run([str(venv / "bin" / "vsmpc"), "scenarios"], cwd=elsewhere, capture_output=True,
-                            text=True, timeout=300)
+    listed = subprocess.run(
+        [str(venv / "bin" / "vsmpc"), "scenarios"], cwd=elsewhere, capture_output=True, text=True, timeout=300
+    )
     assert "three-robots" in listed.stdout
     # the sdist's tests run against the installed wheel
     (sdist,) = dist.glob("vsmpc-*.tar.gz")
     with tarfile.open(sdist) as tar:
         tar.extractall(tmp_path / "sdist", filter="data")
     (src,) = (tmp_path / "sdist").iterdir()
-    subprocess.run([str(venv / "bin" / "python"), "-m", "pip", "install", "--quiet", "pytest", "hypothesis"],
-                   check=True, timeout=600, capture_output=True)
-    tests = subprocess.run([str(venv / "bin" / "python"), "-m", "pytest", "-q", "-p", "no:cacheprovider",
-                            "tests/test_scenario.py", "tests/test_bad_inputs.py", "tests/test_trajectories.py"],
-                           cwd=src, capture_output=True, text=True, timeout=900)
+    subprocess.run(
+        [str(venv / "bin" / "python"), "-m", "pip", "install", "--quiet", "pytest", "hypothesis"],
+        check=True,
+        timeout=600,
+        capture_output=True,
+    )
+    tests = subprocess.run(
+        [
+            str(venv / "bin" / "python"),
+            "-m",
+            "pytest",
+            "-q",
+            "-p",
+            "no:cacheprovider",
+            "tests/test_scenario.py",
+            "tests/test_bad_inputs.py",
+            "tests/test_trajectories.py",
+        ],
+        cwd=src,
+        capture_output=True,
+        text=True,
+        timeout=900,
+    )
     assert tests.returncode == 0, tests.stdout[-2000:]
     assert "passed" in tests.stdout

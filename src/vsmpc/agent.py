@@ -95,8 +95,18 @@ class Agent:
         est = self.estimator
         seen = est.correct(measurement)
         predicted = est.predict(self.horizon)
-        return Observation(k, est.camera_model, est.robots_model, est.uncertainty, predicted, est.thresholds, seen,
-                           self.desired[k:k + self.horizon], getattr(est, "growth", None), measurement.known)
+        return Observation(
+            k,
+            est.camera_model,
+            est.robots_model,
+            est.uncertainty,
+            predicted,
+            est.thresholds,
+            seen,
+            self.desired[k : k + self.horizon],
+            getattr(est, "growth", None),
+            measurement.known,
+        )
 
     def act(self, obs: Observation, *, target: int | None = None, velocity: Any = None) -> Command:
         """The command of step ``obs.k``: the controller's target and plan (``target`` flies to that target
@@ -112,15 +122,20 @@ class Agent:
         else:
             j = NO_TARGET if target is None else target
             if not self.camera.velocity_input:
-                raise InputError("velocity", velocity, f"the {self.camera.name} camera takes its plan's commands, not "
-                                 "a velocity; step(target=...) flies to a target")
+                raise InputError(
+                    "velocity",
+                    velocity,
+                    f"the {self.camera.name} camera takes its plan's commands, not "
+                    "a velocity; step(target=...) flies to a target",
+                )
             command = self._check_velocity(velocity)
             first = {}
         mean, _, applied = self.camera.actuate(known, command)
         robots = self.robots.control(self.desired[k], obs.robots_model, known)  # law (8)
         _, inputs = self.sensor.advance(known, first)
-        return Command(k, j, applied, robots, mean, inputs, solution,
-                       solution is not None and self.controller.searching)
+        return Command(
+            k, j, applied, robots, mean, inputs, solution, solution is not None and self.controller.searching
+        )
 
     def input_arrays(self, command: Command) -> dict[str, Any]:
         """The command's entries of the models' input log arrays, by name (a double integrator's

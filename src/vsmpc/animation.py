@@ -62,8 +62,9 @@ class TopViewAnimator:
         a = run.arrays
         self.fig = Figure(figsize=FRAME_SIZE, dpi=dpi)
         self.canvas = FigureCanvasAgg(self.fig)
-        grid = self.fig.add_gridspec(1, 2, width_ratios=(3.2, 1.0), left=0.07, right=0.98, bottom=0.11, top=0.9,
-                                     wspace=0.25)
+        grid = self.fig.add_gridspec(
+            1, 2, width_ratios=(3.2, 1.0), left=0.07, right=0.98, bottom=0.11, top=0.9, wspace=0.25
+        )
         ax = self.fig.add_subplot(grid[0, 0])
         bars = self.fig.add_subplot(grid[0, 1])
         self.ax, self.bars_ax = ax, bars
@@ -73,9 +74,16 @@ class TopViewAnimator:
         for i in range(nr):
             ax.plot(*a["robots_desired"][:, i].T, color=DESIRED_COLOR, lw=2.0, alpha=0.35)
         ax.plot(*a["landmark"], "*", color="black", markersize=12, zorder=5)
-        pts = np.concatenate([a["camera"], a["camera_model"], a["robots"].reshape(-1, 2),
-                              a["robots_model"].reshape(-1, 2), a["robots_desired"].reshape(-1, 2),
-                              a["landmark"][None, :]])
+        pts = np.concatenate(
+            [
+                a["camera"],
+                a["camera_model"],
+                a["robots"].reshape(-1, 2),
+                a["robots_model"].reshape(-1, 2),
+                a["robots_desired"].reshape(-1, 2),
+                a["landmark"][None, :],
+            ]
+        )
         pad = max(float(np.max(np.abs(run.fov_max))), float(np.max(np.abs(run.fov_min)))) + 0.03
         lo, hi = pts.min(axis=0) - pad, pts.max(axis=0) + pad
         ax.set_xlim(lo[0], hi[0])
@@ -86,15 +94,16 @@ class TopViewAnimator:
         ax.grid(alpha=0.25)
 
         # moving: trails, current positions, field of view, selection ring, time
-        self.cam_trail, = ax.plot([], [], color=CAMERA_COLOR, lw=0.8, alpha=0.5)
+        (self.cam_trail,) = ax.plot([], [], color=CAMERA_COLOR, lw=0.8, alpha=0.5)
         self.robot_trails = [ax.plot([], [], color=robot_color(i), lw=1.0)[0] for i in range(nr)]
-        self.cam, = ax.plot([], [], "s", color=CAMERA_COLOR, markersize=6, label="camera $c$")
-        self.cam_model, = ax.plot([], [], "s", mfc="none", color=CAMERA_COLOR, markersize=8, label="model $c_m$")
-        self.robots = [ax.plot([], [], "o", color=robot_color(i), markersize=6, label=f"robot {i + 1}")[0]
-                       for i in range(nr)]
+        (self.cam,) = ax.plot([], [], "s", color=CAMERA_COLOR, markersize=6, label="camera $c$")
+        (self.cam_model,) = ax.plot([], [], "s", mfc="none", color=CAMERA_COLOR, markersize=8, label="model $c_m$")
+        self.robots = [
+            ax.plot([], [], "o", color=robot_color(i), markersize=6, label=f"robot {i + 1}")[0] for i in range(nr)
+        ]
         self.models = [ax.plot([], [], "o", mfc="none", color=robot_color(i), markersize=9)[0] for i in range(nr)]
-        self.desired, = ax.plot([], [], "x", color=DESIRED_COLOR, markersize=7, mew=2, label="desired $r_i^*$")
-        self.ring, = ax.plot([], [], "o", mfc="none", markersize=18, mew=2.0, color="black")
+        (self.desired,) = ax.plot([], [], "x", color=DESIRED_COLOR, markersize=7, mew=2, label="desired $r_i^*$")
+        (self.ring,) = ax.plot([], [], "o", mfc="none", markersize=18, mew=2.0, color="black")
         self.fov = fov_square(run, a["camera"][0], edgecolor=FOV_COLOR, lw=1.6)
         ax.add_patch(self.fov)
         self.time = ax.set_title(" ", fontsize=10, loc="left")
@@ -103,15 +112,31 @@ class TopViewAnimator:
         # bar chart of p_j / p_max_j
         self.ratio = a["uncertainty"] / a["threshold"][None, :]
         names = [target_name(j) for j in range(nr + 1)]
-        self.bars = bars.bar(range(nr + 1), self.ratio[0], color=[target_color(j) for j in range(nr + 1)],
-                             edgecolor="none", linewidth=2.0)
+        self.bars = bars.bar(
+            range(nr + 1),
+            self.ratio[0],
+            color=[target_color(j) for j in range(nr + 1)],
+            edgecolor="none",
+            linewidth=2.0,
+        )
         bars.axhline(1.0, color="gray", ls="--", lw=1.0)
         bars.set_xticks(range(nr + 1), names, rotation=45, fontsize=7)
         bars.set_ylim(0, max(1.5, 1.05 * float(self.ratio.max())))
         bars.set_title("$p_j / p_{max_j}$", fontsize=9)
         self.fig.suptitle(run.title, fontsize=9)
-        self.moving = [self.cam_trail, *self.robot_trails, self.cam, self.cam_model, *self.robots, *self.models,
-                       self.desired, self.ring, self.fov, self.time, *self.bars]
+        self.moving = [
+            self.cam_trail,
+            *self.robot_trails,
+            self.cam,
+            self.cam_model,
+            *self.robots,
+            *self.models,
+            self.desired,
+            self.ring,
+            self.fov,
+            self.time,
+            *self.bars,
+        ]
         for artist in self.moving:
             artist.set_animated(True)
         self._background: Any = None
@@ -136,8 +161,9 @@ class TopViewAnimator:
         self.ring.set_data([target[0]], [target[1]])
         self.ring.set_color(target_color(j))
         seen = [target_name(int(i)) for i in np.flatnonzero(a["seen"][k])]
-        self.time.set_text(f"t = {a['t'][k]:5.2f} s   selected: {target_name(j)}   "
-                           f"seen: {', '.join(seen) if seen else '-'}")
+        self.time.set_text(
+            f"t = {a['t'][k]:5.2f} s   selected: {target_name(j)}   seen: {', '.join(seen) if seen else '-'}"
+        )
         for n, bar in enumerate(self.bars):
             bar.set_height(float(self.ratio[k, n]))
             bar.set_edgecolor("red" if n == j else "none")
@@ -197,12 +223,32 @@ def animate(
             for k in steps:
                 render(k)
                 frames.append(anim.frame().quantize(colors=128, method=Image.Quantize.FASTOCTREE))
-            frames[0].save(out, save_all=True, append_images=frames[1:], duration=round(1000.0 / rate), loop=0,
-                           disposal=1)
+            frames[0].save(
+                out, save_all=True, append_images=frames[1:], duration=round(1000.0 / rate), loop=0, disposal=1
+            )
         else:
             w, h = anim.canvas.get_width_height()
-            cmd = [str(exe), "-y", "-loglevel", "error", "-f", "rawvideo", "-pix_fmt", "rgb24", "-s", f"{w}x{h}",
-                   "-r", f"{rate:g}", "-i", "-", "-c:v", "libx264", "-pix_fmt", "yuv420p", str(out)]
+            cmd = [
+                str(exe),
+                "-y",
+                "-loglevel",
+                "error",
+                "-f",
+                "rawvideo",
+                "-pix_fmt",
+                "rgb24",
+                "-s",
+                f"{w}x{h}",
+                "-r",
+                f"{rate:g}",
+                "-i",
+                "-",
+                "-c:v",
+                "libx264",
+                "-pix_fmt",
+                "yuv420p",
+                str(out),
+            ]
             proc = subprocess.Popen(cmd, stdin=subprocess.PIPE, stderr=subprocess.PIPE)
             assert proc.stdin is not None
             try:

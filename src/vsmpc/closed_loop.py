@@ -24,7 +24,13 @@ Usage::
 
 ``reset(seed=...)`` starts a new run with the noise of another seed (as Gymnasium's ``reset``);
 ``step(target=j)`` flies to target j this step instead of the policy's choice, and
-``step(velocity=u)`` applies the camera velocity u (clipped to (16)) without asking the controller.
+``step(velocity=u)`` applies the camera velocity u (clipped to (16)) without asking the controller;
+``run()`` runs the remaining steps.
+
+Where it supports the loop's models, estimator, controller and policy, the loop runs on the compiled
+engine (:mod:`vsmpc.engine`): the same step as one compiled function, the same log bit for bit;
+``engine="python"`` forces these objects' own calls, ``engine="compiled"`` refuses a loop the engine
+cannot run.
 """
 
 from __future__ import annotations
@@ -38,6 +44,8 @@ from numpy.typing import NDArray
 
 from vsmpc.agent import NO_TARGET, Agent
 from vsmpc.controllers import Controller, Observation, SelectionPolicy
+from vsmpc.engine import ENGINES, CompiledLoop
+from vsmpc.engine import refusal as engine_refusal
 from vsmpc.errors import InputError
 from vsmpc.estimators import Estimator
 from vsmpc.horizon import resolve
@@ -91,6 +99,8 @@ class ClosedLoop:
         selection: a selection policy name or object replacing the controller's own.
         estimator: an estimator name (``paper``, ``kalman``, ``oracle``) or object (default: the
             scenario's ``[estimator] kind``).
+        engine: ``auto`` (the compiled engine where it supports the loop, the default), ``compiled``
+            or ``python`` (:mod:`vsmpc.engine`).
     """
 
     def __init__(
@@ -105,8 +115,11 @@ class ClosedLoop:
         controller: Controller | str | None = None,
         selection: SelectionPolicy | str | None = None,
         estimator: Estimator | str | None = None,
+        engine: str = "auto",
     ) -> None:
         s = scenario
+        if engine not in ENGINES:
+            raise InputError("engine", engine, f"unknown engine (known: {', '.join(ENGINES)})")
         n = resolve(s) if horizon is None else horizon
         if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
             raise InputError("horizon", n, "must be an integer >= 1")
@@ -120,14 +133,34 @@ class ClosedLoop:
         models = (camera_model(s), robot_model(s), sensor_model(s))
         self.camera_vehicle, self.robot_vehicles, self.sensor = models
         self.world = World(s, models)
-        self.agent = Agent(s, self.horizon, desired, solver=solver, controller=controller, selection=selection,
-                           estimator=estimator, models=models)
+        self.agent = Agent(
+            s,
+            self.horizon,
+            desired,
+            solver=solver,
+            controller=controller,
+            selection=selection,
+            estimator=estimator,
+            models=models,
+        )
         self.desired = desired
         """r_i*(t_k) for k = 0 … K+N−1 [m], (K+N, N_r, 2): sampled once, shared by the MPC and the robots."""
         self._extras: tuple[LogArray, ...] = log_arrays(s)
+        self._engine: CompiledLoop | None = None
+        if engine != "python":
+            reason = engine_refusal(self)
+            if reason is not None and engine == "compiled":
+                raise InputError("engine", engine, f"the compiled engine does not run {reason}: use engine 'python'")
+            if reason is None:
+                self._engine = CompiledLoop(self)
         self.seed = seed
         self.noise: Noise | None = None
         self.reset(seed=seed, noise=noise)
+
+    @property
+    def engine(self) -> str:
+        """``compiled`` or ``python``: the engine this loop runs on."""
+        return "python" if self._engine is None else "compiled"
 
     @property
     def estimator(self) -> Estimator:
@@ -165,10 +198,60 @@ class ClosedLoop:
         self.k = 0
         self._log = _empty_log(self.steps, self.scenario.n_robots, self._extras)
         self._wall = 0.0
+        self._overrides: list[tuple[int | None, Any]] = []
+        self._python = self._engine is None
         start = time.perf_counter()
-        self._observe()
+        if self._python:
+            self._observe()
+        else:
+            assert self._engine is not None
+            self._engine.reset()
+            self._from_engine()
         self._wall += time.perf_counter() - start
         return self.observation
+
+    def _from_engine(self) -> None:
+        """The loop's public state (k, observation, world and estimator attributes) from the engine's arrays."""
+        assert self._engine is not None
+        self.k = self._engine.k
+        self._engine.sync()
+        self._obs = None if self.done else self._engine.observation()
+
+    def run(self, progress: Any = None, chunk: int = 25) -> None:
+        """Run the remaining steps (``progress(k)`` called after each, in chunks of ``chunk`` steps on the
+        compiled engine)."""
+        while not self.done:
+            if self._python:
+                record = self.step()
+                if progress is not None:
+                    progress(record.k)
+                continue
+            start, k0 = time.perf_counter(), self.k
+            assert self._engine is not None
+            k_end = self.steps if progress is None else min(self.steps, k0 + chunk)
+            failed = self._engine.run(k_end)
+            self._overrides.extend([(None, None)] * ((failed if failed >= 0 else k_end) - k0))
+            self._wall += time.perf_counter() - start
+            if failed >= 0:
+                self._to_python(failed)
+                continue
+            self._from_engine()
+            if progress is not None:
+                for k in range(k0, k_end):
+                    progress(k)
+
+    def _to_python(self, k: int) -> None:
+        """The engine met a step it leaves to Python (a plan that is not finite): run the run again on the Python
+        loop up to step k, with the same overrides, and go on there."""
+        overrides = self._overrides[:k]
+        self.world.reset(self.noise)  # type: ignore[arg-type]
+        self.agent.reset()
+        self._python, self.k = True, 0
+        self._log = _empty_log(self.steps, self.scenario.n_robots, self._extras)
+        self._observe()
+        self._overrides = []
+        for target, velocity in overrides:
+            self.step(target=target, velocity=velocity)
 
     def _observe(self) -> None:
         """Measure and correct at t_k, record the state, predict (19): the observation of step k."""
@@ -199,11 +282,17 @@ class ClosedLoop:
         obs, k, log = self.observation, self.k, self._log
         if target is not None:
             target = self._check_target(target)
+        if not self._python:
+            return self._engine_step(k, target, velocity, start)
+        self._overrides.append((target, velocity))
         cmd = self.agent.act(obs, target=target, velocity=velocity)
         sol = cmd.solution
         if sol is not None:
-            log["solve_time"][k], log["solver_status"][k], log["iterations"][k] = sol.solve_time, sol.status, \
-                sol.iterations
+            log["solve_time"][k], log["solver_status"][k], log["iterations"][k] = (
+                sol.solve_time,
+                sol.status,
+                sol.iterations,
+            )
             log["objective"][k], log["violation"][k] = sol.objective, sol.violation
         else:
             log["solve_time"][k], log["solver_status"][k], log["iterations"][k] = 0.0, 0, 0
@@ -212,8 +301,11 @@ class ClosedLoop:
             log[name][k] = value
         self.world.apply(cmd)
         self.agent.propagate(cmd)
-        log["uncertainty_predicted"][k], log["selected"][k], log["u_camera"][k] = obs.uncertainty_predicted, \
-            cmd.target, cmd.velocity
+        log["uncertainty_predicted"][k], log["selected"][k], log["u_camera"][k] = (
+            obs.uncertainty_predicted,
+            cmd.target,
+            cmd.velocity,
+        )
         log["search"][k] = cmd.search
         self.k += 1
         if self.done:
@@ -222,6 +314,42 @@ class ClosedLoop:
             self._observe()
         self._wall += time.perf_counter() - start
         return StepRecord(k, cmd.target, cmd.velocity, sol, cmd)
+
+    def _engine_step(self, k: int, target: int | None, velocity: Any, start: float) -> StepRecord:
+        """One step on the compiled engine, with the overrides of :meth:`step`."""
+        assert self._engine is not None
+        v = None
+        if velocity is not None:
+            if not self.camera_vehicle.velocity_input:  # as the agent refuses it
+                self.agent.act(self.observation, target=target, velocity=velocity)
+            v = self.agent._check_velocity(velocity)
+            override = -2 if target is None else 1000 + target
+        else:
+            override = -3 if target is None else target
+        failed = self._engine.run(k + 1, override, v)
+        self._wall += time.perf_counter() - start
+        if failed >= 0:
+            self._to_python(failed)
+            return self.step(target=target, velocity=velocity)
+        self._overrides.append((target, velocity))
+        self._from_engine()
+        log = self._log
+        u, j = log["u_camera"][k].copy(), int(log["selected"][k])
+        sol = None
+        if velocity is None:
+            plan = self._engine.plan.copy() if self.controller.name == "mpc" else u[None].copy()
+            sol = Solution(
+                plan,
+                float(log["objective"][k]),
+                float(log["violation"][k]),
+                0.0,
+                float(log["solve_time"][k]),
+                int(log["solver_status"][k]),
+                0,
+                self.controller.solver,
+            )
+        cmd = Command(k, j, u, self._engine.last_robot_inputs(), u, {}, sol, bool(log["search"][k]))
+        return StepRecord(k, j, u, sol, cmd)
 
     def _check_target(self, target: int) -> int:
         names = Layout(self.scenario.n_robots).target_names()
@@ -244,8 +372,15 @@ class ClosedLoop:
             **{name: a[:k].copy() for name, a in self._log.items()},
         }
         c = self.controller
-        return RunLog(scenario=s, horizon=self.horizon, solver=c.solver, seed=self.seed, arrays=arrays,
-                      wall_time=self._wall, controller=c.name)
+        return RunLog(
+            scenario=s,
+            horizon=self.horizon,
+            solver=c.solver,
+            seed=self.seed,
+            arrays=arrays,
+            wall_time=self._wall,
+            controller=c.name,
+        )
 
 
 def _sigma(m: Measurement, nominal: float) -> float:

@@ -1,9 +1,10 @@
-"""Compiled kernels: numba's ``njit(cache=True)`` as one decorator, and the few loops the step needs.
+"""Compiled kernels: numba's ``njit`` with vsmpc's cache as one decorator, and the few loops the step needs.
 
-numba compiles a kernel on its first call in a process that finds no cached machine code, and
-writes the code to ``__pycache__`` next to the module (or numba's user cache folder when that is
-not writable); later processes, sweep workers included, load it instead of compiling. Kernels use
-plain loops, never BLAS: their results do not depend on the machine's thread settings.
+numba compiles a kernel on its first call in a process that finds no cached machine code; the
+code is kept in vsmpc's kernel cache (:mod:`vsmpc.kernel_cache`: stamped by source content, for a
+generic CPU, shipped inside the wheel), so that a fresh installation and later processes, sweep
+workers included, load it instead of compiling. Kernels use plain loops, not threaded BLAS: their
+results do not depend on the machine's thread settings.
 
 Where numba cannot be imported, :func:`jit` returns the plain Python function and
 :data:`NUMBA_ERROR` holds the reason; the ``dp`` backend then refuses to be built with that reason.
@@ -18,6 +19,8 @@ from typing import Any, TypeVar
 import numpy as np
 from numpy.typing import NDArray
 
+from vsmpc.kernel_cache import kernel_cache, use_generic_cpu
+
 FloatArray = NDArray[np.float64]
 
 NUMBA_ERROR: ImportError | None = None
@@ -26,13 +29,51 @@ try:
     _numba: Any = importlib.import_module("numba")
 except ImportError as exc:  # pragma: no cover - depends on the environment
     _numba, NUMBA_ERROR = None, exc
+else:
+    use_generic_cpu(_numba)
 
 _F = TypeVar("_F", bound=Callable[..., Any])
 
 
 def jit(fn: _F) -> _F:
-    """numba's ``njit(cache=True)``; without numba the plain function."""
-    return fn if _numba is None else _numba.njit(cache=True)(fn)
+    """numba's ``njit``, its compiled code kept in :mod:`vsmpc.kernel_cache`; without numba the plain function."""
+    if _numba is None:
+        return fn
+    dispatcher = _numba.njit(cache=False)(fn)
+    dispatcher._cache = kernel_cache(fn)
+    return dispatcher
+
+
+def _clock_intrinsic() -> Any:
+    """``monotonic_ns()`` for compiled code: libc's ``clock_gettime(CLOCK_MONOTONIC)`` called by its name,
+    so that a kernel that reads the clock can still be cached (a ctypes pointer could not). About 0.1 µs."""
+    from llvmlite import ir
+    from numba import types
+    from numba.core import cgutils
+    from numba.extending import intrinsic
+
+    @intrinsic
+    def monotonic_ns(typingctx: Any) -> Any:
+        def codegen(context: Any, builder: Any, signature: Any, args: Any) -> Any:
+            i32, i64 = ir.IntType(32), ir.IntType(64)
+            timespec = ir.LiteralStructType([i64, i64])
+            fn = cgutils.get_or_insert_function(
+                builder.module, ir.FunctionType(i32, [i32, timespec.as_pointer()]), "clock_gettime"
+            )
+            ts = cgutils.alloca_once(builder, timespec)
+            builder.call(fn, [ir.Constant(i32, 1), ts])  # CLOCK_MONOTONIC
+            zero = ir.Constant(i32, 0)
+            sec = builder.load(builder.gep(ts, [zero, zero]))
+            nsec = builder.load(builder.gep(ts, [zero, ir.Constant(i32, 1)]))
+            return builder.add(builder.mul(sec, ir.Constant(i64, 1_000_000_000)), nsec)
+
+        return types.int64(), codegen
+
+    return monotonic_ns
+
+
+monotonic_ns: Any = None if _numba is None else _clock_intrinsic()
+"""The monotonic clock in nanoseconds, callable from compiled kernels (None without numba)."""
 
 
 @jit
@@ -66,9 +107,17 @@ def point_prediction(
 
 
 @jit
-def unicycle_prediction(robots_model: FloatArray, headings: FloatArray, desired_window: FloatArray,
-                        gains: FloatArray, offset: FloatArray, speed_max: FloatArray, turn_max: FloatArray,
-                        tau: float, out: FloatArray) -> None:
+def unicycle_prediction(
+    robots_model: FloatArray,
+    headings: FloatArray,
+    desired_window: FloatArray,
+    gains: FloatArray,
+    offset: FloatArray,
+    speed_max: FloatArray,
+    turn_max: FloatArray,
+    tau: float,
+    out: FloatArray,
+) -> None:
     """The unicycles' models under the law over N steps into ``out`` (N, N_r, 2), with the arithmetic
     of :meth:`vsmpc.models.robot.unicycle.UnicycleRobots.control`, ``step`` and ``turn``: u = k (r* − P),
     v = clip(cos θ u_x + sin θ u_y), ω = clip((cos θ u_y − sin θ u_x)/ℓ), P ← P + τ R(θ)(v, ℓω), θ ← θ + τω."""

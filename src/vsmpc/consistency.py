@@ -33,8 +33,9 @@ LEVEL = 0.95
 
 def nees(arrays: dict[str, NDArray[Any]]) -> FloatArray:
     """ε_j(t_k) = eᵀ P⁻¹ e for every step and target, (K, N_r+1), from a run log's arrays."""
-    err = np.concatenate([(arrays["camera"] - arrays["camera_model"])[:, None],
-                          arrays["robots"] - arrays["robots_model"]], axis=1)
+    err = np.concatenate(
+        [(arrays["camera"] - arrays["camera_model"])[:, None], arrays["robots"] - arrays["robots_model"]], axis=1
+    )
     p = arrays["covariance"]
     a, b, c, d = p[..., 0, 0], p[..., 0, 1], p[..., 1, 0], p[..., 1, 1]
     det = a * d - b * c
@@ -65,9 +66,18 @@ class Consistency:
             s = self.series[:, j]
             mean = float(s.mean())
             verdict = "consistent" if lo <= mean <= hi else "overconfident" if mean > hi else "conservative"
-            out.append({**self.cell, "target": name, "runs": self.runs, "mean_nees": mean, "band_lo": lo,
-                        "band_hi": hi, "steps_in_band": float(np.mean((s >= lo) & (s <= hi))),
-                        "verdict": verdict})
+            out.append(
+                {
+                    **self.cell,
+                    "target": name,
+                    "runs": self.runs,
+                    "mean_nees": mean,
+                    "band_lo": lo,
+                    "band_hi": hi,
+                    "steps_in_band": float(np.mean((s >= lo) & (s <= hi))),
+                    "verdict": verdict,
+                }
+            )
         return out
 
 

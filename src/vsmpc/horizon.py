@@ -177,8 +177,9 @@ def report(s: Scenario) -> HorizonReport:
     span = float(np.max(pts.max(axis=0) - pts.min(axis=0)))
     ratio = CAMERA_MODELS.get(s.camera.model).crossing(s.camera, s.tau, d_max)
     if not (math.isfinite(d_max) and math.isfinite(ratio) and math.isfinite(span)):
-        raise InputError("scenario", f"d_max = {d_max}", "the horizon rule (27) is not finite: positions, speeds "
-                         "or tau out of scale")
+        raise InputError(
+            "scenario", f"d_max = {d_max}", "the horizon rule (27) is not finite: positions, speeds or tau out of scale"
+        )
     n_auto = max(1, math.ceil(ratio - 1e-9))
     if s.horizon == "auto" and n_auto > MAX_HORIZON:
         raise InputError("simulation.horizon", "auto", f"(27) gives N = {n_auto}, more than {MAX_HORIZON}")

@@ -42,8 +42,9 @@ _RANGES: dict[str, tuple[float, float]] = {
 }
 
 
-def check_number(field: str, value: Any, *, positive: bool = False, limit: float | None = None,
-                 minimum: float | None = None) -> float:
+def check_number(
+    field: str, value: Any, *, positive: bool = False, limit: float | None = None, minimum: float | None = None
+) -> float:
     """A real number, finite (and > 0 if ``positive``, abs(v) ≤ ``limit``, v ≥ ``minimum``), as ``float``;
     else InputError naming ``field``.
 

@@ -27,8 +27,14 @@ ShapeCheck = Callable[[str, tuple[int, ...]], str | None]
 """``(name, shape) -> problem`` (None when the shape is right)."""
 
 
-def load_checked(path: str | Path, field: str, names: list[str], shape_ok: ShapeCheck,
-                 required: tuple[str, ...] = (), what: str = "file") -> dict[str, NDArray[Any]]:
+def load_checked(
+    path: str | Path,
+    field: str,
+    names: list[str],
+    shape_ok: ShapeCheck,
+    required: tuple[str, ...] = (),
+    what: str = "file",
+) -> dict[str, NDArray[Any]]:
     """The arrays ``names`` of the ``.npz`` at ``path`` (those present), each checked before loading.
 
     Errors are InputError naming ``field[name]`` (or ``field`` for the file itself, called ``what``).
@@ -61,8 +67,11 @@ def load_checked(path: str | Path, field: str, names: list[str], shape_ok: Shape
                 nbytes = int(np.prod(shape, dtype=np.int64)) * dtype.itemsize
                 total += nbytes
                 if total > MAX_BYTES or info.file_size > nbytes + 4096:
-                    raise InputError(f"{field}[{name}]", f"{info.file_size} bytes",
-                                     f"larger than its shape says or than {MAX_BYTES // 2**30} GiB in all")
+                    raise InputError(
+                        f"{field}[{name}]",
+                        f"{info.file_size} bytes",
+                        f"larger than its shape says or than {MAX_BYTES // 2**30} GiB in all",
+                    )
                 with zf.open(info) as f:
                     out[name] = npformat.read_array(f, allow_pickle=False)
             return out

@@ -31,6 +31,7 @@ from vsmpc.scenario import Scenario
 
 FloatArray = NDArray[np.float64]
 
+
 @dataclass
 class Replay:
     """What the agent answered to the logged measurements.
@@ -60,9 +61,13 @@ class Replay:
 
 def measurement_of(arrays: dict[str, NDArray[Any]], k: int, state_names: tuple[str, ...]) -> Measurement:
     """Step k's measurement as the log holds it."""
-    return Measurement(arrays["measurement"][k], arrays["seen"][k], float(arrays["measurement_sigma"][k]),
-                       {name: arrays[name][k] for name in state_names},
-                       {"camera": arrays["camera"][k], "robots": arrays["robots"][k]})
+    return Measurement(
+        arrays["measurement"][k],
+        arrays["seen"][k],
+        float(arrays["measurement_sigma"][k]),
+        {name: arrays[name][k] for name in state_names},
+        {"camera": arrays["camera"][k], "robots": arrays["robots"][k]},
+    )
 
 
 def _from_folder(folder: Path) -> tuple[Scenario, int, str, str, dict[str, NDArray[Any]]]:
@@ -98,29 +103,39 @@ def replay(source: RunLog | str | Path, **agent_options: Any) -> Replay:
         s, horizon, solver, controller, arrays = _from_folder(Path(source))
     missing = [n for n in ("measurement", "measurement_sigma") if n not in arrays]
     if missing:
-        raise InputError("RUN_DIR", ", ".join(missing), "the log has no measurements (written before logs held "
-                         "them): run it again to replay it")
+        raise InputError(
+            "RUN_DIR",
+            ", ".join(missing),
+            "the log has no measurements (written before logs held them): run it again to replay it",
+        )
     from vsmpc.validation import check_runnable
 
     steps = int(arrays["t"].size)
     options: dict[str, Any] = {"controller": controller, **agent_options}
     if options["controller"] == "mpc":
         options["solver"] = solver
-    desired = check_runnable(s, horizon, steps, options.get("solver", "baseline") if options["controller"] == "mpc"
-                             else "baseline")
+    desired = check_runnable(
+        s, horizon, steps, options.get("solver", "baseline") if options["controller"] == "mpc" else "baseline"
+    )
     agent = Agent(s, horizon, desired, **options)
     extras = log_arrays(s)
     states = tuple(a.name for a in extras if a.role == "state")
     inputs = {a.name: np.empty(a.full_shape(steps, s.n_robots)) for a in extras if a.role == "input"}
-    out: dict[str, NDArray[Any]] = {"selected": np.empty(steps, dtype=np.int64), "u_camera": np.empty((steps, 2)),
-                                    "camera_model": np.empty((steps, 2)),
-                                    "robots_model": np.empty((steps, s.n_robots, 2)),
-                                    "uncertainty": np.empty((steps, s.n_robots + 1))}
+    out: dict[str, NDArray[Any]] = {
+        "selected": np.empty(steps, dtype=np.int64),
+        "u_camera": np.empty((steps, 2)),
+        "camera_model": np.empty((steps, 2)),
+        "robots_model": np.empty((steps, s.n_robots, 2)),
+        "uncertainty": np.empty((steps, s.n_robots + 1)),
+    }
     commands = []
     for k in range(steps):
         obs = agent.observe(k, measurement_of(arrays, k, states))
-        out["camera_model"][k], out["robots_model"][k], out["uncertainty"][k] = \
-            obs.camera_model, obs.robots_model, obs.uncertainty
+        out["camera_model"][k], out["robots_model"][k], out["uncertainty"][k] = (
+            obs.camera_model,
+            obs.robots_model,
+            obs.uncertainty,
+        )
         cmd = agent.act(obs)
         agent.propagate(cmd)
         commands.append(cmd)

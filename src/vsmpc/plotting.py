@@ -38,9 +38,28 @@ __all__ = ["REQUIRED", "RunView", "compare_figure", "paper_figure", "top_view_fi
 FOV_COLOR = "orange"
 DESIRED_COLOR = "green"
 CAMERA_COLOR = "darkorange"
-_TAB20 = ("#1f77b4", "#aec7e8", "#ff7f0e", "#ffbb78", "#2ca02c", "#98df8a", "#d62728", "#ff9896", "#9467bd",
-          "#c5b0d5", "#8c564b", "#c49c94", "#e377c2", "#f7b6d2", "#7f7f7f", "#c7c7c7", "#bcbd22", "#dbdb8d",
-          "#17becf", "#9edae5")
+_TAB20 = (
+    "#1f77b4",
+    "#aec7e8",
+    "#ff7f0e",
+    "#ffbb78",
+    "#2ca02c",
+    "#98df8a",
+    "#d62728",
+    "#ff9896",
+    "#9467bd",
+    "#c5b0d5",
+    "#8c564b",
+    "#c49c94",
+    "#e377c2",
+    "#f7b6d2",
+    "#7f7f7f",
+    "#c7c7c7",
+    "#bcbd22",
+    "#dbdb8d",
+    "#17becf",
+    "#9edae5",
+)
 """matplotlib's tab20: distinct colours for targets beyond the first eight (up to 28 in all)."""
 _TARGET_COLORS = ("black", "magenta", "cyan", "tab:purple", "tab:brown", "tab:olive", "tab:pink", "tab:gray", *_TAB20)
 _ROBOT_PATH_COLORS = ("tab:red", "tab:blue", "tab:purple", "tab:brown", "tab:olive", "tab:pink", "tab:gray", *_TAB20)
@@ -50,6 +69,7 @@ DPI = 100
 PANEL_SIZE = (10.0, 2.3)
 TOP_VIEW_SIZE = (8.0, 6.5)
 COMPARE_SIZE = (12.0, 7.0)
+
 
 def target_color(j: int) -> str:
     """Colour of target j (0 the landmark, black; 1 robot 1, magenta; 2 robot 2, cyan; as the paper)."""
@@ -79,9 +99,20 @@ def shade_selected(ax: Axes, run: RunView, targets: Sequence[int], alpha: float 
         on = np.append(sel == j, False)
         if not on[:-1].any():
             continue
-        out.append(ax.fill_between(edges, 0, 1, where=on, step="post", color=target_color(j), alpha=alpha,
-                                   linewidth=0, transform=ax.get_xaxis_transform(),
-                                   label=f"{target_name(j)} selected (20)"))
+        out.append(
+            ax.fill_between(
+                edges,
+                0,
+                1,
+                where=on,
+                step="post",
+                color=target_color(j),
+                alpha=alpha,
+                linewidth=0,
+                transform=ax.get_xaxis_transform(),
+                label=f"{target_name(j)} selected (20)",
+            )
+        )
     return out
 
 
@@ -90,9 +121,17 @@ def mark_seen(ax: Axes, run: RunView, j: int, y: float = 0.03, label: str | None
     t, seen = run.arrays["t"], run.arrays["seen"][:, j]
     if not seen.any():
         return []
-    (line,) = ax.plot(t[seen], np.full(int(seen.sum()), y), "|", color=target_color(j), markersize=7,
-                      markeredgewidth=1.2, transform=ax.get_xaxis_transform(), clip_on=False,
-                      label=label if label is not None else f"{target_name(j)} seen")
+    (line,) = ax.plot(
+        t[seen],
+        np.full(int(seen.sum()), y),
+        "|",
+        color=target_color(j),
+        markersize=7,
+        markeredgewidth=1.2,
+        transform=ax.get_xaxis_transform(),
+        clip_on=False,
+        label=label if label is not None else f"{target_name(j)} seen",
+    )
     return [line]
 
 
@@ -192,8 +231,14 @@ def _legend(ax: Axes) -> None:
     handles, labels = ax.get_legend_handles_labels()
     keep = [(h, lab) for h, lab in zip(handles, labels, strict=True) if lab and not lab.startswith("_")]
     if keep:
-        ax.legend(*zip(*keep, strict=True), loc="upper left", bbox_to_anchor=(1.005, 1.0), fontsize=7,
-                  frameon=False, borderaxespad=0.0)
+        ax.legend(
+            *zip(*keep, strict=True),
+            loc="upper left",
+            bbox_to_anchor=(1.005, 1.0),
+            fontsize=7,
+            frameon=False,
+            borderaxespad=0.0,
+        )
 
 
 def paper_figure(run: RunView) -> Figure:
@@ -246,13 +291,24 @@ def plot_top_view(ax: Axes, run: RunView) -> list[Artist]:
     a = run.arrays
     out: list[Artist] = []
     for i in range(run.n_robots):
-        out += ax.plot(*a["robots_desired"][:, i].T, color=DESIRED_COLOR, lw=2.2, alpha=0.45,
-                       label="desired $r_i^*$" if i == 0 else None)
+        out += ax.plot(
+            *a["robots_desired"][:, i].T,
+            color=DESIRED_COLOR,
+            lw=2.2,
+            alpha=0.45,
+            label="desired $r_i^*$" if i == 0 else None,
+        )
     for i in range(run.n_robots):
         col = robot_color(i)
         out += ax.plot(*a["robots"][:, i].T, color=col, lw=1.2, label=f"robot {i + 1} real $r_{{{i + 1}}}$")
-        out += ax.plot(*a["robots_model"][:, i].T, color=col, lw=1.0, ls="--", alpha=0.8,
-                       label=f"robot {i + 1} model $r_{{{i + 1}m}}$")
+        out += ax.plot(
+            *a["robots_model"][:, i].T,
+            color=col,
+            lw=1.0,
+            ls="--",
+            alpha=0.8,
+            label=f"robot {i + 1} model $r_{{{i + 1}m}}$",
+        )
         out += ax.plot(*a["robots"][0, i], "o", color=col, markersize=5)
     out += ax.plot(*a["camera"].T, color=CAMERA_COLOR, lw=0.8, alpha=0.7, label="camera $c$")
     out += ax.plot(*a["camera_model"].T, color=CAMERA_COLOR, lw=0.8, ls="--", alpha=0.7, label="camera model $c_m$")
@@ -260,8 +316,19 @@ def plot_top_view(ax: Axes, run: RunView) -> list[Artist]:
     out += ax.plot(*a["landmark"], "*", color="black", markersize=13, label="landmark $m$")
     for j in range(a["seen"].shape[1]):
         for n, k in enumerate(visit_starts(a["seen"][:, j])):
-            out.append(ax.add_patch(fov_square(run, a["camera"][k], k, edgecolor=target_color(j), lw=0.9, alpha=0.8,
-                                               label=f"field of view, {target_name(j)} seen" if n == 0 else None)))
+            out.append(
+                ax.add_patch(
+                    fov_square(
+                        run,
+                        a["camera"][k],
+                        k,
+                        edgecolor=target_color(j),
+                        lw=0.9,
+                        alpha=0.8,
+                        label=f"field of view, {target_name(j)} seen" if n == 0 else None,
+                    )
+                )
+            )
     for extra in run.extras:
         if extra.arrows:  # an angle per robot (unicycles' headings)
             out += plot_headings(ax, run, extra.name)
@@ -277,9 +344,21 @@ def plot_headings(ax: Axes, run: RunView, name: str = "robots_heading", every: i
     k = np.arange(0, run.steps, every)
     for i in range(run.n_robots):
         p, th = a["robots"][k, i], a[name][k, i]
-        out.append(ax.quiver(p[:, 0], p[:, 1], np.cos(th), np.sin(th), color=robot_color(i), angles="xy",
-                             scale_units="xy", scale=20.0, width=0.004, alpha=0.9,
-                             label="heading $\\theta_i$" if i == 0 else None))
+        out.append(
+            ax.quiver(
+                p[:, 0],
+                p[:, 1],
+                np.cos(th),
+                np.sin(th),
+                color=robot_color(i),
+                angles="xy",
+                scale_units="xy",
+                scale=20.0,
+                width=0.004,
+                alpha=0.9,
+                label="heading $\\theta_i$" if i == 0 else None,
+            )
+        )
     return out
 
 

@@ -31,33 +31,45 @@ BACKENDS.register("cobyla", "vsmpc.backends:make_cobyla", "the paper's NLopt COB
 CONTROLLERS: Registry[Any] = Registry("controller", "controller", plugin="controller")
 """Camera controllers by name: a factory ``(scenario, horizon, solver, selection) -> Controller``."""
 CONTROLLERS.register("mpc", "vsmpc.controllers.mpc:make", "the paper's MPC (13)-(16), (21)")
-CONTROLLERS.register("round-robin", "vsmpc.controllers.full_speed:round_robin",
-                     "baseline: full speed to the targets in turn")
-CONTROLLERS.register("greedy", "vsmpc.controllers.full_speed:greedy",
-                     "baseline: full speed to the target of largest p_j/p_max_j")
+CONTROLLERS.register(
+    "round-robin", "vsmpc.controllers.full_speed:round_robin", "baseline: full speed to the targets in turn"
+)
+CONTROLLERS.register(
+    "greedy", "vsmpc.controllers.full_speed:greedy", "baseline: full speed to the target of largest p_j/p_max_j"
+)
 
 SELECTIONS: Registry[Any] = Registry("selection policy", "controller.selection", plugin="selection")
 """Selection policies by name: a factory from the scenario."""
 SELECTIONS.register("paper", "vsmpc.controllers.selection:paper", "rule (20)")
 SELECTIONS.register("round-robin", "vsmpc.controllers.selection:round_robin", "the targets in turn")
 SELECTIONS.register("greedy", "vsmpc.controllers.selection:greedy", "the largest p_j/p_max_j now")
-SELECTIONS.register("lookahead", "vsmpc.controllers.lookahead:LookaheadSelection",
-                    "revisit deadlines and visiting orders")
+SELECTIONS.register(
+    "lookahead", "vsmpc.controllers.lookahead:LookaheadSelection", "revisit deadlines and visiting orders"
+)
 
 ESTIMATORS: Registry[Any] = Registry("estimator", "estimator.kind", plugin="estimator")
 """Estimators by name: a factory ``(scenario, camera model, robot model) -> Estimator``."""
 ESTIMATORS.register("paper", "vsmpc.estimators.paper:PaperEstimator", "the paper's scalar uncertainties (17)-(19)")
-ESTIMATORS.register("kalman", "vsmpc.estimators.kalman_joint:make_kalman",
-                    "a joint Kalman filter over camera and robots")
-ESTIMATORS.register("oracle", "vsmpc.estimators.oracle:OracleEstimator",
-                    "the real positions as models (upper-bound studies, simulation only)")
+ESTIMATORS.register(
+    "kalman", "vsmpc.estimators.kalman_joint:make_kalman", "a joint Kalman filter over camera and robots"
+)
+ESTIMATORS.register(
+    "oracle",
+    "vsmpc.estimators.oracle:OracleEstimator",
+    "the real positions as models (upper-bound studies, simulation only)",
+)
 
 DEFAULT_SOLVER = "dp"
 """The backend of every command and function unless told otherwise: the exact chain solver."""
 
 REGISTRIES: dict[str, Registry[Any]] = {
-    "solver": BACKENDS, "controller": CONTROLLERS, "selection": SELECTIONS, "estimator": ESTIMATORS,
-    "camera": CAMERA_MODELS, "robot": ROBOT_MODELS, "sensor": SENSOR_MODELS,
+    "solver": BACKENDS,
+    "controller": CONTROLLERS,
+    "selection": SELECTIONS,
+    "estimator": ESTIMATORS,
+    "camera": CAMERA_MODELS,
+    "robot": ROBOT_MODELS,
+    "sensor": SENSOR_MODELS,
 }
 """Every registry by its entry-point kind (:data:`vsmpc.registry.KINDS`)."""
 
@@ -89,6 +101,14 @@ def table() -> list[dict[str, str]]:
     rows = []
     for kind, reg in REGISTRIES.items():
         for name in reg.names():
-            rows.append({"kind": kind, "name": name, "field": reg.field, "summary": reg.summary(name),
-                         "target": reg.target(name), "origin": reg.origin(name)})
+            rows.append(
+                {
+                    "kind": kind,
+                    "name": name,
+                    "field": reg.field,
+                    "summary": reg.summary(name),
+                    "target": reg.target(name),
+                    "origin": reg.origin(name),
+                }
+            )
     return rows

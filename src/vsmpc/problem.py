@@ -178,7 +178,8 @@ class MPCProblem:
         """The sensor model: its view, and what it adds to the problem."""
         self._predict = self.robots.predictor(n)
         self.parts: tuple[ProblemPart, ...] = tuple(
-            part for part in (self.camera.problem_part(n), self.sensor.problem_part(n)) if part is not None)
+            part for part in (self.camera.problem_part(n), self.sensor.problem_part(n)) if part is not None
+        )
         """What the models add to the problem (none for the paper's)."""
         self.chain = self.camera.chain and not self.parts
         """True for the paper's problem, a per-axis chain of positions with bounded increments and fixed
@@ -190,14 +191,20 @@ class MPCProblem:
         non-selected box is kept)."""
 
     # ------------------------------------------------------------------ prediction
-    def predict_robots(self, robots_model: FloatArray, desired_window: FloatArray,
-                       out: FloatArray | None = None, state: Mapping[str, Any] | None = None) -> FloatArray:
+    def predict_robots(
+        self,
+        robots_model: FloatArray,
+        desired_window: FloatArray,
+        out: FloatArray | None = None,
+        state: Mapping[str, Any] | None = None,
+    ) -> FloatArray:
         """r_im(t_{k+1..k+N}), (N, N_r, 2), from r_im(t_k) (N_r, 2) and r*(t_{k..k+N−1}) (the robot
         model's; unicycles also need their headings in ``state``), written into ``out`` when given."""
         return self._predict(robots_model, desired_window, out, state)
 
-    def camera_positions(self, camera_model: FloatArray, u: FloatArray,
-                         state: Mapping[str, Any] | None = None) -> FloatArray:
+    def camera_positions(
+        self, camera_model: FloatArray, u: FloatArray, state: Mapping[str, Any] | None = None
+    ) -> FloatArray:
         """c_m(t_{k+1..k+N}) = A c_m(t_k) + B u, eqs (4), (7) (the camera model's); ``u`` (N, 2) → (N, 2)."""
         return self.camera.positions(camera_model, u, state or {})
 

@@ -36,8 +36,11 @@ class LineProgress:
 
     def _line(self, now: float) -> None:
         share = f" ({self.n / self.total:.0%})" if self.total else ""
-        print(f"{self.desc}: {self.n}/{self.total} {self.unit}s{share}, {now - self.start:.1f} s{self.postfix}",
-              file=self.file, flush=True)
+        print(
+            f"{self.desc}: {self.n}/{self.total} {self.unit}s{share}, {now - self.start:.1f} s{self.postfix}",
+            file=self.file,
+            flush=True,
+        )
 
     def close(self) -> None:
         if time.monotonic() - self.start >= PERIOD:  # short work needs no line
@@ -56,5 +59,13 @@ def progress(total: int, desc: str, unit: str, enabled: bool = True, initial: in
 
     if enabled and not sys.stderr.isatty():
         return LineProgress(total, desc, unit, initial)
-    return tqdm(total=total, initial=initial, desc=desc, unit=unit, disable=not enabled, leave=False, file=sys.stderr,
-                smoothing=0.05)
+    return tqdm(
+        total=total,
+        initial=initial,
+        desc=desc,
+        unit=unit,
+        disable=not enabled,
+        leave=False,
+        file=sys.stderr,
+        smoothing=0.05,
+    )

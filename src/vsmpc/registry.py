@@ -84,8 +84,9 @@ class Registry(Generic[T]):
             sorted by name.
     """
 
-    def __init__(self, kind: str, field: str, *, plugin: str, package: str | None = None,
-                 first: str | None = None) -> None:
+    def __init__(
+        self, kind: str, field: str, *, plugin: str, package: str | None = None, first: str | None = None
+    ) -> None:
         self.kind = kind
         self.field = field
         self.plugin = plugin
@@ -138,16 +139,24 @@ class Registry(Generic[T]):
             order = sorted(names, key=lambda n: (n != self.first, n))
             for name in order:
                 if name in self._targets:
-                    warnings.warn(f"vsmpc: the module {self.package}.{names[name]} is ignored: {self.kind} {name!r} "
-                                  "was registered first", RuntimeWarning, stacklevel=3)
+                    warnings.warn(
+                        f"vsmpc: the module {self.package}.{names[name]} is ignored: {self.kind} {name!r} "
+                        "was registered first",
+                        RuntimeWarning,
+                        stacklevel=3,
+                    )
                     continue
                 self._add(name, f"{self.package}.{names[name]}:MODEL", "", f"module {self.package}.{names[name]}")
         for kind, name, value, dist in plugin_entry_points():
             if kind != self.plugin:
                 continue
             if name in self._targets:
-                warnings.warn(f"vsmpc: the plug-in {self.plugin}.{name} of {dist} is ignored: {self.kind} {name!r} "
-                              "exists already", RuntimeWarning, stacklevel=3)
+                warnings.warn(
+                    f"vsmpc: the plug-in {self.plugin}.{name} of {dist} is ignored: {self.kind} {name!r} "
+                    "exists already",
+                    RuntimeWarning,
+                    stacklevel=3,
+                )
                 continue
             self._add(name, value, "", f"plug-in of {dist}")
 
@@ -182,8 +191,11 @@ class Registry(Generic[T]):
                 try:
                     obj = load_target(target)
                 except Exception as exc:
-                    raise InputError(self.field, name, f"the {self.kind} {target} could not be loaded: "
-                                     f"{exc.__class__.__name__}: {exc}") from None
+                    raise InputError(
+                        self.field,
+                        name,
+                        f"the {self.kind} {target} could not be loaded: {exc.__class__.__name__}: {exc}",
+                    ) from None
             else:
                 obj = target
             self._loaded[name] = obj

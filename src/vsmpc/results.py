@@ -84,7 +84,8 @@ def metrics(log: RunLog) -> dict[str, Any]:
         "camera_distance": travel,
         "search_steps": int(np.count_nonzero(a["search"])) if "search" in a else 0,
         "search_phases": int(np.count_nonzero(np.diff(a["search"].astype(np.int8), prepend=0) == 1))
-        if "search" in a else 0,
+        if "search" in a
+        else 0,
         "wall_time": log.wall_time,
     }
 
@@ -153,8 +154,12 @@ def check_out_dir(out: Path, force: bool) -> None:
     if out.exists() and not out.is_dir():
         raise InputError("--out", str(out), "exists and is not a folder")
     if out.exists() and not (is_run_folder(out) or not any(out.iterdir())):
-        raise InputError("--out", str(out), "is not a vsmpc run folder: --force replaces only run folders "
-                         "(run.npz, summary.json, figures) and empty folders; nothing was touched")
+        raise InputError(
+            "--out",
+            str(out),
+            "is not a vsmpc run folder: --force replaces only run folders "
+            "(run.npz, summary.json, figures) and empty folders; nothing was touched",
+        )
 
 
 def _alive(pid: int) -> bool:
@@ -212,12 +217,18 @@ class Staging:
         assert tmp is not None, "open() first"
         (tmp / PARTIAL).unlink()
         if out.exists() and not self.replaces:
-            raise InputError("--out", str(out), "appeared while the run was running (another command?); "
-                             "this run's result was not written")
+            raise InputError(
+                "--out",
+                str(out),
+                "appeared while the run was running (another command?); this run's result was not written",
+            )
         if self.replaces and out.exists():
             if not (is_run_folder(out) or (out.is_dir() and not any(out.iterdir()))):
-                raise InputError("--out", str(out), "changed while the run was running and is no longer a run "
-                                 "folder; nothing was replaced")
+                raise InputError(
+                    "--out",
+                    str(out),
+                    "changed while the run was running and is no longer a run folder; nothing was replaced",
+                )
             old = out.with_name(f".{out.name}.old")
             if old.exists():
                 shutil.rmtree(old)
@@ -229,8 +240,9 @@ class Staging:
                 os.rename(tmp, out)
             except OSError as exc:  # the target appeared between the check and the rename
                 if out.exists():
-                    raise InputError("--out", str(out), "appeared while the run was running; this run's "
-                                     "result was not written") from None
+                    raise InputError(
+                        "--out", str(out), "appeared while the run was running; this run's result was not written"
+                    ) from None
                 raise exc
         self.tmp = None
         return out
@@ -313,13 +325,30 @@ def check_run_arrays(arrays: dict[str, NDArray[Any]], n_robots: int, where: str,
         raise InputError(f"{where}: run.npz[t]", arrays.get("t", np.empty(0)).shape, "expected (K,) with K >= 1")
     k, nr, nt = arrays["t"].size, n_robots, n_robots + 1
     shapes: dict[str, tuple[tuple[int, ...], str]] = {
-        "t": ((k,), "f"), "camera": ((k, 2), "f"), "camera_model": ((k, 2), "f"), "landmark": ((2,), "f"),
-        "robots": ((k, nr, 2), "f"), "robots_model": ((k, nr, 2), "f"), "robots_desired": ((k, nr, 2), "f"),
-        "robots_nominal": ((k, nr, 2), "f"), "u_camera": ((k, 2), "f"), "uncertainty": ((k, nt), "f"),
-        "uncertainty_predicted": ((k, nt), "f"), "covariance": ((k, nt, 2, 2), "f"), "threshold": ((nt,), "f"),
-        "n_min": ((nt,), "f"), "selected": ((k,), "i"), "seen": ((k, nt), "b"), "measurement": ((k, nt, 2), "f"),
-        "measurement_sigma": ((k,), "f"), "solve_time": ((k,), "f"), "solver_status": ((k,), "i"),
-        "objective": ((k,), "n"), "violation": ((k,), "n"), "iterations": ((k,), "i"), "search": ((k,), "b"),
+        "t": ((k,), "f"),
+        "camera": ((k, 2), "f"),
+        "camera_model": ((k, 2), "f"),
+        "landmark": ((2,), "f"),
+        "robots": ((k, nr, 2), "f"),
+        "robots_model": ((k, nr, 2), "f"),
+        "robots_desired": ((k, nr, 2), "f"),
+        "robots_nominal": ((k, nr, 2), "f"),
+        "u_camera": ((k, 2), "f"),
+        "uncertainty": ((k, nt), "f"),
+        "uncertainty_predicted": ((k, nt), "f"),
+        "covariance": ((k, nt, 2, 2), "f"),
+        "threshold": ((nt,), "f"),
+        "n_min": ((nt,), "f"),
+        "selected": ((k,), "i"),
+        "seen": ((k, nt), "b"),
+        "measurement": ((k, nt, 2), "f"),
+        "measurement_sigma": ((k,), "f"),
+        "solve_time": ((k,), "f"),
+        "solver_status": ((k,), "i"),
+        "objective": ((k,), "n"),
+        "violation": ((k,), "n"),
+        "iterations": ((k,), "i"),
+        "search": ((k,), "b"),
     }
     if scenario is not None:
         for extra in log_arrays(scenario):
@@ -330,8 +359,12 @@ def check_run_arrays(arrays: dict[str, NDArray[Any]], n_robots: int, where: str,
         shape, kind = shapes[name]
         if a.shape != shape:
             raise InputError(f"{where}: run.npz[{name}]", a.shape, f"expected shape {shape}")
-        ok = {"f": np.issubdtype(a.dtype, np.floating), "n": np.issubdtype(a.dtype, np.floating),
-              "i": np.issubdtype(a.dtype, np.integer), "b": a.dtype == np.bool_}[kind]
+        ok = {
+            "f": np.issubdtype(a.dtype, np.floating),
+            "n": np.issubdtype(a.dtype, np.floating),
+            "i": np.issubdtype(a.dtype, np.integer),
+            "b": a.dtype == np.bool_,
+        }[kind]
         if not ok:
             raise InputError(f"{where}: run.npz[{name}]", str(a.dtype), "wrong type")
         if kind == "f" and not np.all(np.isfinite(a)):

@@ -25,7 +25,6 @@ REQUIRED = (
 )  # fmt: skip
 
 
-
 @dataclass(frozen=True)
 class RunView:
     """What the figures need of a run: the ``run.npz`` arrays and a few scenario settings.
@@ -65,8 +64,15 @@ class RunView:
         s = log.scenario
         who = getattr(log, "controller", "mpc")
         title = f"{s.name}  N = {log.horizon}  {log.solver if who == 'mpc' else who}  seed {log.seed}"
-        return cls(log.arrays, tuple(s.sensor.fov_min), tuple(s.sensor.fov_max),
-                   s.tolerance.delta_plus, s.tolerance.delta_minus, title, s)
+        return cls(
+            log.arrays,
+            tuple(s.sensor.fov_min),
+            tuple(s.sensor.fov_max),
+            s.tolerance.delta_plus,
+            s.tolerance.delta_minus,
+            title,
+            s,
+        )
 
     @classmethod
     def from_folder(cls, folder: str | Path) -> RunView:
@@ -92,8 +98,9 @@ class RunView:
         who = doc.get("controller", "mpc")
         who = doc.get("solver") if who == "mpc" else who
         title = f"{s.name}  N = {doc.get('horizon')}  {who}  seed {doc.get('seed')}"
-        return cls(arrays, s.sensor.fov_min, s.sensor.fov_max,
-                   s.tolerance.delta_plus, s.tolerance.delta_minus, title, s)
+        return cls(
+            arrays, s.sensor.fov_min, s.sensor.fov_max, s.tolerance.delta_plus, s.tolerance.delta_minus, title, s
+        )
 
     @cached_property
     def extras(self) -> tuple[Any, ...]:

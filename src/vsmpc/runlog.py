@@ -58,22 +58,31 @@ SCHEMA: dict[str, tuple[str, str]] = {
     "robots_model": ("(K, N_r, 2)", "robot models r_im after the step's correction [m]"),
     "robots_desired": ("(K, N_r, 2)", "desired positions r_i*(t_k) [m]"),
     "robots_nominal": ("(K, N_r, 2)", "the nominal closed loop: law (8), perfect model, no noise [m]"),
-    "u_camera": ("(K, 2)", "applied camera velocity [m/s] (a double integrator's mean velocity over the step, "
-                 "v + τ/2 a)"),
+    "u_camera": (
+        "(K, 2)",
+        "applied camera velocity [m/s] (a double integrator's mean velocity over the step, v + τ/2 a)",
+    ),
     "uncertainty": ("(K, N_t)", "p_j of each target after the step's correction [m²]"),
     "uncertainty_predicted": ("(K, N_t)", "p_j(t_{k+N}) predicted by the estimator, (19) [m²]"),
-    "covariance": ("(K, N_s, 2, 2)", "marginal covariance of each state's model (the camera, then each robot) "
-                   "after the step's correction [m²]; p_j·I for the paper's estimator"),
+    "covariance": (
+        "(K, N_s, 2, 2)",
+        "marginal covariance of each state's model (the camera, then each robot) "
+        "after the step's correction [m²]; p_j·I for the paper's estimator",
+    ),
     "threshold": ("(N_t,)", "p_max_j, eq. (23) [m²]"),
     "n_min": ("(N_t,)", "Nmin_j, eqs (25)–(26)"),
     "selected": ("(K,) int", "the target the controller flew to (selection (20) for the paper's MPC)"),
     "seen": ("(K, N_t) bool", "target in view (noisy measurement) at t_k"),
-    "measurement": ("(K, N_t, 2)", "the measurements s̄ of the step, (11): s̄_c (the landmark's row) and s̄_i [m], "
-                    "seen or not"),
+    "measurement": (
+        "(K, N_t, 2)",
+        "the measurements s̄ of the step, (11): s̄_c (the landmark's row) and s̄_i [m], seen or not",
+    ),
     "measurement_sigma": ("(K,)", "σ_s of the step's measurements [m]"),
     "solve_time": ("(K,)", "MPC solve wall time [s]"),
-    "solver_status": ("(K,) int", "Status flags: 1 violation, 2 time cap, 4 eval cap, 8 overrun, 16 failed, "
-                      "32 fallback, 64 retried"),
+    "solver_status": (
+        "(K,) int",
+        "Status flags: 1 violation, 2 time cap, 4 eval cap, 8 overrun, 16 failed, 32 fallback, 64 retried",
+    ),
     "objective": ("(K,)", "J of (14) at the plan [m²]"),
     "violation": ("(K,)", "L1 violation of the boxes (21) at the plan [m]"),
     "iterations": ("(K,) int", "solver iterations or evaluations"),
@@ -92,7 +101,6 @@ def schema() -> dict[str, tuple[str, str]]:
             for a in reg.get(name).all_arrays:
                 out.setdefault(a.name, (a.schema_shape(), a.doc))
     return out
-
 
 
 @dataclass

@@ -150,8 +150,6 @@ class Scenario:
 _NAME = re.compile(r"[A-Za-z0-9._-]{1,64}")
 
 
-
-
 def _check_pair(field: str, value: Any, limit: float = MAX_LENGTH) -> None:
     if not isinstance(value, tuple) or len(value) != 2:
         raise InputError(field, value, "expected a pair (x, y)")
@@ -160,9 +158,18 @@ def _check_pair(field: str, value: Any, limit: float = MAX_LENGTH) -> None:
 
 
 _TRAJECTORY_KEYS = {
-    "centre": "length", "radius": "length", "start": "length", "position": "length", "points": "length",
-    "amplitude": "length", "velocity": "speed", "speed": "speed", "angular_speed": "angular",
-    "frequency": "angular", "phase": "phase", "times": "time",
+    "centre": "length",
+    "radius": "length",
+    "start": "length",
+    "position": "length",
+    "points": "length",
+    "amplitude": "length",
+    "velocity": "speed",
+    "speed": "speed",
+    "angular_speed": "angular",
+    "frequency": "angular",
+    "phase": "phase",
+    "times": "time",
 }
 _POSITIVE_TRAJECTORY_KEYS = ("radius", "angular_speed", "speed")
 
@@ -257,8 +264,11 @@ def check_models(s: Scenario) -> None:
         ROBOT_MODELS.check(r.model, f"robots[{i}].model")
         if r.model != first:
             kinds = sorted({x.model for x in s.robots})
-            raise InputError(f"robots[{i}].model", r.model, f"all robots must have the same model (here: "
-                             f"{', '.join(kinds)}; robots[0] is {first!r})")
+            raise InputError(
+                f"robots[{i}].model",
+                r.model,
+                f"all robots must have the same model (here: {', '.join(kinds)}; robots[0] is {first!r})",
+            )
         ROBOT_MODELS.get(r.model).check(r, f"robots[{i}]", s)
     SENSOR_MODELS.check(s.sensor.model, "sensor.model")
     SENSOR_MODELS.get(s.sensor.model).check(s.sensor, "sensor", s)

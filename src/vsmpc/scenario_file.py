@@ -70,9 +70,7 @@ def from_dict(data: dict[str, Any], name: str = "scenario") -> Scenario:
     if root.has("solver"):
         sol = root.table("solver")
         w = sol.raw("penalty_weight", "auto")
-        weight: float | Literal["auto"] = (
-            "auto" if w == "auto" else _number("solver.penalty_weight", w, positive=True)
-        )
+        weight: float | Literal["auto"] = "auto" if w == "auto" else _number("solver.penalty_weight", w, positive=True)
         solver = SolverSettings(
             penalty_weight=weight,
             cobyla_max_time=sol.number("cobyla_max_time", solver.cobyla_max_time),
@@ -116,18 +114,18 @@ def from_dict(data: dict[str, Any], name: str = "scenario") -> Scenario:
         raise InputError("name", scenario_name, "expected a string")
     root.finish()
     return Scenario(  # validated on construction
-            name=scenario_name,
-            tau=tau,
-            steps=steps,
-            horizon=horizon,
-            camera=camera,
-            landmark=landmark,
-            sensor=sensor,
-            tolerance=tolerance,
-            robots=tuple(robots),
-            solver=solver,
-            estimator=estimator,
-            controller=controller,
+        name=scenario_name,
+        tau=tau,
+        steps=steps,
+        horizon=horizon,
+        camera=camera,
+        landmark=landmark,
+        sensor=sensor,
+        tolerance=tolerance,
+        robots=tuple(robots),
+        solver=solver,
+        estimator=estimator,
+        controller=controller,
     )
 
 
@@ -189,8 +187,11 @@ def to_dict(s: Scenario) -> dict[str, Any]:
             "cobyla_watchdog": s.solver.cobyla_watchdog,
         },
         "estimator": {"kind": s.estimator.kind},
-        "controller": {"selection": s.controller.selection, "search": s.controller.search,
-                       "search_after": s.controller.search_after, "search_spacing": s.controller.search_spacing},
+        "controller": {
+            "selection": s.controller.selection,
+            "search": s.controller.search,
+            "search_after": s.controller.search_after,
+            "search_spacing": s.controller.search_spacing,
+        },
         "robots": [_model_dict(r, "robot", DEFAULT_ROBOT) for r in s.robots],
     }
-

@@ -32,17 +32,26 @@ def simulate(
     selection: SelectionPolicy | str | None = None,
     estimator: Estimator | str | None = None,
     progress: Callable[[int], None] | None = None,
+    engine: str = "auto",
 ) -> RunLog:
     """Run the closed loop to the end; returns its log. ``noise`` overrides the draws of ``seed``.
 
     ``controller`` is a controller object, or the name of one (``mpc``, ``round-robin``,
     ``greedy``); by default the MPC with ``solver`` and the paper's selection (20). ``progress(k)``
-    is called after each step.
+    is called after each step. ``engine``: ``auto`` (the compiled engine where it supports the loop),
+    ``compiled`` or ``python`` (:mod:`vsmpc.engine`).
     """
-    loop = ClosedLoop(scenario, horizon=horizon, solver=solver, seed=seed, steps=steps, noise=noise,
-                      controller=controller, selection=selection, estimator=estimator)
-    while not loop.done:
-        record = loop.step()
-        if progress is not None:
-            progress(record.k)
+    loop = ClosedLoop(
+        scenario,
+        horizon=horizon,
+        solver=solver,
+        seed=seed,
+        steps=steps,
+        noise=noise,
+        controller=controller,
+        selection=selection,
+        estimator=estimator,
+        engine=engine,
+    )
+    loop.run(progress)
     return loop.log()

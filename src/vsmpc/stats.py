@@ -149,21 +149,46 @@ def _fmt_value(v: Any) -> str:
 def format_table(table: Sequence[dict[str, Any]], params: Sequence[str], n_targets: int) -> str:
     """The summary as aligned text (the most useful columns; the CSV has all of them)."""
     names = target_names(n_targets)
-    head = [*params, "runs", "err", "success [95% CI]", "strict [95% CI]", "track med/p95/max [mm]",
-            "max p/pmax med", "visits " + "/".join(names), "solve med/p99 [us]"]
+    head = [
+        *params,
+        "runs",
+        "err",
+        "success [95% CI]",
+        "strict [95% CI]",
+        "track med/p95/max [mm]",
+        "max p/pmax med",
+        "visits " + "/".join(names),
+        "solve med/p99 [us]",
+    ]
     lines = []
     for r in table:
+
         def rate(name: str, r: dict[str, Any] = r) -> str:
             if not r["ok"]:
                 return "-"
             return f"{r[f'{name}_rate']:.3f} [{r[f'{name}_lo']:.3f}, {r[f'{name}_hi']:.3f}]"
-        track = (f"{r['track_median_m'] * 1e3:.1f}/{r['track_p95_m'] * 1e3:.1f}/{r['track_max_m'] * 1e3:.1f}"
-                 if r["ok"] else "-")
+
+        track = (
+            f"{r['track_median_m'] * 1e3:.1f}/{r['track_p95_m'] * 1e3:.1f}/{r['track_max_m'] * 1e3:.1f}"
+            if r["ok"]
+            else "-"
+        )
         visits = "/".join(f"{r[f'visits_{t}']:.1f}" for t in names) if r["ok"] else "-"
         solve = f"{r['solve_median_us']:.0f}/{r['solve_p99_us']:.0f}" if r["ok"] else "-"
         ratio = f"{r['ratio_median']:.2f}" if r["ok"] else "-"
-        lines.append([*(_fmt_value(r[p]) for p in params), str(r["runs"]), str(r["errors"]), rate("success"),
-                      rate("strict"), track, ratio, visits, solve])
+        lines.append(
+            [
+                *(_fmt_value(r[p]) for p in params),
+                str(r["runs"]),
+                str(r["errors"]),
+                rate("success"),
+                rate("strict"),
+                track,
+                ratio,
+                visits,
+                solve,
+            ]
+        )
     widths = [max(len(h), *(len(line[i]) for line in lines)) if lines else len(h) for i, h in enumerate(head)]
     out = ["  ".join(h.rjust(w) for h, w in zip(head, widths, strict=True))]
     out += ["  ".join(c.rjust(w) for c, w in zip(line, widths, strict=True)) for line in lines]
@@ -193,9 +218,12 @@ def rates_figure(table: Sequence[dict[str, Any]], axes: Sequence[tuple[str, Sequ
     for row in table:
         groups.setdefault(tuple(row[g] for g in group_names), []).append(row)
     n_groups = len(groups)
-    for ax, name, label in zip(panels, ("success", "strict"),
-                               ("success (tracking ≤ 0.1 m, p/p_max < 3)", "strict (moreover p_j ≤ p_max_j)"),
-                               strict=True):
+    for ax, name, label in zip(
+        panels,
+        ("success", "strict"),
+        ("success (tracking ≤ 0.1 m, p/p_max < 3)", "strict (moreover p_j ≤ p_max_j)"),
+        strict=True,
+    ):
         for gi, (gkey, rows) in enumerate(groups.items()):
             rows = [r for r in rows if r["ok"]]
             xs_raw = [r[x_name] for r in rows]
@@ -224,8 +252,9 @@ def rates_figure(table: Sequence[dict[str, Any]], axes: Sequence[tuple[str, Sequ
     return fig
 
 
-def write_rates_png(table: Sequence[dict[str, Any]], axes: Sequence[tuple[str, Sequence[Any]]], title: str,
-                    path: Path) -> None:
+def write_rates_png(
+    table: Sequence[dict[str, Any]], axes: Sequence[tuple[str, Sequence[Any]]], title: str, path: Path
+) -> None:
     """``rates.png`` (matplotlib's Agg canvas; written atomically)."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
 

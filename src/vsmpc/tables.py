@@ -80,8 +80,9 @@ class Table:
     def table(self, key: str) -> Table:
         return Table(self.raw(key), self._key(key))
 
-    def finish(self, hint: Callable[[str], str | None] | None = None,
-               order: Callable[[str], int] | None = None) -> None:
+    def finish(
+        self, hint: Callable[[str], str | None] | None = None, order: Callable[[str], int] | None = None
+    ) -> None:
         """Refuse a key nobody read, the first in the file first (or by ``order``); ``hint(key)`` may say what
         it means elsewhere (``only for model = …``)."""
         unknown = [k for k in self.data if k not in self.used]

@@ -34,8 +34,7 @@ from vsmpc.scenario import Scenario, paper_scenario
 
 FloatArray = NDArray[np.float64]
 
-__all__ = ["check_backend", "check_controller", "check_estimator", "check_model", "check_selection",
-           "recorded_states"]
+__all__ = ["check_backend", "check_controller", "check_estimator", "check_model", "check_selection", "recorded_states"]
 
 
 def _check(condition: Any, what: str) -> None:
@@ -43,8 +42,9 @@ def _check(condition: Any, what: str) -> None:
         raise AssertionError(what)
 
 
-def recorded_states(horizon: int, steps: int = 120, seed: int = 0, scenario: Scenario | None = None,
-                    solver: str | None = None) -> tuple[MPCProblem, list[StepData]]:
+def recorded_states(
+    horizon: int, steps: int = 120, seed: int = 0, scenario: Scenario | None = None, solver: str | None = None
+) -> tuple[MPCProblem, list[StepData]]:
     """(problem, [StepData …]) of every step of a real closed loop (the scenario's default solver)."""
     from vsmpc.backends import default_solver
     from vsmpc.simulation import simulate
@@ -55,8 +55,14 @@ def recorded_states(horizon: int, steps: int = 120, seed: int = 0, scenario: Sce
     desired = dynamics.desired_table(tuple(r.trajectory for r in s.robots), s.tau, steps + horizon)
     states = [a.name for a in log_arrays(s) if a.role == "state"]
     data = [
-        problem.update(k, log["camera_model"][k], log["robots_model"][k], int(log["selected"][k]),
-                       desired[k : k + horizon], {name: log[name][k] for name in states})
+        problem.update(
+            k,
+            log["camera_model"][k],
+            log["robots_model"][k],
+            int(log["selected"][k]),
+            desired[k : k + horizon],
+            {name: log[name][k] for name in states},
+        )
         for k in range(steps)
     ]
     return problem, data
@@ -67,8 +73,9 @@ def _fast(s: Scenario) -> Scenario:
     return s.with_(solver=dataclasses.replace(s.solver, cobyla_max_time=0.0, cobyla_max_eval=400, cobyla_watchdog=0.0))
 
 
-def check_backend(name: str, horizons: tuple[int, ...] = (1, 5, 22), steps: int = 90, every: int = 6,
-                  scenario: Scenario | None = None) -> None:
+def check_backend(
+    name: str, horizons: tuple[int, ...] = (1, 5, 22), steps: int = 90, every: int = 6, scenario: Scenario | None = None
+) -> None:
     """The backend ``name`` on recorded states of the paper's closed loop at each horizon: answers of the
     right shape within (16), residuals it reports equal to those recomputed, the exact QP's optimum for
     an exact backend (never better than it for an inexact one), its lean step equal to its solve."""
@@ -87,37 +94,53 @@ def check_backend(name: str, horizons: tuple[int, ...] = (1, 5, 22), steps: int 
         failed = 0
         for d, r in zip(data, ref, strict=True):
             sol = backend.solve(d)
-            _check(sol.backend == name and sol.u.shape == (n, 2) and isinstance(sol.status, int),
-                   f"{name} (N={n}, k={d.k}): a Solution of shape (N, 2)")
+            _check(
+                sol.backend == name and sol.u.shape == (n, 2) and isinstance(sol.status, int),
+                f"{name} (N={n}, k={d.k}): a Solution of shape (N, 2)",
+            )
             if sol.status & Status.FAILED:  # allowed (the controller then falls back), never for an exact one
                 _check(not backend.exact, f"{name} (N={n}, k={d.k}): an exact backend failed")
                 failed += 1
                 continue
             _check(np.all(np.isfinite(sol.u)), f"{name} (N={n}, k={d.k}): finite plan")
-            _check(np.all(sol.u >= problem.u_min - 1e-12) and np.all(sol.u <= problem.u_max + 1e-12),
-                   f"{name} (N={n}, k={d.k}): the plan within (16)")
+            _check(
+                np.all(sol.u >= problem.u_min - 1e-12) and np.all(sol.u <= problem.u_max + 1e-12),
+                f"{name} (N={n}, k={d.k}): the plan within (16)",
+            )
             res = sol.residuals(problem, d)
-            _check(abs(res.objective - sol.objective) <= 1e-9 * abs(res.objective) + 1e-12,
-                   f"{name} (N={n}, k={d.k}): its objective recomputed")
-            _check(abs(res.violation - sol.violation) <= 1e-9 * abs(res.violation) + 1e-9,
-                   f"{name} (N={n}, k={d.k}): its violation recomputed")
-            _check(bool(sol.status & Status.VIOLATION) == (sol.violation > 1e-9),
-                   f"{name} (N={n}, k={d.k}): the VIOLATION flag")
+            _check(
+                abs(res.objective - sol.objective) <= 1e-9 * abs(res.objective) + 1e-12,
+                f"{name} (N={n}, k={d.k}): its objective recomputed",
+            )
+            _check(
+                abs(res.violation - sol.violation) <= 1e-9 * abs(res.violation) + 1e-9,
+                f"{name} (N={n}, k={d.k}): its violation recomputed",
+            )
+            _check(
+                bool(sol.status & Status.VIOLATION) == (sol.violation > 1e-9),
+                f"{name} (N={n}, k={d.k}): the VIOLATION flag",
+            )
             penalised, best = sol.objective + w * sol.violation, r.objective + w * r.violation
             if backend.exact:
                 _check(abs(sol.violation - r.violation) <= 1e-7, f"{name} (N={n}, k={d.k}): the exact violation")
-                _check(abs(sol.objective - r.objective) <= 1e-7 * abs(r.objective) + 1e-9,
-                       f"{name} (N={n}, k={d.k}): the exact objective")
+                _check(
+                    abs(sol.objective - r.objective) <= 1e-7 * abs(r.objective) + 1e-9,
+                    f"{name} (N={n}, k={d.k}): the exact objective",
+                )
             else:  # an inexact backend may be worse, never better than the exact optimum
                 _check(penalised >= best - 1e-7 * max(1.0, abs(best)), f"{name} (N={n}, k={d.k}): beats the optimum")
             if isinstance(backend, LeanBackend):  # its lean step is its solve, up to rounding
                 lean = backend.solve_step(d.camera_model, d.robots_pred, d.selected)
-                _check(np.max(np.abs(lean.u - sol.u)) <= 1e-12 and lean.status == sol.status,
-                       f"{name} (N={n}, k={d.k}): its lean step is its solve")
-                _check(abs(lean.objective - sol.objective) <= 1e-12 * abs(sol.objective) + 1e-12
-                       and abs(lean.violation - sol.violation) <= 1e-12
-                       and abs(lean.bound_violation - sol.bound_violation) <= 1e-12,
-                       f"{name} (N={n}, k={d.k}): its lean step's residuals")
+                _check(
+                    np.max(np.abs(lean.u - sol.u)) <= 1e-12 and lean.status == sol.status,
+                    f"{name} (N={n}, k={d.k}): its lean step is its solve",
+                )
+                _check(
+                    abs(lean.objective - sol.objective) <= 1e-12 * abs(sol.objective) + 1e-12
+                    and abs(lean.violation - sol.violation) <= 1e-12
+                    and abs(lean.bound_violation - sol.bound_violation) <= 1e-12,
+                    f"{name} (N={n}, k={d.k}): its lean step's residuals",
+                )
         _check(failed <= len(data) // 2, f"{name} (N={n}): failed on {failed} of {len(data)} steps")
 
 
@@ -135,12 +158,16 @@ def check_controller(name: str, scenario: Scenario | None = None, steps: int = 1
     _check(np.all((log["selected"] >= 0) & (log["selected"] <= s.n_robots)), f"{name}: targets out of range")
     u = log["u_camera"]
     lo, hi = np.array(s.camera.velocity_min), np.array(s.camera.velocity_max)
-    _check(np.all(np.isfinite(u)) and np.all(u >= lo - 1e-12) and np.all(u <= hi + 1e-12),
-           f"{name}: camera velocities finite and within (16)")
+    _check(
+        np.all(np.isfinite(u)) and np.all(u >= lo - 1e-12) and np.all(u <= hi + 1e-12),
+        f"{name}: camera velocities finite and within (16)",
+    )
     _check(log["seen"].any(axis=0).all(), f"{name}: some target never corrected in {steps} steps")
     again = simulate(s, steps=steps, seed=0, controller=ctrl)  # reset() makes a run repeatable
-    _check(np.array_equal(again["u_camera"], u) and np.array_equal(again["selected"], log["selected"]),
-           f"{name}: not repeatable after reset")
+    _check(
+        np.array_equal(again["u_camera"], u) and np.array_equal(again["selected"], log["selected"]),
+        f"{name}: not repeatable after reset",
+    )
 
 
 def check_selection(name: str, scenario: Scenario | None = None, steps: int = 100) -> None:
@@ -172,21 +199,29 @@ def check_estimator(name: str, scenario: Scenario | None = None) -> None:
     nt = s.n_robots + 1
     truth = {"camera": cam.start.copy(), "robots": rob.start.copy()}
     known = {**cam.start_state(), **rob.start_state()}
-    _check(np.array_equal(est.camera_model, cam.start) and np.array_equal(est.robots_model, rob.start),
-           f"{name}: the models start at the real start")
+    _check(
+        np.array_equal(est.camera_model, cam.start) and np.array_equal(est.robots_model, rob.start),
+        f"{name}: the models start at the real start",
+    )
     _check(est.uncertainty.shape == est.thresholds.shape == est.n_min.shape == (nt,), f"{name}: shapes (N_r+1,)")
     _check(np.all(est.uncertainty > 0) and np.all(est.thresholds > est.uncertainty), f"{name}: 0 < p_j < p_max_j")
     before = (est.camera_model.copy(), est.robots_model.copy())
     seen = est.correct(Measurement(np.full((nt, 2), 9.0), np.zeros(nt, dtype=bool), None, known, truth))
     _check(not seen.any(), f"{name}: nothing in view, nothing seen")
-    _check(np.array_equal(est.camera_model, before[0]) and np.array_equal(est.robots_model, before[1]),
-           f"{name}: nothing seen changed a model")
-    _check(np.all(est.predict(10) >= est.predict(1)) and np.all(est.predict(1) >= est.uncertainty),
-           f"{name}: predictions grow with the horizon")
+    _check(
+        np.array_equal(est.camera_model, before[0]) and np.array_equal(est.robots_model, before[1]),
+        f"{name}: nothing seen changed a model",
+    )
+    _check(
+        np.all(est.predict(10) >= est.predict(1)) and np.all(est.predict(1) >= est.uncertainty),
+        f"{name}: predictions grow with the horizon",
+    )
     p = est.uncertainty.copy()
     est.propagate(np.zeros(2), np.zeros((s.n_robots, 2)))
-    _check(np.array_equal(est.camera_model, before[0]) and np.all(est.uncertainty > p),
-           f"{name}: zero inputs keep the camera model and grow the uncertainties")
+    _check(
+        np.array_equal(est.camera_model, before[0]) and np.all(est.uncertainty > p),
+        f"{name}: zero inputs keep the camera model and grow the uncertainties",
+    )
     rng = np.random.default_rng(0)
     values = rng.uniform(-0.03, 0.03, (nt, 2))
     truth = {"camera": values[0] + np.array(s.landmark), "robots": values[1:] + values[0] + np.array(s.landmark)}
@@ -194,14 +229,20 @@ def check_estimator(name: str, scenario: Scenario | None = None) -> None:
     cam_before, rel_before = est.camera_model.copy(), est.robots_model - est.camera_model
     est.correct(Measurement(values, np.ones(nt, dtype=bool), None, known, truth))
     target = values[0] + np.array(s.landmark)
-    _check(np.linalg.norm(est.camera_model - target) < np.linalg.norm(cam_before - target) + 1e-15,
-           f"{name}: the landmark in view pulls the camera model towards its measurement")
+    _check(
+        np.linalg.norm(est.camera_model - target) < np.linalg.norm(cam_before - target) + 1e-15,
+        f"{name}: the landmark in view pulls the camera model towards its measurement",
+    )
     miss_rel = np.linalg.norm(est.robots_model - est.camera_model - values[1:], axis=1)
-    _check(np.all(miss_rel < np.linalg.norm(rel_before - values[1:], axis=1) + 1e-15),
-           f"{name}: a robot in view pulls its model towards its measurement")
+    _check(
+        np.all(miss_rel < np.linalg.norm(rel_before - values[1:], axis=1) + 1e-15),
+        f"{name}: a robot in view pulls its model towards its measurement",
+    )
     _check(np.all(est.uncertainty < p), f"{name}: a sighting lowers the uncertainty")
-    _check(est.covariance.shape == (nt, 2, 2) and np.all(np.linalg.eigvalsh(est.covariance) > 0),
-           f"{name}: covariances (N_r+1, 2, 2), positive definite")
+    _check(
+        est.covariance.shape == (nt, 2, 2) and np.all(np.linalg.eigvalsh(est.covariance) > 0),
+        f"{name}: covariances (N_r+1, 2, 2), positive definite",
+    )
     est.reset()
     _check(np.array_equal(est.camera_model, cam.start), f"{name}: reset restarts the models")
 
@@ -235,13 +276,17 @@ def check_model(kind: str, name: str, scenario: Scenario, steps: int = 60) -> No
         _check_sensor(sensor_model(scenario), scenario, name)
     log = simulate(scenario, steps=steps, seed=0, solver=default_solver(scenario))
     for a in spec.arrays(record):
-        _check(a.name in log.arrays and log[a.name].shape == a.full_shape(steps, scenario.n_robots),
-               f"{name}: its log array {a.name} of shape {a.full_shape(steps, scenario.n_robots)}")
+        _check(
+            a.name in log.arrays and log[a.name].shape == a.full_shape(steps, scenario.n_robots),
+            f"{name}: its log array {a.name} of shape {a.full_shape(steps, scenario.n_robots)}",
+        )
         _check(np.all(np.isfinite(log[a.name])), f"{name}: its log array {a.name} is finite")
     _check(np.all(np.isfinite(log["camera"])) and np.all(np.isfinite(log["robots"])), f"{name}: a finite run")
     again = replay(log)
-    _check(not again.differences(log.arrays), f"{name}: the run does not replay bit for bit: "
-           f"{', '.join(again.differences(log.arrays))}")
+    _check(
+        not again.differences(log.arrays),
+        f"{name}: the run does not replay bit for bit: {', '.join(again.differences(log.arrays))}",
+    )
 
 
 def _check_camera(cam: Any, name: str) -> None:
@@ -265,8 +310,10 @@ def _check_camera(cam: Any, name: str) -> None:
 
 
 def _check_robots(rob: Any, s: Scenario, name: str) -> None:
-    _check(rob.name == name and rob.start.shape == (s.n_robots, 2) and rob.gains.shape == (s.n_robots,),
-           f"{name}: start (N_r, 2), gains (N_r,)")
+    _check(
+        rob.name == name and rob.start.shape == (s.n_robots, 2) and rob.gains.shape == (s.n_robots,),
+        f"{name}: start (N_r, 2), gains (N_r,)",
+    )
     _check(rob.sigmas.shape == (s.n_robots,) and np.all(rob.sigmas > 0), f"{name}: noise bounds (N_r,) > 0")
     desired = np.repeat(rob.start[None] + 0.1, 50, axis=0)
     nominal = rob.nominal(desired)
@@ -274,15 +321,19 @@ def _check_robots(rob: Any, s: Scenario, name: str) -> None:
     _check(np.linalg.norm(nominal[-1] - desired[-1]) < np.linalg.norm(nominal[0] - desired[0]), f"{name}: it tracks")
     state = rob.start_state()
     u = rob.control(desired[0], rob.start, state)
-    _check(u.shape == (s.n_robots, 2) and np.allclose(rob.step(rob.start, u, state=state), nominal[1]),
-           f"{name}: its law and step make its nominal loop")
+    _check(
+        u.shape == (s.n_robots, 2) and np.allclose(rob.step(rob.start, u, state=state), nominal[1]),
+        f"{name}: its law and step make its nominal loop",
+    )
     noise = rob.scale_noise(np.ones((1, s.n_robots, 2)))[0]
     _check(not np.allclose(rob.step(rob.start, u, noise, state=state), nominal[1]), f"{name}: noise moves it")
     cov = rob.process_covariance(state)
     _check(cov.shape == (s.n_robots, 2, 2) and np.allclose(cov, np.swapaxes(cov, 1, 2)), f"{name}: symmetric Q_i")
     eig = np.linalg.eigvalsh(cov)
-    _check(np.all(eig <= ((s.tau * rob.sigmas) ** 2)[:, None] * (1 + 1e-12)) and np.all(eig >= 0),
-           f"{name}: Q_i within the noise bound τ²σ_i² of (18)")
+    _check(
+        np.all(eig <= ((s.tau * rob.sigmas) ** 2)[:, None] * (1 + 1e-12)) and np.all(eig >= 0),
+        f"{name}: Q_i within the noise bound τ²σ_i² of (18)",
+    )
     if rob.isotropic:
         _check(np.allclose(cov, (s.tau * rob.sigmas)[:, None, None] ** 2 * np.eye(2)), f"{name}: isotropic Q_i")
     window = np.repeat(desired[:1], 5, axis=0)  # the predictor is the model stepped N times under the law

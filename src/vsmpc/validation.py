@@ -44,26 +44,33 @@ def check_runnable(s: Scenario, horizon: int, steps: int, solver: str = "dp") ->
 
     what = chain_refusal(s)
     if what is not None and solver in ("dp", "cobyla"):
-        raise InputError("solver", solver, f"solves the paper's single-integrator camera at a fixed altitude only, "
-                         f"not {what}: use solver 'qp'")
+        raise InputError(
+            "solver",
+            solver,
+            f"solves the paper's single-integrator camera at a fixed altitude only, not {what}: use solver 'qp'",
+        )
     need = run_memory(s.n_robots, steps, horizon, solver)
     if need > MEMORY_LIMIT:
         field = "simulation.steps" if 2 * steps > horizon else "simulation.horizon"
-        raise InputError(field, steps if field == "simulation.steps" else horizon,
-                         f"the run would need about {need / 2**30:.1f} GiB, more than the "
-                         f"{MEMORY_LIMIT / 2**30:.0f} GiB limit")
+        raise InputError(
+            field,
+            steps if field == "simulation.steps" else horizon,
+            f"the run would need about {need / 2**30:.1f} GiB, more than the {MEMORY_LIMIT / 2**30:.0f} GiB limit",
+        )
     if horizon > MAX_HORIZON:
         raise InputError("simulation.horizon", horizon, f"must be <= {MAX_HORIZON}")
     th = thresholds(s)
     for name, values, low in (("Nmin_j (25)-(26)", th.n_min, 0.0), ("p_max_j (23)", th.p_max, 1e-300)):
         if not np.all(np.isfinite(values)) or not np.all(values >= low):
-            raise InputError("scenario", name, "is not finite (or not positive): sigmas, tau or delta_minus "
-                             "out of scale")
+            raise InputError(
+                "scenario", name, "is not finite (or not positive): sigmas, tau or delta_minus out of scale"
+            )
     report(s)  # d_max and N of (27): raises InputError when not finite
     table = dynamics.desired_table(tuple(r.trajectory for r in s.robots), s.tau, steps + horizon)
     bad = ~np.isfinite(table).all(axis=(0, 2))
     if bad.any():
         i = int(np.flatnonzero(bad)[0])
-        raise InputError(f"robots[{i}].trajectory", s.robots[i].trajectory.kind,
-                         "gives positions that are not finite over the run")
+        raise InputError(
+            f"robots[{i}].trajectory", s.robots[i].trajectory.kind, "gives positions that are not finite over the run"
+        )
     return table

@@ -59,8 +59,12 @@ def plot_panel(ax: Axes, run: RunView, name: str, panel: Panel) -> list[Artist]:
     color = panel.color or CAMERA_COLOR
     if panel.style == "axes":
         for axis in (0, 1):
-            style: dict[str, Any] = {"color": color, "ls": AXIS_STYLE[axis], "lw": 1.0,
-                                     "label": f"${panel.symbol}_{'xy'[axis]}$"}
+            style: dict[str, Any] = {
+                "color": color,
+                "ls": AXIS_STYLE[axis],
+                "lw": 1.0,
+                "label": f"${panel.symbol}_{'xy'[axis]}$",
+            }
             if panel.step:  # a command held over its step
                 out += ax.step(t, values[:, axis], where="post", **style)
             else:
@@ -76,8 +80,9 @@ def plot_panel(ax: Axes, run: RunView, name: str, panel: Panel) -> list[Artist]:
     ax.set_ylabel(panel.ylabel)
     if panel.secondary is not None:
         label, factor = panel.secondary
-        right = ax.secondary_yaxis("right", functions=(lambda v: np.multiply(factor, v),
-                                                       lambda v: np.divide(v, factor)))
+        right = ax.secondary_yaxis(
+            "right", functions=(lambda v: np.multiply(factor, v), lambda v: np.divide(v, factor))
+        )
         right.set_ylabel(label)
         out.append(right)
     return out

@@ -37,8 +37,7 @@ class World:
         state: the models' real extra states at t_k by log-array name (empty for the paper's).
     """
 
-    def __init__(self, scenario: Scenario,
-                 models: tuple[CameraModel, RobotModel, SensorModel] | None = None) -> None:
+    def __init__(self, scenario: Scenario, models: tuple[CameraModel, RobotModel, SensorModel] | None = None) -> None:
         if models is None:
             models = (camera_model(scenario), robot_model(scenario), sensor_model(scenario))
         self.camera_vehicle, self.robot_vehicles, self.sensor = models

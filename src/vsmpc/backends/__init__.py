@@ -18,8 +18,16 @@ from vsmpc.problem import MPCProblem
 from vsmpc.scenario import Scenario, SolverSettings
 from vsmpc.solution import Backend
 
-__all__ = ["BACKENDS", "DEFAULT_SOLVER", "SECOND_EXACT", "default_solver", "make_backend", "make_cobyla", "make_dp",
-           "make_qp"]
+__all__ = [
+    "BACKENDS",
+    "DEFAULT_SOLVER",
+    "SECOND_EXACT",
+    "default_solver",
+    "make_backend",
+    "make_cobyla",
+    "make_dp",
+    "make_qp",
+]
 
 
 def make_qp(problem: MPCProblem, settings: SolverSettings) -> Backend:
@@ -46,8 +54,11 @@ def make_cobyla(problem: MPCProblem, settings: SolverSettings) -> Backend:
     from vsmpc.backends.cobyla import CobylaBackend, CobylaSettings
 
     if not problem.chain:
-        raise InputError("solver", "cobyla", "solves the paper's single-integrator camera at a fixed altitude "
-                         "only: use solver 'qp' for this scenario")
+        raise InputError(
+            "solver",
+            "cobyla",
+            "solves the paper's single-integrator camera at a fixed altitude only: use solver 'qp' for this scenario",
+        )
     return CobylaBackend(problem, CobylaSettings.from_solver_settings(settings))
 
 

@@ -240,6 +240,19 @@ def solve_axis(
         olo, ohi = (np.ascontiguousarray(v, dtype=np.float64) for v in others)
         use = True
     c = np.empty(f.size)
-    dp_axis(float(h), f, float(w), lo, hi, olo, ohi, use, float(c0), float(d_lo), float(d_hi),
-            np.empty(workspace_size(f.size)), c)
+    dp_axis(
+        float(h),
+        f,
+        float(w),
+        lo,
+        hi,
+        olo,
+        ohi,
+        use,
+        float(c0),
+        float(d_lo),
+        float(d_hi),
+        np.empty(workspace_size(f.size)),
+        c,
+    )
     return c

@@ -139,8 +139,7 @@ def serve(conn: Connection, scenario: Scenario, horizon: int, settings: CobylaSe
 class _Child:
     """A child process running :func:`serve`, killed and restarted when a call hangs."""
 
-    def __init__(self, scenario: Scenario, horizon: int, settings: CobylaSettings,
-                 target: Callable[..., None]) -> None:
+    def __init__(self, scenario: Scenario, horizon: int, settings: CobylaSettings, target: Callable[..., None]) -> None:
         self.args = (scenario, horizon, settings)
         self.target = target
         self.proc: BaseProcess | None = None
@@ -217,8 +216,7 @@ class CobylaBackend:
         if self.watchdog > 0 and multiprocessing.current_process().daemon:
             self.watchdog = 0.0
         self._local = _Cobyla(problem, settings) if self.watchdog == 0 else None
-        self._child = (_Child(problem.scenario, problem.horizon, settings, serve_target)
-                       if self.watchdog > 0 else None)
+        self._child = _Child(problem.scenario, problem.horizon, settings, serve_target) if self.watchdog > 0 else None
         if self._child is not None:
             self._child._start()  # now, so that the first step's watchdog does not count the start-up
             weakref.finalize(self, self._child.close)
@@ -241,8 +239,16 @@ class CobylaBackend:
         if answer is None:  # hung: killed by the watchdog
             self.hangs += 1
             elapsed = time.perf_counter() - start
-            return Solution(x0.reshape(p.horizon, 2), np.nan, np.nan, np.nan, elapsed,
-                            int(Status.FAILED | Status.OVERRUN), 0, self.name)
+            return Solution(
+                x0.reshape(p.horizon, 2),
+                np.nan,
+                np.nan,
+                np.nan,
+                elapsed,
+                int(Status.FAILED | Status.OVERRUN),
+                0,
+                self.name,
+            )
         x, code, evals, elapsed = answer
         status = int(Status.OK)
         if code == nlopt.MAXTIME_REACHED:

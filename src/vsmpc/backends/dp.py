@@ -31,8 +31,17 @@ FloatArray = NDArray[np.float64]
 
 
 @jit
-def _box(j: int, t: int, ax: int, pred: FloatArray, lm_lo: FloatArray, lm_hi: FloatArray, fov_min: FloatArray,
-         fov_max: FloatArray, delta: float) -> tuple[float, float]:
+def _box(
+    j: int,
+    t: int,
+    ax: int,
+    pred: FloatArray,
+    lm_lo: FloatArray,
+    lm_hi: FloatArray,
+    fov_min: FloatArray,
+    fov_max: FloatArray,
+    delta: float,
+) -> tuple[float, float]:
     """Bounds of target j's box (21) on c_n (step t, axis ax) with tolerance δ, as MPCProblem.update."""
     if j == 0:
         return lm_lo[ax] - delta, lm_hi[ax] + delta
@@ -47,8 +56,16 @@ _DELTA_MINUS, _DELTA_PLUS, _H, _W, _TAU, _LM_SQ = range(6)
 
 
 @jit
-def _lean_step(pred: FloatArray, selected: int, c0: FloatArray, vec: FloatArray, num: FloatArray, ws: FloatArray,
-               work: FloatArray, u: FloatArray) -> tuple[float, float, float]:
+def _lean_step(
+    pred: FloatArray,
+    selected: int,
+    c0: FloatArray,
+    vec: FloatArray,
+    num: FloatArray,
+    ws: FloatArray,
+    work: FloatArray,
+    u: FloatArray,
+) -> tuple[float, float, float]:
     """One MPC step from the predicted models ``pred`` (N, N_r, 2) into the plan ``u`` (N, 2).
 
     ``vec`` (7, 2): m, m + s_min, m + s_max, s_min, s_max, u⁻, u⁺; ``num`` (6,): δ⁻, δ⁺, h, W, τ,
@@ -85,8 +102,21 @@ def _lean_step(pred: FloatArray, selected: int, c0: FloatArray, vec: FloatArray,
             # a non-selected box matters only where it cuts the camera's reachable set
             if o_lo > c0[ax] + tau * (t + 1.0) * u_min[ax] or o_hi < c0[ax] + tau * (t + 1.0) * u_max[ax]:
                 active[ax] = True
-        dp_axis(h, f[ax], w, lo[ax], hi[ax], olo[ax], ohi[ax], active[ax], c0[ax], tau * u_min[ax],
-                tau * u_max[ax], work, c[ax])
+        dp_axis(
+            h,
+            f[ax],
+            w,
+            lo[ax],
+            hi[ax],
+            olo[ax],
+            ohi[ax],
+            active[ax],
+            c0[ax],
+            tau * u_min[ax],
+            tau * u_max[ax],
+            work,
+            c[ax],
+        )
     bound = 0.0
     for ax in range(2):
         prev = c0[ax]
@@ -122,8 +152,7 @@ class DPBackend:
     def __init__(self, problem: MPCProblem) -> None:
         if NUMBA_ERROR is not None:
             raise ImportError(
-                "the dp backend needs numba, which could not be imported (pip install numba): "
-                f"{NUMBA_ERROR}"
+                f"the dp backend needs numba, which could not be imported (pip install numba): {NUMBA_ERROR}"
             ) from NUMBA_ERROR
         if not problem.chain:
             from vsmpc.models import chain_refusal
@@ -134,10 +163,14 @@ class DPBackend:
         n = p.horizon
         self._work = np.empty(workspace_size(n))
         self._axes = np.empty((6, 2, n))  # per axis: f, lo, hi, olo, ohi, c
-        self._vec = np.array([p.landmark, p.landmark + p.fov_min, p.landmark + p.fov_max, p.fov_min, p.fov_max,
-                              p.u_min, p.u_max], dtype=np.float64)
-        self._num = np.array([p.delta_minus, p.delta_plus, p.hessian, p.weight, p.tau,
-                              n * float(np.dot(p.landmark, p.landmark))], dtype=np.float64)
+        self._vec = np.array(
+            [p.landmark, p.landmark + p.fov_min, p.landmark + p.fov_max, p.fov_min, p.fov_max, p.u_min, p.u_max],
+            dtype=np.float64,
+        )
+        self._num = np.array(
+            [p.delta_minus, p.delta_plus, p.hessian, p.weight, p.tau, n * float(np.dot(p.landmark, p.landmark))],
+            dtype=np.float64,
+        )
 
     def reset(self) -> None:
         """Nothing is kept between calls."""
@@ -151,9 +184,21 @@ class DPBackend:
             col = self._axes[:5, axis]
             col[0], col[1], col[2] = data.linear[:, axis], sel_lo[:, axis], sel_hi[:, axis]
             col[3], col[4] = data.others_lower[:, axis], data.others_upper[:, axis]
-            dp_axis(p.hessian, col[0], p.weight, col[1], col[2], col[3], col[4], bool(data.others_active[axis]),
-                    float(data.camera_model[axis]), p.tau * float(p.u_min[axis]), p.tau * float(p.u_max[axis]),
-                    self._work, c[axis])
+            dp_axis(
+                p.hessian,
+                col[0],
+                p.weight,
+                col[1],
+                col[2],
+                col[3],
+                col[4],
+                bool(data.others_active[axis]),
+                float(data.camera_model[axis]),
+                p.tau * float(p.u_min[axis]),
+                p.tau * float(p.u_max[axis]),
+                self._work,
+                c[axis],
+            )
         elapsed = time.perf_counter() - start
         u = np.diff(c.T, axis=0, prepend=data.camera_model[None]) / p.tau
         return finish(p, data, u, solve_time=elapsed, status=int(Status.OK), iterations=0, backend=self.name)
@@ -163,8 +208,9 @@ class DPBackend:
         r_im(t_{k+1..k+N}) (N, N_r, 2), equal to ``solve(problem.update(...))`` up to rounding."""
         start = time.perf_counter()
         u = np.empty((self.problem.horizon, 2))
-        objective, violation, bound = _lean_step(robots_pred, selected, camera_model, self._vec, self._num,
-                                                 self._axes, self._work, u)
+        objective, violation, bound = _lean_step(
+            robots_pred, selected, camera_model, self._vec, self._num, self._axes, self._work, u
+        )
         elapsed = time.perf_counter() - start
         status = Status.VIOLATION if violation > VIOLATION_TOL else Status.OK
         return Solution(u, objective, violation, bound, elapsed, int(status), 0, self.name)

@@ -85,11 +85,11 @@ class DenseModel:
         self.bl, self.bu = np.full(m, -INF), np.full(m, INF)
         for a in axes:
             c = cols[("c", a)]
-            self.H[c:c + n, c:c + n] = p.hessian * self.eye
+            self.H[c : c + n, c : c + n] = p.hessian * self.eye
             for kind in ("s", "t"):
                 j = cols[(kind, a)]
-                self.f[j:j + n] = p.weight
-                self.bl[j:j + n] = 0.0
+                self.f[j : j + n] = p.weight
+                self.bl[j : j + n] = 0.0
             camera.qp_bounds(self, a)
         for part in parts:
             part.qp_bounds(self)
@@ -107,7 +107,7 @@ class DenseModel:
     def add_rows(self, key: Key, blocks: dict[Key, FloatArray]) -> None:
         r = np.zeros((self.n, self.nv))
         for col, m in blocks.items():
-            r[:, self.cols[col]:self.cols[col] + self.n] = m
+            r[:, self.cols[col] : self.cols[col] + self.n] = m
         self.rows[key] = self.nv + sum(x.shape[0] for x in self._rows)
         self._rows.append(r)
 
@@ -121,15 +121,17 @@ class DenseModel:
                 shift = s if shift is None else shift + s
         for a in self.axes:
             c = self.cols[("c", a)]
-            self.f[c:c + n] = data.linear[:, a]
+            self.f[c : c + n] = data.linear[:, a]
             p.camera.qp_update(self, a, data)
             k_h = 0.0 if shift is None else float(shift[a])
-            for box, (lo, hi) in (("sel", (data.lower[sel][:, a], data.upper[sel][:, a])),
-                                  ("oth", (others[0][:, a], others[1][:, a]))):
+            for box, (lo, hi) in (
+                ("sel", (data.lower[sel][:, a], data.upper[sel][:, a])),
+                ("oth", (others[0][:, a], others[1][:, a])),
+            ):
                 r = self.rows[(f"{box}_lo", a)]
-                self.bl[r:r + n] = lo + k_h
+                self.bl[r : r + n] = lo + k_h
                 r = self.rows[(f"{box}_hi", a)]
-                self.bu[r:r + n] = hi - k_h
+                self.bu[r : r + n] = hi - k_h
         return solve_workspace(self)
 
 
@@ -170,5 +172,6 @@ class DenseQPBackend:
             for part in p.parts:
                 inputs.update(part.qp_plan(model, x, data))
         elapsed = time.perf_counter() - start
-        return finish(p, data, u, solve_time=elapsed, status=status, iterations=iterations, backend=self.name,
-                      inputs=inputs)
+        return finish(
+            p, data, u, solve_time=elapsed, status=status, iterations=iterations, backend=self.name, inputs=inputs
+        )

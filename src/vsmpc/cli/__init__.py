@@ -18,8 +18,13 @@ from typing import Any
 from vsmpc.cli.common import Parser
 from vsmpc.errors import InputError
 
-COMMAND_MODULES = ("vsmpc.cli.run", "vsmpc.cli.figures", "vsmpc.cli.sweep", "vsmpc.cli.consistency",
-                   "vsmpc.cli.scenarios")
+COMMAND_MODULES = (
+    "vsmpc.cli.run",
+    "vsmpc.cli.figures",
+    "vsmpc.cli.sweep",
+    "vsmpc.cli.consistency",
+    "vsmpc.cli.scenarios",
+)
 
 FLAGS = {name: f"--{name}" for name in ("horizon", "steps", "solver", "controller", "noise", "seed")}
 # (estimator.kind is a scenario field: its errors keep that name, which --estimator also sets)
@@ -31,7 +36,8 @@ def as_option(exc: InputError) -> InputError:
     root = exc.field.split("[", 1)[0]
     if root not in FLAGS:
         return exc
-    return InputError(FLAGS[root] + exc.field[len(root):], exc.value, exc.problem)
+    return InputError(FLAGS[root] + exc.field[len(root) :], exc.value, exc.problem)
+
 
 DESCRIPTION = """\
 Active perception by model predictive control (Cazy, Wieber, Robuffo Giordano, Chaumette).

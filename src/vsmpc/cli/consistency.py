@@ -28,8 +28,9 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     p.add_argument("sweep_dir", type=Path, metavar="SWEEP_DIR", help="a folder written by vsmpc sweep")
-    p.add_argument("--runs", type=int, default=None, metavar="M",
-                   help="use the first M finished seeds of each cell (default: all)")
+    p.add_argument(
+        "--runs", type=int, default=None, metavar="M", help="use the first M finished seeds of each cell (default: all)"
+    )
     p.add_argument("--quiet", action="store_true", help="no progress bar and no table")
     p.set_defaults(func=cmd_consistency)
 
@@ -50,8 +51,9 @@ def cmd_consistency(args: argparse.Namespace) -> int:
         settings = json.loads((folder / SETTINGS_FILE).read_text(encoding="utf-8"))
         sweep = Sweep.from_settings(settings["settings"])
     except (OSError, ValueError, KeyError, TypeError) as exc:
-        raise InputError("SWEEP_DIR", str(folder), f"not a sweep folder ({SETTINGS_FILE}: {exc.__class__.__name__})"
-                         ) from None
+        raise InputError(
+            "SWEEP_DIR", str(folder), f"not a sweep folder ({SETTINGS_FILE}: {exc.__class__.__name__})"
+        ) from None
     done = {(cell_key(r["cell"]), int(r["seed"])) for r in load_rows(folder, repair=False) if r.get("status") == "ok"}
     by_cell: dict[str, list[Any]] = {}
     for task in sweep.tasks():
@@ -97,12 +99,17 @@ def _figure(results: list[Any], names: list[str], tau: float, path: Path) -> Non
 
 
 def _format(table: list[dict[str, Any]]) -> str:
-    keys = [k for k in table[0] if k not in ("target", "runs", "mean_nees", "band_lo", "band_hi", "steps_in_band",
-                                              "verdict")]
+    keys = [
+        k
+        for k in table[0]
+        if k not in ("target", "runs", "mean_nees", "band_lo", "band_hi", "steps_in_band", "verdict")
+    ]
     lines = []
     for r in table:
         cell = " ".join(f"{k}={r[k]}" for k in keys)
-        lines.append(f"{cell:<40} {r['target']:<9} runs {r['runs']:>4}  mean NEES {r['mean_nees']:8.3f}  "
-                     f"band [{r['band_lo']:.3f}, {r['band_hi']:.3f}]  steps in band {r['steps_in_band']:.0%}  "
-                     f"{r['verdict']}")
+        lines.append(
+            f"{cell:<40} {r['target']:<9} runs {r['runs']:>4}  mean NEES {r['mean_nees']:8.3f}  "
+            f"band [{r['band_lo']:.3f}, {r['band_hi']:.3f}]  steps in band {r['steps_in_band']:.0%}  "
+            f"{r['verdict']}"
+        )
     return "\n".join(lines)

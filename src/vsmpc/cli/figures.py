@@ -47,8 +47,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     cmp.add_argument("run_a", type=Path, metavar="RUN_A")
     cmp.add_argument("run_b", type=Path, metavar="RUN_B")
-    cmp.add_argument("--out", type=Path, default=None,
-                     help="output PNG (default: compare-<A>-vs-<B>.png next to RUN_A)")
+    cmp.add_argument(
+        "--out", type=Path, default=None, help="output PNG (default: compare-<A>-vs-<B>.png next to RUN_A)"
+    )
     cmp.set_defaults(func=cmd_compare)
 
 

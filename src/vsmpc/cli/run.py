@@ -25,24 +25,52 @@ def register(sub: argparse._SubParsersAction) -> None:
         formatter_class=DefaultsFormatter,
     )
     add_scenario_argument(run)
-    run.add_argument("--horizon", type=horizon_arg, default=None,
-                     help="prediction horizon N, or 'auto' for eq. (27) (default: the scenario's)")
-    run.add_argument("--solver", default=None, choices=BACKENDS.names(),
-                     help=choices_help(BACKENDS, f"the MPC backend (default: {DEFAULT_SOLVER}, or qp for the models "
-                                       f"{DEFAULT_SOLVER} cannot fly)"))
-    run.add_argument("--controller", default="mpc", choices=CONTROLLERS.names(),
-                     help=choices_help(CONTROLLERS, "camera controller") + " (default: mpc)")
-    run.add_argument("--estimator", default=None, choices=ESTIMATORS.names(),
-                     help=choices_help(ESTIMATORS, "the estimator (default: the scenario's [estimator] kind)"))
-    run.add_argument("--selection", default=None, choices=SELECTIONS.names(),
-                     help=choices_help(SELECTIONS, "the MPC's selection policy (default: the scenario's [controller] "
-                                       "selection)"))
-    run.add_argument("--search", default=None, choices=("on", "off"),
-                     help="search around the target's model after a miss (default: the scenario's, off)")
+    run.add_argument(
+        "--horizon",
+        type=horizon_arg,
+        default=None,
+        help="prediction horizon N, or 'auto' for eq. (27) (default: the scenario's)",
+    )
+    run.add_argument(
+        "--solver",
+        default=None,
+        choices=BACKENDS.names(),
+        help=choices_help(
+            BACKENDS, f"the MPC backend (default: {DEFAULT_SOLVER}, or qp for the models {DEFAULT_SOLVER} cannot fly)"
+        ),
+    )
+    run.add_argument(
+        "--controller",
+        default="mpc",
+        choices=CONTROLLERS.names(),
+        help=choices_help(CONTROLLERS, "camera controller") + " (default: mpc)",
+    )
+    run.add_argument(
+        "--estimator",
+        default=None,
+        choices=ESTIMATORS.names(),
+        help=choices_help(ESTIMATORS, "the estimator (default: the scenario's [estimator] kind)"),
+    )
+    run.add_argument(
+        "--selection",
+        default=None,
+        choices=SELECTIONS.names(),
+        help=choices_help(SELECTIONS, "the MPC's selection policy (default: the scenario's [controller] selection)"),
+    )
+    run.add_argument(
+        "--search",
+        default=None,
+        choices=("on", "off"),
+        help="search around the target's model after a miss (default: the scenario's, off)",
+    )
     run.add_argument("--seed", type=int, default=0, help="seed of numpy.random.default_rng for all noise")
     run.add_argument("--steps", type=int, default=None, help="number of steps K (default: the scenario's)")
-    run.add_argument("--noise", type=Path, default=None,
-                     help="npz of standard normals camera (K,2), robots (K,Nr,2), measurements (K,Nr+1,2)")
+    run.add_argument(
+        "--noise",
+        type=Path,
+        default=None,
+        help="npz of standard normals camera (K,2), robots (K,Nr,2), measurements (K,Nr+1,2)",
+    )
     run.add_argument("--out", type=Path, default=None, help="run folder (default: runs/<name>-N<N>-<solver>-s<seed>)")
     run.add_argument("--force", action="store_true", help="replace an existing --out folder")
     run.add_argument("--quiet", action="store_true", help="print nothing but errors")
@@ -78,8 +106,10 @@ def cmd_horizon(args: argparse.Namespace) -> int:
     n_min = min(rep.n_min)
     print(f"horizon checked: N = {rep.horizon}")
     print(f"(28) as printed,  N >= min Nmin_j = {n_min:.3f}: {'holds' if rep.printed_check else 'fails'}")
-    print(f"(28) corrected,   N <= min Nmin_j = {n_min:.3f}: {'holds' if rep.corrected_check else 'FAILS'}"
-          "  (the reading we check, see README errata)")
+    print(
+        f"(28) corrected,   N <= min Nmin_j = {n_min:.3f}: {'holds' if rep.corrected_check else 'FAILS'}"
+        "  (the reading we check, see README errata)"
+    )
     return 0
 
 
@@ -95,11 +125,18 @@ def cmd_run(args: argparse.Namespace) -> int:
         s = s.with_(estimator=EstimatorSettings(kind=args.estimator))
     if args.selection is not None or args.search is not None:
         if args.controller != "mpc":
-            raise InputError("--selection" if args.selection is not None else "--search", args.selection or args.search,
-                             f"applies to the MPC controller, not to --controller {args.controller}")
-        s = s.with_(controller=dataclasses.replace(
-            s.controller, selection=args.selection or s.controller.selection,
-            search=s.controller.search if args.search is None else args.search == "on"))
+            raise InputError(
+                "--selection" if args.selection is not None else "--search",
+                args.selection or args.search,
+                f"applies to the MPC controller, not to --controller {args.controller}",
+            )
+        s = s.with_(
+            controller=dataclasses.replace(
+                s.controller,
+                selection=args.selection or s.controller.selection,
+                search=s.controller.search if args.search is None else args.search == "on",
+            )
+        )
     if args.solver is None:
         from vsmpc.backends import default_solver
 
@@ -120,8 +157,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         staging.discard()
 
 
-def _run(args: argparse.Namespace, s: Any, n: int, steps: int, noise: Any, label: str,
-         staging: Any) -> int:
+def _run(args: argparse.Namespace, s: Any, n: int, steps: int, noise: Any, label: str, staging: Any) -> int:
     from vsmpc import results
     from vsmpc.simulation import simulate
 
@@ -134,8 +170,16 @@ def _run(args: argparse.Namespace, s: Any, n: int, steps: int, noise: Any, label
     from vsmpc.progress import progress
 
     with progress(steps, f"{s.name} N={n} {label}", "step", enabled=not args.quiet) as bar:
-        log = simulate(s, horizon=n, solver=args.solver, seed=args.seed, steps=steps, noise=noise,
-                       controller=args.controller, progress=lambda _k: bar.update(1))
+        log = simulate(
+            s,
+            horizon=n,
+            solver=args.solver,
+            seed=args.seed,
+            steps=steps,
+            noise=noise,
+            controller=args.controller,
+            progress=lambda _k: bar.update(1),
+        )
     if args.noise:
         log.meta["noise_file"] = str(args.noise)
     figures = figure_writer(log, not args.no_figures, args.animate, args.quiet)
@@ -154,16 +198,22 @@ def scenario_warnings(s: Any, n: int) -> list[str]:
     out = []
     n_min = min(rep.n_min)
     if rep.n_auto > n_min:
-        out.append(f"the horizon rule fails for this scenario: (27) needs N >= {rep.n_auto}, but the drift exceeds "
-                   f"|delta-| after min Nmin_j = {n_min:.2f} steps (28, corrected); "
-                   "no horizon guarantees the corrections")
+        out.append(
+            f"the horizon rule fails for this scenario: (27) needs N >= {rep.n_auto}, but the drift exceeds "
+            f"|delta-| after min Nmin_j = {n_min:.2f} steps (28, corrected); "
+            "no horizon guarantees the corrections"
+        )
     elif n > n_min:
-        out.append(f"N = {n} > min Nmin_j = {n_min:.2f}: the horizon rule (28, corrected) fails; "
-                   "drift may exceed |delta-| before the camera arrives")
+        out.append(
+            f"N = {n} > min Nmin_j = {n_min:.2f}: the horizon rule (28, corrected) fails; "
+            "drift may exceed |delta-| before the camera arrives"
+        )
     reach = min(s.sensor.fov_max) + s.tolerance.delta_plus
     if rep.span > reach:
-        out.append(f"targets are up to {rep.span:.2f} m apart on an axis, more than s_max + delta+ = {reach:.2f} m: "
-                   "the delta+ boxes (21) of the other targets conflict with the selected one; raise delta+")
+        out.append(
+            f"targets are up to {rep.span:.2f} m apart on an axis, more than s_max + delta+ = {reach:.2f} m: "
+            "the delta+ boxes (21) of the other targets conflict with the selected one; raise delta+"
+        )
     return out
 
 
@@ -192,30 +242,44 @@ def figure_writer(log: Any, figures: bool, animation: bool, quiet: bool) -> Call
 def print_summary(log: Any, m: dict[str, Any], folder: Path) -> None:
     s = log.scenario
     who = f"solver = {log.solver}" if log.controller == "mpc" else f"controller = {log.controller}"
-    print(f"{s.name}: N = {log.horizon}, {who}, seed = {log.seed}, "
-          f"{log.arrays['t'].size} steps in {log.wall_time:.3f} s")
-    print(f"success: {'yes' if m['success'] else 'no'}   strict (p_j <= p_max_j throughout): "
-          f"{'yes' if m['strict'] else 'no'}")
-    print(f"{'target':<18}{'err nominal [m]':>16}{'err desired [m]':>16}{'steps seen':>12}{'visits':>8}"
-          f"{'max p/p_max':>13}")
+    print(
+        f"{s.name}: N = {log.horizon}, {who}, seed = {log.seed}, {log.arrays['t'].size} steps in {log.wall_time:.3f} s"
+    )
+    print(
+        f"success: {'yes' if m['success'] else 'no'}   strict (p_j <= p_max_j throughout): "
+        f"{'yes' if m['strict'] else 'no'}"
+    )
+    print(
+        f"{'target':<18}{'err nominal [m]':>16}{'err desired [m]':>16}{'steps seen':>12}{'visits':>8}"
+        f"{'max p/p_max':>13}"
+    )
     names = Layout(s.n_robots).labels()
     for j, name in enumerate(names):
         en = f"{m['tracking_error_nominal'][j - 1]:.4f}" if j else "-"
         ed = f"{m['tracking_error_desired'][j - 1]:.4f}" if j else "-"
-        print(f"{name:<18}{en:>16}{ed:>16}{m['steps_seen'][j]:>12}{m['visits'][j]:>8}"
-              f"{m['max_uncertainty_ratio'][j]:>13.3f}")
+        print(
+            f"{name:<18}{en:>16}{ed:>16}{m['steps_seen'][j]:>12}{m['visits'][j]:>8}"
+            f"{m['max_uncertainty_ratio'][j]:>13.3f}"
+        )
     counts = m["status_counts"]
     faults = ", ".join(f"{k} {v}" for k, v in counts.items() if v) or "none"
-    print(f"solve time: median {m['solve_time_median'] * 1e6:.0f} us, p99 {m['solve_time_p99'] * 1e6:.0f} us, "
-          f"max {m['solve_time_max'] * 1e6:.0f} us; status flags: {faults}")
+    print(
+        f"solve time: median {m['solve_time_median'] * 1e6:.0f} us, p99 {m['solve_time_p99'] * 1e6:.0f} us, "
+        f"max {m['solve_time_max'] * 1e6:.0f} us; status flags: {faults}"
+    )
     if counts.get("VIOLATION"):
-        print(f"  (VIOLATION {counts['VIOLATION']}: steps whose plan cannot reach the selected target's box (21) "
-              "within the horizon, so the exact penalty returns the least violation: normal in transit, not an error)")
+        print(
+            f"  (VIOLATION {counts['VIOLATION']}: steps whose plan cannot reach the selected target's box (21) "
+            "within the horizon, so the exact penalty returns the least violation: normal in transit, not an error)"
+        )
     steps = int(log.arrays["t"].size)
     failed = counts.get("FALLBACK", 0)
     if failed > FAILURE_WARNING * steps:
-        print(f"warning: the solver failed on {failed} of {steps} steps ({failed / steps:.0%}); those steps flew the "
-              "previous plan (see status flags)", file=sys.stderr)
+        print(
+            f"warning: the solver failed on {failed} of {steps} steps ({failed / steps:.0%}); those steps flew the "
+            "previous plan (see status flags)",
+            file=sys.stderr,
+        )
     if m.get("search_phases"):
         print(f"search on a miss: {m['search_phases']} phases, {m['search_steps']} steps")
     print(f"wrote {folder}/run.npz, {folder}/summary.json")
@@ -223,5 +287,3 @@ def print_summary(log: Any, m: dict[str, Any], folder: Path) -> None:
 
 FAILURE_WARNING = 0.10
 """Share of fallback steps past which ``vsmpc run`` warns that the solver failed."""
-
-

@@ -12,10 +12,15 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg,
         "scenarios",
         help="list the packaged scenarios, or copy one out (--copy NAME DEST) to edit it",
         description="List the scenarios that come with vsmpc (any command takes their name in place of a "
-                    "file), or copy one out to a new file to edit it. An existing DEST is never overwritten.",
+        "file), or copy one out to a new file to edit it. An existing DEST is never overwritten.",
     )
-    p.add_argument("--copy", nargs=2, metavar=("NAME", "DEST"), default=None,
-                   help="write the packaged scenario NAME to the new file DEST")
+    p.add_argument(
+        "--copy",
+        nargs=2,
+        metavar=("NAME", "DEST"),
+        default=None,
+        help="write the packaged scenario NAME to the new file DEST",
+    )
     p.set_defaults(func=cmd_scenarios)
 
 
@@ -37,8 +42,10 @@ def cmd_scenarios(args: argparse.Namespace) -> int:
         width = max(len(n) for n in names)
         for name in names:
             s = load(name)
-            print(f"{name:<{width}}  {s.n_robots:>3} robots, {s.steps} steps, N = {s.horizon}  "
-                  f"{_summary(PACKAGED / f'{name}.toml')}")
+            print(
+                f"{name:<{width}}  {s.n_robots:>3} robots, {s.steps} steps, N = {s.horizon}  "
+                f"{_summary(PACKAGED / f'{name}.toml')}"
+            )
         return 0
     name, dest_text = args.copy
     if name not in names:

@@ -28,41 +28,83 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg,
         "sweep",
         help="Monte Carlo sweep over seeds x parameters: rates with 95%% Wilson intervals",
         description="Run every cell (product of the parameter values) with every seed; the same seed gives "
-                    "the same noise in every cell. Each finished run is appended to DIR/results.jsonl; "
-                    "running the same command again resumes. Prints and writes a summary per cell.",
+        "the same noise in every cell. Each finished run is appended to DIR/results.jsonl; "
+        "running the same command again resumes. Prints and writes a summary per cell.",
         epilog=EPILOG,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     add_scenario_argument(p)
-    p.add_argument("--seeds", required=True, metavar="SEEDS",
-                   help="seeds: START:STOP (STOP excluded), a list 0,3,7, or both (0:100,200:300)")
-    p.add_argument("--horizon", default=None, metavar="N[,N...]",
-                   help="horizons to sweep, integers >= 1 or 'auto' (default: the scenario's)")
-    p.add_argument("--solver", default=None, metavar="S[,S...]",
-                   help=f"solvers to sweep: {', '.join(BACKENDS.names())} (default: {DEFAULT_SOLVER}, or qp for the "
-                   f"models {DEFAULT_SOLVER} cannot fly)")
-    p.add_argument("--controller", default="mpc", metavar="C[,C...]",
-                   help=f"camera controllers to compare: {', '.join(CONTROLLERS.names())} (default: mpc)")
-    p.add_argument("--estimator", default=None, metavar="E[,E...]",
-                   help=f"estimators to sweep: {', '.join(ESTIMATORS.names())} (the same as --set "
-                        "estimator.kind=E1,E2; default: the scenario's)")
-    p.add_argument("--selection", default=None, metavar="P[,P...]",
-                   help=f"the MPC's selection policies to sweep: {', '.join(SELECTIONS.names())} "
-                        "(the same as --set controller.selection=P1,P2)")
-    p.add_argument("--search", default=None, metavar="on|off[,...]",
-                   help="sweep the search on a miss: on, off, or on,off (the same as --set controller.search=...)")
-    p.add_argument("--set", action="append", default=[], metavar="FIELD=V1[,V2...]", dest="sets",
-                   help="sweep a scenario field, dotted as in the TOML file with list indices "
-                        "(robots.0.sigma=0.05,0.09; camera.sigma=0.07; sensor.fov_max.0=0.1); repeatable")
+    p.add_argument(
+        "--seeds",
+        required=True,
+        metavar="SEEDS",
+        help="seeds: START:STOP (STOP excluded), a list 0,3,7, or both (0:100,200:300)",
+    )
+    p.add_argument(
+        "--horizon",
+        default=None,
+        metavar="N[,N...]",
+        help="horizons to sweep, integers >= 1 or 'auto' (default: the scenario's)",
+    )
+    p.add_argument(
+        "--solver",
+        default=None,
+        metavar="S[,S...]",
+        help=f"solvers to sweep: {', '.join(BACKENDS.names())} (default: {DEFAULT_SOLVER}, or qp for the "
+        f"models {DEFAULT_SOLVER} cannot fly)",
+    )
+    p.add_argument(
+        "--controller",
+        default="mpc",
+        metavar="C[,C...]",
+        help=f"camera controllers to compare: {', '.join(CONTROLLERS.names())} (default: mpc)",
+    )
+    p.add_argument(
+        "--estimator",
+        default=None,
+        metavar="E[,E...]",
+        help=f"estimators to sweep: {', '.join(ESTIMATORS.names())} (the same as --set "
+        "estimator.kind=E1,E2; default: the scenario's)",
+    )
+    p.add_argument(
+        "--selection",
+        default=None,
+        metavar="P[,P...]",
+        help=f"the MPC's selection policies to sweep: {', '.join(SELECTIONS.names())} "
+        "(the same as --set controller.selection=P1,P2)",
+    )
+    p.add_argument(
+        "--search",
+        default=None,
+        metavar="on|off[,...]",
+        help="sweep the search on a miss: on, off, or on,off (the same as --set controller.search=...)",
+    )
+    p.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="FIELD=V1[,V2...]",
+        dest="sets",
+        help="sweep a scenario field, dotted as in the TOML file with list indices "
+        "(robots.0.sigma=0.05,0.09; camera.sigma=0.07; sensor.fov_max.0=0.1); repeatable",
+    )
     p.add_argument("--steps", type=int, default=None, help="steps K per run (default: the scenario's)")
     eng = p.add_mutually_exclusive_group()
-    eng.add_argument("--workers", type=int, default=None,
-                     help="local worker processes (default: the number of cores)")
-    eng.add_argument("--scheduler", default=None, metavar="ADDRESS",
-                     help="run on an existing Dask cluster, e.g. tcp://HOST:8786 (needs vsmpc[dask])")
-    p.add_argument("--timeout", type=float, default=None, metavar="SECONDS",
-                   help="local pool: a run taking longer becomes an error row and its worker is restarted "
-                        "(default: no limit; NLopt's COBYLA can hang inside one call)")
+    eng.add_argument("--workers", type=int, default=None, help="local worker processes (default: the number of cores)")
+    eng.add_argument(
+        "--scheduler",
+        default=None,
+        metavar="ADDRESS",
+        help="run on an existing Dask cluster, e.g. tcp://HOST:8786 (needs vsmpc[dask])",
+    )
+    p.add_argument(
+        "--timeout",
+        type=float,
+        default=None,
+        metavar="SECONDS",
+        help="local pool: a run taking longer becomes an error row and its worker is restarted "
+        "(default: no limit; NLopt's COBYLA can hang inside one call)",
+    )
     p.add_argument("--out", type=Path, required=True, metavar="DIR", help="sweep folder (created, or resumed)")
     p.add_argument("--retry-errors", action="store_true", help="run again the runs recorded as errors")
     p.add_argument("--quiet", action="store_true", help="no progress bar and no table")
@@ -88,9 +130,11 @@ def build_sweep(args: argparse.Namespace) -> Any:
         if not words or any(w not in ("on", "off") for w in words):
             raise InputError("--search", args.search, "expected on, off or on,off")
         search = ",".join("true" if w == "on" else "false" for w in words)
-    for option, field, value in (("--estimator", "estimator.kind", args.estimator),
-                                 ("--selection", "controller.selection", args.selection),
-                                 ("--search", "controller.search", search)):
+    for option, field, value in (
+        ("--estimator", "estimator.kind", args.estimator),
+        ("--selection", "controller.selection", args.selection),
+        ("--search", "controller.search", search),
+    ):
         if value is None:
             continue
         if any(text.partition("=")[0].strip() == field for text in texts):
@@ -98,8 +142,15 @@ def build_sweep(args: argparse.Namespace) -> Any:
         texts.append(f"{field}={value}")
     sets = tuple(parse_set(text, s) for text in texts)
     controllers = parse_controllers(args.controller)
-    return Sweep(scenario=s, seeds=seeds, horizons=horizons, solvers=solvers, sets=sets, steps=args.steps,
-                 controllers=controllers)
+    return Sweep(
+        scenario=s,
+        seeds=seeds,
+        horizons=horizons,
+        solvers=solvers,
+        sets=sets,
+        steps=args.steps,
+        controllers=controllers,
+    )
 
 
 def cmd_sweep(args: argparse.Namespace) -> int:
@@ -127,11 +178,21 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         bar.update(1)
 
     try:
-        outcome = run_sweep(sweep, args.out, workers=args.workers, scheduler=args.scheduler, progress=progress,
-                            retry_errors=args.retry_errors, timeout=args.timeout)
+        outcome = run_sweep(
+            sweep,
+            args.out,
+            workers=args.workers,
+            scheduler=args.scheduler,
+            progress=progress,
+            retry_errors=args.retry_errors,
+            timeout=args.timeout,
+        )
     except SweepAborted as exc:
-        print(f"vsmpc: sweep stopped: {exc}; finished runs are saved in {args.out}/results.jsonl, "
-              "run the same command to resume", file=sys.stderr)
+        print(
+            f"vsmpc: sweep stopped: {exc}; finished runs are saved in {args.out}/results.jsonl, "
+            "run the same command to resume",
+            file=sys.stderr,
+        )
         return 1
     finally:
         if bar is not None:
@@ -140,10 +201,15 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     n_err = sum(r["errors"] for r in outcome.table)
     if not args.quiet:
         print(format_table(outcome.table, params, sweep.scenario.n_robots + 1))
-        print(f"{outcome.ran} runs now, {outcome.skipped} already done; wrote {args.out}/summary.csv, "
-              f"{args.out}/rates.png")
+        print(
+            f"{outcome.ran} runs now, {outcome.skipped} already done; wrote {args.out}/summary.csv, "
+            f"{args.out}/rates.png"
+        )
     if n_err:
         first = next(r for r in outcome.rows if r["status"] == "error")
-        print(f"warning: {n_err} runs raised (recorded as error rows); first: seed {first['seed']} "
-              f"{first['cell']}: {first['error']}", file=sys.stderr)
+        print(
+            f"warning: {n_err} runs raised (recorded as error rows); first: seed {first['seed']} "
+            f"{first['cell']}: {first['error']}",
+            file=sys.stderr,
+        )
     return 0

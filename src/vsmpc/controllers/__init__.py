@@ -46,7 +46,10 @@ def make_selection(name: str, scenario: Scenario) -> SelectionPolicy:
 
 
 def make_controller(
-    name: str, scenario: Scenario, horizon: int, solver: str = DEFAULT_SOLVER,
+    name: str,
+    scenario: Scenario,
+    horizon: int,
+    solver: str = DEFAULT_SOLVER,
     selection: str | SelectionPolicy | None = None,
 ) -> Controller:
     """The controller ``name`` (``mpc`` with ``solver``, ``round-robin``, ``greedy``).

@@ -62,8 +62,9 @@ class FullSpeedController:
         return Solution(u, np.nan, np.nan, 0.0, time.perf_counter() - start, int(Status.OK), 0, self.name)
 
 
-def round_robin(scenario: Scenario, horizon: int, solver: str,
-                selection: SelectionPolicy | None) -> FullSpeedController:
+def round_robin(
+    scenario: Scenario, horizon: int, solver: str, selection: SelectionPolicy | None
+) -> FullSpeedController:
     """The factory of the ``round-robin`` controller (``selection`` replaces its own)."""
     return FullSpeedController(scenario, selection or RoundRobinSelection())
 

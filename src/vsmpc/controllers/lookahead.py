@@ -55,8 +55,9 @@ class LookaheadSelection:
 
     name = "lookahead"
 
-    def __init__(self, scenario: Scenario, alpha: float = 0.9, margin: float = 0.6, settle: float = 1.0,
-                 urgent: int = 5) -> None:
+    def __init__(
+        self, scenario: Scenario, alpha: float = 0.9, margin: float = 0.6, settle: float = 1.0, urgent: int = 5
+    ) -> None:
         s = scenario
         self.alpha, self.settle, self.urgent = alpha, settle, urgent
         self.margin = margin * (s.n_robots + 1)
@@ -94,7 +95,7 @@ class LookaheadSelection:
         by_deadline = np.argsort(deadline, kind="stable")
         if self.target is not None:
             by_deadline = by_deadline[by_deadline != self.target]
-        head, tail = by_deadline[: self.urgent], by_deadline[self.urgent:]
+        head, tail = by_deadline[: self.urgent], by_deadline[self.urgent :]
         perms = self._perms(head.size)
         orders = np.concatenate([head[perms], np.broadcast_to(tail, (perms.shape[0], tail.size))], axis=1)
         best_stay, best, feasible = _evaluate(deadline, first, between, orders)
@@ -109,8 +110,9 @@ class LookaheadSelection:
 
 
 @jit
-def _legs(here: FloatArray, places: FloatArray, half_view: FloatArray, step: FloatArray,
-          settle: float) -> tuple[FloatArray, FloatArray]:
+def _legs(
+    here: FloatArray, places: FloatArray, half_view: FloatArray, step: FloatArray, settle: float
+) -> tuple[FloatArray, FloatArray]:
     """Leg times [steps] from the camera to every target, (n,), and between targets, (n, n): per axis the
     distance until the target is within half the field of view, over the step length, the slower
     axis, plus ``settle``."""
@@ -132,8 +134,9 @@ def _legs(here: FloatArray, places: FloatArray, half_view: FloatArray, step: Flo
 
 
 @jit
-def _evaluate(deadline: FloatArray, first: FloatArray, between: FloatArray,
-              orders: NDArray[np.int64]) -> tuple[float, int, bool]:
+def _evaluate(
+    deadline: FloatArray, first: FloatArray, between: FloatArray, orders: NDArray[np.int64]
+) -> tuple[float, int, bool]:
     """Over the visiting ``orders`` (P, m): the best slack when leaving one step later, the index of
     the order to start (least total time among those meeting every deadline, else largest slack),
     and whether any meets every deadline."""

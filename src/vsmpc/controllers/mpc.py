@@ -141,8 +141,9 @@ class MPCController:
         return sol
 
     def _data(self, obs: Observation, target: int) -> StepData:
-        return self.problem.update(obs.k, obs.camera_model, obs.robots_model, target, obs.desired_window,
-                                   state=obs.known)
+        return self.problem.update(
+            obs.k, obs.camera_model, obs.robots_model, target, obs.desired_window, state=obs.known
+        )
 
     def _warm(self) -> FloatArray | None:
         """The previous plan shifted by one step (the warm start, and the fallback)."""
@@ -165,12 +166,26 @@ class MPCController:
                 second = None
             if not _failed(second):
                 assert second is not None
-                return finish(p, data, second.u, solve_time=spent + second.solve_time,
-                              status=int(Status.RETRIED | kept | second.status),
-                              iterations=iterations + second.iterations, backend=self.solver, inputs=second.inputs)
+                return finish(
+                    p,
+                    data,
+                    second.u,
+                    solve_time=spent + second.solve_time,
+                    status=int(Status.RETRIED | kept | second.status),
+                    iterations=iterations + second.iterations,
+                    backend=self.solver,
+                    inputs=second.inputs,
+                )
         fallback = warm if warm is not None else np.zeros((p.horizon, 2))  # clipped to (16) by finish
-        return finish(p, data, fallback, solve_time=spent, status=int(Status.FAILED | Status.FALLBACK | kept),
-                      iterations=iterations, backend=self.solver)
+        return finish(
+            p,
+            data,
+            fallback,
+            solve_time=spent,
+            status=int(Status.FAILED | Status.FALLBACK | kept),
+            iterations=iterations,
+            backend=self.solver,
+        )
 
 
 def make(scenario: Scenario, horizon: int, solver: str, selection: SelectionPolicy | None) -> MPCController:

@@ -55,8 +55,12 @@ def square_rings(rings: int) -> FloatArray:
     out = []
     for r in range(1, rings + 1):
         side = range(-r, r + 1)
-        ring = [(r, y) for y in side] + [(x, r) for x in reversed(side)][1:] \
-            + [(-r, y) for y in reversed(side)][1:] + [(x, -r) for x in side][1:-1]
+        ring = (
+            [(r, y) for y in side]
+            + [(x, r) for x in reversed(side)][1:]
+            + [(-r, y) for y in reversed(side)][1:]
+            + [(x, -r) for x in side][1:-1]
+        )
         out.extend(sorted(ring, key=lambda c: c[0] ** 2 + c[1] ** 2))  # the nearest cells of a ring first
     return np.array(out, dtype=float).reshape(-1, 2)
 
@@ -71,8 +75,14 @@ class Search:
         spacing: the distance between neighbouring cells, in fields of view (see the module docstring).
     """
 
-    def __init__(self, scenario: Scenario, after: int = ControllerSettings.search_after, reach: float = 3.0,
-                 learn: bool = True, spacing: float = ControllerSettings.search_spacing) -> None:
+    def __init__(
+        self,
+        scenario: Scenario,
+        after: int = ControllerSettings.search_after,
+        reach: float = 3.0,
+        learn: bool = True,
+        spacing: float = ControllerSettings.search_spacing,
+    ) -> None:
         s = scenario
         self.after, self.reach, self.learn = after, reach, learn
         self.views = Viewpoints.from_scenario(s)
@@ -100,8 +110,14 @@ class Search:
         """The offset [m] of the cell to fly to from the target's model, or None when not searching."""
         if target != self.target or obs.seen[target]:
             old = self.target
-            if self.learn and old is not None and old > 0 and obs.seen[old] and self.cells is not None \
-                    and self._place is not None:
+            if (
+                self.learn
+                and old is not None
+                and old > 0
+                and obs.seen[old]
+                and self.cells is not None
+                and self._place is not None
+            ):
                 self.found = self.views.of(obs, old) - self._place  # the model's jump when the target was seen
             self.target, self.waiting, self.cells = target, 0, None
             if obs.seen[target]:
@@ -120,7 +136,8 @@ class Search:
                 self.cells = np.concatenate([self.found[None], self.cells])
             self.phases += 1
         while self.index < len(self.cells) and np.all(
-                np.abs(obs.camera_model - (place + self.cells[self.index])) <= self.half_view / 2):
+            np.abs(obs.camera_model - (place + self.cells[self.index])) <= self.half_view / 2
+        ):
             self.index += 1
         if self.index >= len(self.cells):
             self.cells, self.waiting = None, 0

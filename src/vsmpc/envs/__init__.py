@@ -21,7 +21,9 @@ from vsmpc.envs.core import CameraVelocityEnv, TargetSelectionEnv, VsmpcEnv
 
 __all__ = ["CameraVelocityEnv", "TargetSelectionEnv", "VsmpcEnv"]
 
-for _id, _entry in (("vsmpc/TargetSelection-v0", "vsmpc.envs.core:TargetSelectionEnv"),
-                    ("vsmpc/CameraVelocity-v0", "vsmpc.envs.core:CameraVelocityEnv")):
+for _id, _entry in (
+    ("vsmpc/TargetSelection-v0", "vsmpc.envs.core:TargetSelectionEnv"),
+    ("vsmpc/CameraVelocity-v0", "vsmpc.envs.core:CameraVelocityEnv"),
+):
     if _id not in gymnasium.registry:
         gymnasium.register(id=_id, entry_point=_entry)

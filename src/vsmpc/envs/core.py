@@ -34,41 +34,56 @@ class VsmpcEnv(gymnasium.Env[dict[str, NDArray[Any]], Any]):
 
     metadata = {"render_modes": []}  # noqa: RUF012 (Gymnasium's own declaration)
 
-    def __init__(self, scenario: Scenario | None = None, horizon: int | None = None, solver: str | None = None,
-                 steps: int | None = None) -> None:
+    def __init__(
+        self,
+        scenario: Scenario | None = None,
+        horizon: int | None = None,
+        solver: str | None = None,
+        steps: int | None = None,
+    ) -> None:
         self.scenario = scenario if scenario is not None else paper_scenario()
         solver = default_solver(self.scenario) if solver is None else solver
         self.loop = ClosedLoop(self.scenario, horizon=horizon, solver=solver, steps=steps, seed=0)
         nr, nt = self.scenario.n_robots, self.scenario.n_robots + 1
-        self.observation_space = spaces.Dict({  # type: ignore[assignment]
-            "camera_model": spaces.Box(-MAX_LENGTH, MAX_LENGTH, (2,), np.float64),
-            "robots_model": spaces.Box(-MAX_LENGTH, MAX_LENGTH, (nr, 2), np.float64),
-            "uncertainty_ratio": spaces.Box(0.0, 1e9, (nt,), np.float64),
-            "seen": spaces.MultiBinary(nt),
-        })
+        self.observation_space = spaces.Dict(
+            {  # type: ignore[assignment]
+                "camera_model": spaces.Box(-MAX_LENGTH, MAX_LENGTH, (2,), np.float64),
+                "robots_model": spaces.Box(-MAX_LENGTH, MAX_LENGTH, (nr, 2), np.float64),
+                "uncertainty_ratio": spaces.Box(0.0, 1e9, (nt,), np.float64),
+                "seen": spaces.MultiBinary(nt),
+            }
+        )
         self._nominal = self.loop.robot_vehicles.nominal(self.loop.desired[: self.loop.steps])
         self._last: dict[str, NDArray[Any]] | None = None
 
     @staticmethod
     def _observe(obs: Observation) -> dict[str, NDArray[Any]]:
-        return {"camera_model": np.array(obs.camera_model, dtype=np.float64),
-                "robots_model": np.array(obs.robots_model, dtype=np.float64),
-                "uncertainty_ratio": np.array(obs.ratio, dtype=np.float64),
-                "seen": np.array(obs.seen, dtype=np.int8)}
+        return {
+            "camera_model": np.array(obs.camera_model, dtype=np.float64),
+            "robots_model": np.array(obs.robots_model, dtype=np.float64),
+            "uncertainty_ratio": np.array(obs.ratio, dtype=np.float64),
+            "seen": np.array(obs.seen, dtype=np.int8),
+        }
 
-    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None
-              ) -> tuple[dict[str, NDArray[Any]], dict[str, Any]]:
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[dict[str, NDArray[Any]], dict[str, Any]]:
         super().reset(seed=seed)
         run_seed = seed if seed is not None else int(self.np_random.integers(0, 2**63 - 1))
         self._last = self._observe(self.loop.reset(seed=run_seed))
         return self._last, {"k": 0, "seed": run_seed}
 
-    def _step(self, target: int | None, velocity: Any) -> tuple[dict[str, NDArray[Any]], float, bool, bool,
-                                                                 dict[str, Any]]:
+    def _step(
+        self, target: int | None, velocity: Any
+    ) -> tuple[dict[str, NDArray[Any]], float, bool, bool, dict[str, Any]]:
         record = self.loop.step(target=target, velocity=velocity)
         k = record.k
-        lost = bool(np.any(np.linalg.norm(self.loop.world.robots - self._nominal[min(k + 1, len(self._nominal) - 1)],
-                                          axis=-1) > SUCCESS_DISTANCE))
+        lost = bool(
+            np.any(
+                np.linalg.norm(self.loop.world.robots - self._nominal[min(k + 1, len(self._nominal) - 1)], axis=-1)
+                > SUCCESS_DISTANCE
+            )
+        )
         if not self.loop.done:
             self._last = self._observe(self.loop.observation)
         assert self._last is not None
@@ -81,8 +96,13 @@ class VsmpcEnv(gymnasium.Env[dict[str, NDArray[Any]], Any]):
 class TargetSelectionEnv(VsmpcEnv):
     """The action is the target to select, ``Discrete(N_r + 1)``; the MPC flies the camera to it."""
 
-    def __init__(self, scenario: Scenario | None = None, horizon: int | None = None, solver: str | None = None,
-                 steps: int | None = None) -> None:
+    def __init__(
+        self,
+        scenario: Scenario | None = None,
+        horizon: int | None = None,
+        solver: str | None = None,
+        steps: int | None = None,
+    ) -> None:
         super().__init__(scenario, horizon, solver, steps)
         self.action_space = spaces.Discrete(self.scenario.n_robots + 1)
 
@@ -94,15 +114,24 @@ class TargetSelectionEnv(VsmpcEnv):
 class CameraVelocityEnv(VsmpcEnv):
     """The action is the camera velocity u_c [m/s], within the bounds (16)."""
 
-    def __init__(self, scenario: Scenario | None = None, horizon: int | None = None, solver: str | None = None,
-                 steps: int | None = None) -> None:
+    def __init__(
+        self,
+        scenario: Scenario | None = None,
+        horizon: int | None = None,
+        solver: str | None = None,
+        steps: int | None = None,
+    ) -> None:
         super().__init__(scenario, horizon, solver, steps)
         cam = self.scenario.camera
         if not self.loop.camera_vehicle.velocity_input:
             from vsmpc.models import velocity_cameras
 
-            raise InputError("camera.model", cam.model, "CameraVelocity-v0 commands the velocity: it needs the "
-                             f"{' or '.join(velocity_cameras())} camera (TargetSelection-v0 flies any camera)")
+            raise InputError(
+                "camera.model",
+                cam.model,
+                "CameraVelocity-v0 commands the velocity: it needs the "
+                f"{' or '.join(velocity_cameras())} camera (TargetSelection-v0 flies any camera)",
+            )
         self.action_space = spaces.Box(np.array(cam.velocity_min), np.array(cam.velocity_max), (2,), np.float64)
 
     def step(self, action: Any) -> tuple[dict[str, NDArray[Any]], float, bool, bool, dict[str, Any]]:

@@ -16,8 +16,12 @@ from vsmpc.models.vehicle import CameraModel, RobotModel
 from vsmpc.plugins import ESTIMATORS
 from vsmpc.scenario import Scenario
 
-_LAZY = {"KalmanEstimator": "vsmpc.estimators.kalman", "PaperEstimator": "vsmpc.estimators.paper",
-         "JointKalmanEstimator": "vsmpc.estimators.kalman_joint", "OracleEstimator": "vsmpc.estimators.oracle"}
+_LAZY = {
+    "KalmanEstimator": "vsmpc.estimators.kalman",
+    "PaperEstimator": "vsmpc.estimators.paper",
+    "JointKalmanEstimator": "vsmpc.estimators.kalman_joint",
+    "OracleEstimator": "vsmpc.estimators.oracle",
+}
 
 
 def __getattr__(name: str) -> Any:

@@ -96,5 +96,13 @@ class EstimatorSetup:
     @classmethod
     def of(cls, scenario: Scenario, camera: CameraModel, robots: RobotModel) -> EstimatorSetup:
         th = thresholds(scenario)
-        return cls(camera, robots, scenario.tau, scenario.sensor.sigma, np.array(scenario.landmark, dtype=float),
-                   sigmas(scenario), th.n_min, th.p_max)
+        return cls(
+            camera,
+            robots,
+            scenario.tau,
+            scenario.sensor.sigma,
+            np.array(scenario.landmark, dtype=float),
+            sigmas(scenario),
+            th.n_min,
+            th.p_max,
+        )

@@ -52,6 +52,32 @@ def measurement_matrix(n_targets: int, seen: BoolArray) -> FloatArray:
     return h
 
 
+def fuse(
+    mean: FloatArray,
+    P: FloatArray,
+    values: FloatArray,
+    seen: BoolArray,
+    landmark: FloatArray,
+    r: float,
+    eye: FloatArray,
+) -> tuple[FloatArray, FloatArray]:
+    """One fusion of the targets in view (at least one): (the new mean, the new P), Joseph form.
+
+    The one place of this arithmetic: the estimator and the compiled loop (:mod:`vsmpc.engine`) both
+    call it, so that their filters agree bit for bit."""
+    h = measurement_matrix(P.shape[0], seen)
+    y = values[seen].copy()
+    if seen[0]:
+        y[0] += landmark  # s̄_c + m = c + n_s
+    ph = P @ h.T
+    s = h @ ph + r * np.eye(h.shape[0])
+    gain = np.linalg.solve(s, ph.T).T  # K = P Hᵀ S⁻¹ (S symmetric)
+    mean = mean + gain @ (y - h @ mean)
+    a = eye - gain @ h
+    p = a @ P @ a.T + r * (gain @ gain.T)
+    return mean, 0.5 * (p + p.T)
+
+
 class KalmanEstimator:
     """The joint Kalman filter of the module docstring."""
 
@@ -97,18 +123,8 @@ class KalmanEstimator:
         if measurement.known:
             self.known = measurement.known
         if seen.any():
-            h = measurement_matrix(self.n_targets, seen)
-            y = measurement.values[seen].copy()
-            if seen[0]:
-                y[0] += self.landmark  # s̄_c + m = c + n_s
             r = self.sigma_s**2 if measurement.sigma is None else measurement.sigma**2  # σ_s(h)² at an altitude
-            ph = self.P @ h.T
-            s = h @ ph + r * np.eye(h.shape[0])
-            gain = np.linalg.solve(s, ph.T).T  # K = P Hᵀ S⁻¹ (S symmetric)
-            self.mean = self.mean + gain @ (y - h @ self.mean)
-            a = self._eye - gain @ h
-            p = a @ self.P @ a.T + r * (gain @ gain.T)
-            self.P = 0.5 * (p + p.T)
+            self.mean, self.P = fuse(self.mean, self.P, measurement.values, seen, self.landmark, r, self._eye)
         self._publish()
         return seen
 
@@ -123,4 +139,3 @@ class KalmanEstimator:
         self.mean = mean
         self.P = self.P + self.process
         self._publish()
-

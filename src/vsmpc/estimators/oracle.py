@@ -34,8 +34,12 @@ class OracleEstimator(PaperEstimator):
         seen = super().correct(measurement)
         truth = measurement.truth
         if truth is None:
-            raise InputError("estimator.kind", "oracle", "needs the real positions, which only a simulated world "
-                             "(or a replayed log) gives: use paper or kalman with a measurement source without them")
+            raise InputError(
+                "estimator.kind",
+                "oracle",
+                "needs the real positions, which only a simulated world "
+                "(or a replayed log) gives: use paper or kalman with a measurement source without them",
+            )
         self.camera_model = np.array(truth["camera"], dtype=float)
         self.robots_model = np.array(truth["robots"], dtype=float)
         return seen

@@ -14,6 +14,8 @@ another distribution registers through the entry-point group ``vsmpc.plugins`` (
 
 from __future__ import annotations
 
+from typing import Any
+
 from vsmpc.models.spec import (
     DEFAULT_CAMERA,
     DEFAULT_ROBOT,
@@ -29,17 +31,23 @@ from vsmpc.models.spec import (
 from vsmpc.models.vehicle import CameraModel, RobotModel, SensorModel
 from vsmpc.registry import Registry
 
-CAMERA_MODELS: Registry[CameraSpec] = Registry("model", "camera.model", plugin="camera",
-                                              package="vsmpc.models.camera", first=DEFAULT_CAMERA)
+CAMERA_MODELS: Registry[CameraSpec] = Registry(
+    "model", "camera.model", plugin="camera", package="vsmpc.models.camera", first=DEFAULT_CAMERA
+)
 """Camera models by name (:mod:`vsmpc.models.camera`)."""
-ROBOT_MODELS: Registry[ModelSpec] = Registry("model", "robots.model", plugin="robot",
-                                             package="vsmpc.models.robot", first=DEFAULT_ROBOT)
+ROBOT_MODELS: Registry[ModelSpec] = Registry(
+    "model", "robots.model", plugin="robot", package="vsmpc.models.robot", first=DEFAULT_ROBOT
+)
 """Robot models by name (:mod:`vsmpc.models.robot`)."""
-SENSOR_MODELS: Registry[ModelSpec] = Registry("model", "sensor.model", plugin="sensor",
-                                              package="vsmpc.models.sensor", first=DEFAULT_SENSOR)
+SENSOR_MODELS: Registry[ModelSpec] = Registry(
+    "model", "sensor.model", plugin="sensor", package="vsmpc.models.sensor", first=DEFAULT_SENSOR
+)
 """Sensor models by name (:mod:`vsmpc.models.sensor`)."""
-REGISTRIES: dict[str, Registry[ModelSpec]] = {"camera": CAMERA_MODELS, "robot": ROBOT_MODELS,  # type: ignore[dict-item]
-                                             "sensor": SENSOR_MODELS}
+REGISTRIES: dict[str, Registry[Any]] = {
+    "camera": CAMERA_MODELS,
+    "robot": ROBOT_MODELS,
+    "sensor": SENSOR_MODELS,
+}
 """The three model registries by kind."""
 
 
@@ -50,8 +58,7 @@ def spec_of(kind: str, name: str) -> ModelSpec:
 
 def specs(s: ScenarioView) -> tuple[CameraSpec, ModelSpec, ModelSpec]:
     """The scenario's camera, robot and sensor models (the robots all share one model)."""
-    return (CAMERA_MODELS.get(s.camera.model), ROBOT_MODELS.get(s.robots[0].model),
-            SENSOR_MODELS.get(s.sensor.model))
+    return (CAMERA_MODELS.get(s.camera.model), ROBOT_MODELS.get(s.robots[0].model), SENSOR_MODELS.get(s.sensor.model))
 
 
 def camera_model(s: ScenarioView) -> CameraModel:

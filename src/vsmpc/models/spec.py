@@ -264,8 +264,9 @@ class BaseSpec:
     def check(self, record: Any, field: str, scenario: ScenarioView) -> None:
         """A model without settings of its own refuses any (they would mean nothing)."""
         if record.settings is not None:
-            raise InputError(f"{field}.model", self.name,
-                             f"takes no model settings (got {type(record.settings).__name__})")
+            raise InputError(
+                f"{field}.model", self.name, f"takes no model settings (got {type(record.settings).__name__})"
+            )
 
     def noise_bound(self, record: Any) -> float:
         return float(record.sigma)
@@ -276,20 +277,35 @@ class BaseSpec:
 
 def read_camera(table: Table, model: str, settings: Any = None) -> Camera:
     """The common keys of a ``[camera]`` table: position, velocity bounds, σ_c."""
-    return Camera(position=table.vec2("position"), velocity_min=table.vec2("velocity_min"),
-                  velocity_max=table.vec2("velocity_max"), sigma=table.number("sigma", positive=True),
-                  model=model, settings=settings)
+    return Camera(
+        position=table.vec2("position"),
+        velocity_min=table.vec2("velocity_min"),
+        velocity_max=table.vec2("velocity_max"),
+        sigma=table.number("sigma", positive=True),
+        model=model,
+        settings=settings,
+    )
 
 
 def write_camera(c: Camera) -> dict[str, Any]:
-    return {"position": list(c.position), "velocity_min": list(c.velocity_min), "velocity_max": list(c.velocity_max),
-            "sigma": c.sigma}
+    return {
+        "position": list(c.position),
+        "velocity_min": list(c.velocity_min),
+        "velocity_max": list(c.velocity_max),
+        "sigma": c.sigma,
+    }
 
 
 def read_robot(table: Table, model: str, trajectory: Trajectory, position: Vec2, settings: Any = None) -> Robot:
     """The common keys of a ``[[robots]]`` entry beyond its position and trajectory: σ_i and the gain k."""
-    return Robot(position=position, sigma=table.number("sigma", positive=True),
-                 gain=table.number("gain", positive=True), trajectory=trajectory, model=model, settings=settings)
+    return Robot(
+        position=position,
+        sigma=table.number("sigma", positive=True),
+        gain=table.number("gain", positive=True),
+        trajectory=trajectory,
+        model=model,
+        settings=settings,
+    )
 
 
 def write_robot(r: Robot) -> dict[str, Any]:

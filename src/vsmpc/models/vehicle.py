@@ -247,8 +247,13 @@ class CameraModel(Protocol):
 class Predictor(Protocol):
     """A robot model's predictions over a fixed horizon N (:meth:`RobotModel.predictor`)."""
 
-    def __call__(self, robots_model: FloatArray, desired_window: FloatArray,
-                 out: FloatArray | None = None, state: State | None = None) -> FloatArray: ...
+    def __call__(
+        self,
+        robots_model: FloatArray,
+        desired_window: FloatArray,
+        out: FloatArray | None = None,
+        state: State | None = None,
+    ) -> FloatArray: ...
 
 
 class RobotModel(Protocol):
@@ -281,8 +286,9 @@ class RobotModel(Protocol):
         """The robots' inputs from r_i*(t_k) and the models r_im(t_k), (N_r, 2) each; eq. (8)."""
         ...
 
-    def step(self, x: FloatArray, u: FloatArray, noise: FloatArray | None = None,
-             state: State | None = None) -> FloatArray:
+    def step(
+        self, x: FloatArray, u: FloatArray, noise: FloatArray | None = None, state: State | None = None
+    ) -> FloatArray:
         """One step of (1) (``noise`` already scaled) or of the models (3) (``noise`` None)."""
         ...
 

@@ -30,7 +30,6 @@ row (``KilledWorker``); a lost cluster stops the sweep with :class:`SweepAborted
 row already written, and the same command resumes it.
 """
 
-
 from __future__ import annotations
 
 from collections.abc import Callable, Iterator, Sequence
@@ -124,8 +123,7 @@ def run_sweep(
     tasks = sweep.tasks()  # validates every cell before anything is written
     if scheduler is not None and timeout is not None:
         raise InputError("--timeout", timeout, "works with the local pool only (Dask cannot stop a running task)")
-    engine: LocalPool | DaskEngine = (DaskEngine(scheduler) if scheduler is not None
-                                      else LocalPool(workers, timeout))
+    engine: LocalPool | DaskEngine = DaskEngine(scheduler) if scheduler is not None else LocalPool(workers, timeout)
     try:
         check_folder(out)
         out.mkdir(parents=True, exist_ok=True)
@@ -183,7 +181,6 @@ def _run_locked(
     if summarise:
         outcome.table = write_summary(sweep, out, rows)
     return outcome
-
 
 
 def summary_table(sweep: Sweep, rows: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:

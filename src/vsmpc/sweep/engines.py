@@ -50,8 +50,9 @@ def run_log(task: Task) -> RunLog:
 
 
 @functools.lru_cache(maxsize=8)
-def _closed_loop(scenario: Scenario, horizon: int, solver: str, steps: int | None, controller: str,
-                 thread: int) -> ClosedLoop:
+def _closed_loop(
+    scenario: Scenario, horizon: int, solver: str, steps: int | None, controller: str, thread: int
+) -> ClosedLoop:
     """The cell's loop of this thread (a Dask worker runs several tasks at once in threads: a loop is
     never shared between two of them)."""
     from vsmpc.closed_loop import ClosedLoop
@@ -219,17 +220,25 @@ class LocalPool:
                         crashes[task.key] = crashes.get(task.key, 0) + 1
                         new = replace(slot)
                         if crashes[task.key] > self.RETRIES:
-                            yield error_row(task, WorkerDied(
-                                f"the worker process died running this run (exit code {code}), "
-                                f"{crashes[task.key]} times"))
+                            yield error_row(
+                                task,
+                                WorkerDied(
+                                    f"the worker process died running this run (exit code {code}), "
+                                    f"{crashes[task.key]} times"
+                                ),
+                            )
                         else:
                             queue.appendleft(task)
                         assign(new)
                     elif self.timeout is not None and now - slot.started >= self.timeout:
                         new = replace(slot)
-                        yield error_row(task, TimeoutError(
-                            f"the run took more than {self.timeout:g} s (--timeout); its worker was stopped"),
-                            now - slot.started)
+                        yield error_row(
+                            task,
+                            TimeoutError(
+                                f"the run took more than {self.timeout:g} s (--timeout); its worker was stopped"
+                            ),
+                            now - slot.started,
+                        )
                         assign(new)
             clean = True
         finally:

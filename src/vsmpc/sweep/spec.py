@@ -278,8 +278,9 @@ class Sweep:
         out: list[Task] = []
         cells = self.cells()
         if len(cells) * len(self.seeds) > MAX_RUNS:
-            raise InputError("--seeds", f"{len(cells)} cells x {len(self.seeds)} seeds",
-                             f"at most {MAX_RUNS} runs in one sweep")
+            raise InputError(
+                "--seeds", f"{len(cells)} cells x {len(self.seeds)} seeds", f"at most {MAX_RUNS} runs in one sweep"
+            )
         for cell in cells:
             s = self.scenario
             for name, value in cell.items():

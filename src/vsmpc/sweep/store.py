@@ -60,7 +60,8 @@ def prepare(out: Path, sweep: Sweep) -> None:
             fsync_dir(out)
             return
         raise InputError(
-            "--out", str(out),
+            "--out",
+            str(out),
             f"holds a sweep with different settings ({_first_difference(old, settings)} differ); "
             "run the same command to resume it (more seeds extend it), or use another folder",
         )
@@ -69,8 +70,12 @@ def prepare(out: Path, sweep: Sweep) -> None:
     out.mkdir(parents=True, exist_ok=True)
     from vsmpc.results import versions
 
-    doc = {"format": FORMAT, "settings": settings, "created": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
-           "versions": versions()}
+    doc = {
+        "format": FORMAT,
+        "settings": settings,
+        "created": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+        "versions": versions(),
+    }
     write_bytes(path, (json.dumps(doc, indent=1) + "\n").encode())
     fsync_dir(out)
 
@@ -96,8 +101,11 @@ def load_rows(out: Path, *, repair: bool = True) -> list[dict[str, Any]]:
             row = json.loads(line)
             key = _row_key(row)
         except (ValueError, KeyError, TypeError):
-            raise InputError(f"{path}", f"line {lineno}", "corrupt row (not the last line: not a "
-                             "partial write); move the folder aside and start again") from None
+            raise InputError(
+                f"{path}",
+                f"line {lineno}",
+                "corrupt row (not the last line: not a partial write); move the folder aside and start again",
+            ) from None
         if key not in keys:
             keys.add(key)
             rows.append(row)
@@ -138,7 +146,6 @@ def _locked(out: Path) -> Iterator[None]:
             yield
         finally:
             fcntl.flock(f, fcntl.LOCK_UN)
-
 
 
 def _rewrite(out: Path, rows: list[dict[str, Any]]) -> None:

@@ -156,22 +156,22 @@ class DoubleIntegratorCamera:
 
     def qp_bounds(self, qp: DenseQP, axis: int) -> None:
         n, j = qp.n, qp.col(("v", axis))
-        qp.bl[j:j + n], qp.bu[j:j + n] = self.velocity_min[axis], self.velocity_max[axis]
+        qp.bl[j : j + n], qp.bu[j : j + n] = self.velocity_min[axis], self.velocity_max[axis]
         r = qp.row(("acc", axis))
-        qp.bl[r:r + n], qp.bu[r:r + n] = self.tau * self.command_min[axis], self.tau * self.command_max[axis]
+        qp.bl[r : r + n], qp.bu[r : r + n] = self.tau * self.command_min[axis], self.tau * self.command_max[axis]
 
     def qp_update(self, qp: DenseQP, axis: int, data: Any) -> None:
         n, c0 = qp.n, float(data.camera_model[axis])
         v0 = float(self._velocity(data.state)[axis])
         r = qp.row(("dyn", axis))
-        qp.bl[r:r + n] = qp.bu[r:r + n] = 0.0
+        qp.bl[r : r + n] = qp.bu[r : r + n] = 0.0
         qp.bl[r] = qp.bu[r] = c0 + 0.5 * self.tau * v0
         r = qp.row(("acc", axis))
         qp.bl[r], qp.bu[r] = v0 + self.tau * self.command_min[axis], v0 + self.tau * self.command_max[axis]
 
     def qp_command(self, qp: DenseQP, axis: int, x: FloatArray, data: Any) -> FloatArray:
         j, v0 = qp.col(("v", axis)), float(self._velocity(data.state)[axis])
-        return np.asarray(np.diff(x[j:j + qp.n], prepend=v0) / self.tau)
+        return np.asarray(np.diff(x[j : j + qp.n], prepend=v0) / self.tau)
 
 
 class _VelocityBounds(PartBase):
@@ -190,15 +190,26 @@ class _VelocityBounds(PartBase):
 
 def _accel_panel(record: Camera) -> Panel:
     di = record.settings
-    return Panel("acceleration [m/s²]", "a", "axes", (*di.acceleration_min, *di.acceleration_max), step=True,
-                 color="tab:purple")
+    return Panel(
+        "acceleration [m/s²]", "a", "axes", (*di.acceleration_min, *di.acceleration_max), step=True, color="tab:purple"
+    )
 
 
 ARRAYS = (
-    LogArray(VELOCITY, (2,), "double-integrator camera only: its velocity state v(t_k) [m/s]", "state",
-             lambda c: Panel("velocity [m/s]", "v", "axes", (*c.velocity_min, *c.velocity_max))),
-    LogArray(ACCELERATION, (2,), "double-integrator camera only: the acceleration applied over step k [m/s²]",
-             "input", _accel_panel),
+    LogArray(
+        VELOCITY,
+        (2,),
+        "double-integrator camera only: its velocity state v(t_k) [m/s]",
+        "state",
+        lambda c: Panel("velocity [m/s]", "v", "axes", (*c.velocity_min, *c.velocity_max)),
+    ),
+    LogArray(
+        ACCELERATION,
+        (2,),
+        "double-integrator camera only: the acceleration applied over step k [m/s²]",
+        "input",
+        _accel_panel,
+    ),
 )
 
 
@@ -206,21 +217,30 @@ class _Spec(BaseSpec):
     velocity_input = False
 
     def read(self, table: Table, **common: Any) -> Camera:
-        settings = DoubleIntegrator(acceleration_min=table.vec2("acceleration_min"),
-                                    acceleration_max=table.vec2("acceleration_max"),
-                                    velocity=table.vec2("velocity", [0.0, 0.0]))
+        settings = DoubleIntegrator(
+            acceleration_min=table.vec2("acceleration_min"),
+            acceleration_max=table.vec2("acceleration_max"),
+            velocity=table.vec2("velocity", [0.0, 0.0]),
+        )
         return read_camera(table, self.name, settings)
 
     def write(self, record: Camera) -> dict[str, Any]:
         di: DoubleIntegrator = record.settings
-        return {**write_camera(record), "acceleration_min": list(di.acceleration_min),
-                "acceleration_max": list(di.acceleration_max), "velocity": list(di.velocity)}
+        return {
+            **write_camera(record),
+            "acceleration_min": list(di.acceleration_min),
+            "acceleration_max": list(di.acceleration_max),
+            "velocity": list(di.velocity),
+        }
 
     def check(self, record: Camera, field: str, scenario: ScenarioView) -> None:
         di = record.settings
         if not isinstance(di, DoubleIntegrator):
-            raise InputError(f"{field}.acceleration_min", None, "a double-integrator camera needs acceleration_min "
-                             "and acceleration_max [m/s²]")
+            raise InputError(
+                f"{field}.acceleration_min",
+                None,
+                "a double-integrator camera needs acceleration_min and acceleration_max [m/s²]",
+            )
         for axis in (0, 1):
             lo = check_number(f"{field}.acceleration_min[{axis}]", di.acceleration_min[axis], limit=MAX_ACCELERATION)
             hi = check_number(f"{field}.acceleration_max[{axis}]", di.acceleration_max[axis], limit=MAX_ACCELERATION)
@@ -230,8 +250,12 @@ class _Spec(BaseSpec):
                 raise InputError(f"{field}.acceleration_max[{axis}]", hi, "must be > 0 (at least 1e-06)")
             v = check_number(f"{field}.velocity[{axis}]", di.velocity[axis], limit=MAX_SPEED)
             if not record.velocity_min[axis] <= v <= record.velocity_max[axis]:
-                raise InputError(f"{field}.velocity[{axis}]", v, f"must be within the velocity bounds (16) "
-                                 f"[{record.velocity_min[axis]}, {record.velocity_max[axis]}]")
+                raise InputError(
+                    f"{field}.velocity[{axis}]",
+                    v,
+                    f"must be within the velocity bounds (16) "
+                    f"[{record.velocity_min[axis]}, {record.velocity_max[axis]}]",
+                )
 
     def chain_refusal(self, record: Camera) -> str:
         return "the double-integrator camera"
@@ -239,11 +263,16 @@ class _Spec(BaseSpec):
     def build(self, scenario: ScenarioView) -> DoubleIntegratorCamera:
         c = scenario.camera
         di: DoubleIntegrator = c.settings
-        return DoubleIntegratorCamera(scenario.tau, np.array(c.velocity_min, dtype=float),
-                                      np.array(c.velocity_max, dtype=float), np.array(c.position, dtype=float),
-                                      np.array(di.acceleration_min, dtype=float),
-                                      np.array(di.acceleration_max, dtype=float), np.array(di.velocity, dtype=float),
-                                      c.sigma)
+        return DoubleIntegratorCamera(
+            scenario.tau,
+            np.array(c.velocity_min, dtype=float),
+            np.array(c.velocity_max, dtype=float),
+            np.array(c.position, dtype=float),
+            np.array(di.acceleration_min, dtype=float),
+            np.array(di.acceleration_max, dtype=float),
+            np.array(di.velocity, dtype=float),
+            c.sigma,
+        )
 
     @staticmethod
     def slowest_acceleration(record: Camera) -> float:
@@ -257,11 +286,17 @@ class _Spec(BaseSpec):
         return float(steps_to_cross(distance, tau, slowest_speed(record), self.slowest_acceleration(record)))
 
     def describe_crossing(self, record: Camera, tau: float, distance: float, steps: float, n: int) -> str:
-        return (f"N from (27), double integrator: the least steps of tau = {tau} s that cross d_max = "
-                f"{distance:.4f} m from rest at a_cmin = {self.slowest_acceleration(record)} m/s^2, u_cmin = "
-                f"{slowest_speed(record)} m/s -> N = {n}")
+        return (
+            f"N from (27), double integrator: the least steps of tau = {tau} s that cross d_max = "
+            f"{distance:.4f} m from rest at a_cmin = {self.slowest_acceleration(record)} m/s^2, u_cmin = "
+            f"{slowest_speed(record)} m/s -> N = {n}"
+        )
 
 
-MODEL = _Spec(kind="camera", name="double-integrator",
-              summary="a camera with acceleration input: state (c, v), exact zero-order hold",
-              keys=("acceleration_min", "acceleration_max", "velocity"), all_arrays=ARRAYS)
+MODEL = _Spec(
+    kind="camera",
+    name="double-integrator",
+    summary="a camera with acceleration input: state (c, v), exact zero-order hold",
+    keys=("acceleration_min", "acceleration_max", "velocity"),
+    all_arrays=ARRAYS,
+)

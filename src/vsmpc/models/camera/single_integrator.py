@@ -79,7 +79,7 @@ class SingleIntegrator:
 
     def qp_bounds(self, qp: DenseQP, axis: int) -> None:
         r, n = qp.row(("rate", axis)), qp.n
-        qp.bl[r:r + n], qp.bu[r:r + n] = self.tau * self.velocity_min[axis], self.tau * self.velocity_max[axis]
+        qp.bl[r : r + n], qp.bu[r : r + n] = self.tau * self.velocity_min[axis], self.tau * self.velocity_max[axis]
 
     def qp_update(self, qp: DenseQP, axis: int, data: Any) -> None:
         c0, r = float(data.camera_model[axis]), qp.row(("rate", axis))
@@ -87,7 +87,7 @@ class SingleIntegrator:
 
     def qp_command(self, qp: DenseQP, axis: int, x: FloatArray, data: Any) -> FloatArray:
         j = qp.col(("c", axis))
-        return np.asarray(np.diff(x[j:j + qp.n], prepend=data.camera_model[axis]) / self.tau)
+        return np.asarray(np.diff(x[j : j + qp.n], prepend=data.camera_model[axis]) / self.tau)
 
 
 class _Spec(BaseSpec):
@@ -101,17 +101,27 @@ class _Spec(BaseSpec):
 
     def build(self, scenario: ScenarioView) -> SingleIntegrator:
         c = scenario.camera
-        return SingleIntegrator(scenario.tau, np.array(c.velocity_min, dtype=float),
-                                np.array(c.velocity_max, dtype=float), np.array(c.position, dtype=float), c.sigma)
+        return SingleIntegrator(
+            scenario.tau,
+            np.array(c.velocity_min, dtype=float),
+            np.array(c.velocity_max, dtype=float),
+            np.array(c.position, dtype=float),
+            c.sigma,
+        )
 
     def crossing(self, record: Camera, tau: float, distance: float) -> float:
         """(27): the steps to fly ``distance`` at u_cmin, d / (τ u_cmin), real-valued."""
         return distance / (tau * slowest_speed(record))
 
     def describe_crossing(self, record: Camera, tau: float, distance: float, steps: float, n: int) -> str:
-        return (f"N from (27): d_max / (tau u_cmin) = {distance:.4f} / ({tau} * {slowest_speed(record)}) = "
-                f"{steps:.3f} -> N = {n}")
+        return (
+            f"N from (27): d_max / (tau u_cmin) = {distance:.4f} / ({tau} * {slowest_speed(record)}) = "
+            f"{steps:.3f} -> N = {n}"
+        )
 
 
-MODEL = _Spec(kind="camera", name="single-integrator",
-              summary="the paper's camera: a point with velocity input, eqs (1)-(3), (16)")
+MODEL = _Spec(
+    kind="camera",
+    name="single-integrator",
+    summary="the paper's camera: a point with velocity input, eqs (1)-(3), (16)",
+)

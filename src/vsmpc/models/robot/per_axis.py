@@ -74,9 +74,18 @@ class _Spec(BaseSpec):
     def build(self, scenario: ScenarioView) -> PerAxisRobots:
         rs = scenario.robots
         axes = np.array([[r.sigma, r.settings.sigma_y] for r in rs])
-        return PerAxisRobots(scenario.tau, np.array([r.gain for r in rs]),
-                             np.array([r.position for r in rs], dtype=float), axes.max(axis=1), axis_sigmas=axes)
+        return PerAxisRobots(
+            scenario.tau,
+            np.array([r.gain for r in rs]),
+            np.array([r.position for r in rs], dtype=float),
+            axes.max(axis=1),
+            axis_sigmas=axes,
+        )
 
 
-MODEL = _Spec(kind="robot", name="per-axis", summary="point robots whose velocity noise differs per axis (σ_x, σ_y)",
-              keys=("sigma_y",))
+MODEL = _Spec(
+    kind="robot",
+    name="per-axis",
+    summary="point robots whose velocity noise differs per axis (σ_x, σ_y)",
+    keys=("sigma_y",),
+)

@@ -50,8 +50,9 @@ class PointRobots:
     def control(self, desired: FloatArray, models: FloatArray, state: State | None = None) -> FloatArray:
         return dynamics.robot_control(self.gains, desired, models)
 
-    def step(self, x: FloatArray, u: FloatArray, noise: FloatArray | None = None,
-             state: State | None = None) -> FloatArray:
+    def step(
+        self, x: FloatArray, u: FloatArray, noise: FloatArray | None = None, state: State | None = None
+    ) -> FloatArray:
         return dynamics.step(x, u, self.tau, noise)
 
     def advance(self, state: State, u: FloatArray, noise: FloatArray | None = None) -> dict[str, Any]:
@@ -100,8 +101,13 @@ class PointPredictor:
         self._one_gain = len(self._groups) == 1
         self._free = np.empty((horizon, self.n_robots, 2))
 
-    def __call__(self, robots_model: FloatArray, desired_window: FloatArray,
-                 out: FloatArray | None = None, state: State | None = None) -> FloatArray:
+    def __call__(
+        self,
+        robots_model: FloatArray,
+        desired_window: FloatArray,
+        out: FloatArray | None = None,
+        state: State | None = None,
+    ) -> FloatArray:
         n = self.horizon
         if out is None:
             out = np.empty((n, self.n_robots, 2))
@@ -131,8 +137,12 @@ class _Spec(BaseSpec):
 
     def build(self, scenario: ScenarioView) -> PointRobots:
         rs = scenario.robots
-        return PointRobots(scenario.tau, np.array([r.gain for r in rs]),
-                           np.array([r.position for r in rs], dtype=float), np.array([r.sigma for r in rs]))
+        return PointRobots(
+            scenario.tau,
+            np.array([r.gain for r in rs]),
+            np.array([r.position for r in rs], dtype=float),
+            np.array([r.sigma for r in rs]),
+        )
 
 
 MODEL = _Spec(kind="robot", name="point", summary="the paper's robots: points with velocity input and the law (8)")

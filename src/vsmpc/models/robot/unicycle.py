@@ -119,8 +119,9 @@ class UnicycleRobots:
         out[:, 1] = np.clip((cos * uy - sin * ux) / self.offset, -self.turn_rate_max, self.turn_rate_max)
         return out
 
-    def step(self, x: FloatArray, u: FloatArray, noise: FloatArray | None = None,
-             state: State | None = None) -> FloatArray:
+    def step(
+        self, x: FloatArray, u: FloatArray, noise: FloatArray | None = None, state: State | None = None
+    ) -> FloatArray:
         """P at t_{k+1} from P (N_r, 2) and the inputs (v, ω) (N_r, 2) at the state's headings; ``noise``
         (n_v, n_ω) already scaled (None for a model)."""
         if state is None or HEADING not in state:
@@ -181,8 +182,13 @@ class UnicyclePredictor:
     def __init__(self, robots: UnicycleRobots, horizon: int) -> None:
         self.robots, self.horizon = robots, horizon
 
-    def __call__(self, robots_model: FloatArray, desired_window: FloatArray, out: FloatArray | None = None,
-                 state: State | None = None) -> FloatArray:
+    def __call__(
+        self,
+        robots_model: FloatArray,
+        desired_window: FloatArray,
+        out: FloatArray | None = None,
+        state: State | None = None,
+    ) -> FloatArray:
         if state is None or HEADING not in state:
             raise ValueError("unicycle predictions need the robots' headings")
         r = self.robots
@@ -190,10 +196,17 @@ class UnicyclePredictor:
             out = np.empty((self.horizon, r.gains.size, 2))
         from vsmpc.compiled import unicycle_prediction  # numba loads only when needed
 
-        unicycle_prediction(np.ascontiguousarray(robots_model, dtype=np.float64),
-                            np.ascontiguousarray(state[HEADING], dtype=np.float64),
-                            np.ascontiguousarray(desired_window), r.gains, r.offset, r.speed_max, r.turn_rate_max,
-                            r.tau, out)
+        unicycle_prediction(
+            np.ascontiguousarray(robots_model, dtype=np.float64),
+            np.ascontiguousarray(state[HEADING], dtype=np.float64),
+            np.ascontiguousarray(desired_window),
+            r.gains,
+            r.offset,
+            r.speed_max,
+            r.turn_rate_max,
+            r.tau,
+            out,
+        )
         return out
 
 
@@ -202,25 +215,38 @@ def _positive(field: str, value: Any, limit: float) -> float:
 
 
 ARRAYS = (
-    LogArray(HEADING, ("nr",), "unicycle robots only: real headings θ_i(t_k) [rad] (known on board)", "state",
-             lambda r: Panel("heading [rad]", "\\theta", "robots", unwrap=True), arrows=True),
+    LogArray(
+        HEADING,
+        ("nr",),
+        "unicycle robots only: real headings θ_i(t_k) [rad] (known on board)",
+        "state",
+        lambda r: Panel("heading [rad]", "\\theta", "robots", unwrap=True),
+        arrows=True,
+    ),
     LogArray(INPUT, ("nr", 2), "unicycle robots only: the inputs (v [m/s], ω [rad/s]) of step k", "input"),
 )
 
 
 class _Spec(BaseSpec):
     def read(self, table: Table, *, trajectory: Trajectory, position: Vec2, **common: Any) -> Robot:
-        settings = Unicycle(offset=table.number("offset", positive=True),
-                            speed_max=table.number("speed_max", positive=True),
-                            turn_rate_max=table.number("turn_rate_max", positive=True),
-                            sigma_turn=table.number("sigma_turn", positive=True),
-                            heading=table.number("heading") if table.has("heading") else None)
+        settings = Unicycle(
+            offset=table.number("offset", positive=True),
+            speed_max=table.number("speed_max", positive=True),
+            turn_rate_max=table.number("turn_rate_max", positive=True),
+            sigma_turn=table.number("sigma_turn", positive=True),
+            heading=table.number("heading") if table.has("heading") else None,
+        )
         return read_robot(table, self.name, trajectory, position, settings)
 
     def write(self, record: Robot) -> dict[str, Any]:
         u: Unicycle = record.settings
-        out = {**write_robot(record), "offset": u.offset, "speed_max": u.speed_max,
-               "turn_rate_max": u.turn_rate_max, "sigma_turn": u.sigma_turn}
+        out = {
+            **write_robot(record),
+            "offset": u.offset,
+            "speed_max": u.speed_max,
+            "turn_rate_max": u.turn_rate_max,
+            "sigma_turn": u.sigma_turn,
+        }
         if u.heading is not None:
             out["heading"] = u.heading
         return out
@@ -228,8 +254,9 @@ class _Spec(BaseSpec):
     def check(self, record: Robot, field: str, scenario: ScenarioView) -> None:
         uni = record.settings
         if not isinstance(uni, Unicycle):
-            raise InputError(f"{field}.offset", None, "a unicycle robot needs offset, speed_max, turn_rate_max and "
-                             "sigma_turn")
+            raise InputError(
+                f"{field}.offset", None, "a unicycle robot needs offset, speed_max, turn_rate_max and sigma_turn"
+            )
         _positive(f"{field}.offset", uni.offset, MAX_LENGTH)
         _positive(f"{field}.speed_max", uni.speed_max, MAX_SPEED)
         _positive(f"{field}.turn_rate_max", uni.turn_rate_max, MAX_ANGULAR)
@@ -243,14 +270,23 @@ class _Spec(BaseSpec):
     def build(self, scenario: ScenarioView) -> UnicycleRobots:
         rs = scenario.robots
         unis: list[Unicycle] = [r.settings for r in rs]
-        return UnicycleRobots(scenario.tau, np.array([r.gain for r in rs]),
-                              np.array([r.position for r in rs], dtype=float), initial_headings(rs),
-                              np.array([u.offset for u in unis]), np.array([u.speed_max for u in unis]),
-                              np.array([u.turn_rate_max for u in unis]),
-                              np.array([[r.sigma, u.sigma_turn] for r, u in zip(rs, unis, strict=True)]),
-                              np.array([self.noise_bound(r) for r in rs]))
+        return UnicycleRobots(
+            scenario.tau,
+            np.array([r.gain for r in rs]),
+            np.array([r.position for r in rs], dtype=float),
+            initial_headings(rs),
+            np.array([u.offset for u in unis]),
+            np.array([u.speed_max for u in unis]),
+            np.array([u.turn_rate_max for u in unis]),
+            np.array([[r.sigma, u.sigma_turn] for r, u in zip(rs, unis, strict=True)]),
+            np.array([self.noise_bound(r) for r in rs]),
+        )
 
 
-MODEL = _Spec(kind="robot", name="unicycle",
-              summary="differential-drive robots: state (x, y, θ), inputs (v, ω), the law (8) on a point ahead",
-              keys=("offset", "speed_max", "turn_rate_max", "sigma_turn", "heading"), all_arrays=ARRAYS)
+MODEL = _Spec(
+    kind="robot",
+    name="unicycle",
+    summary="differential-drive robots: state (x, y, θ), inputs (v, ω), the law (8) on a point ahead",
+    keys=("offset", "speed_max", "turn_rate_max", "sigma_turn", "heading"),
+    all_arrays=ARRAYS,
+)

@@ -194,8 +194,11 @@ class AltitudePart(PartBase):
         if climb is None:
             return 0.0
         h = self.altitudes(self._h0(data), climb)
-        return max(float(np.max(np.abs(climb), initial=0.0)) - self.climb_rate,
-                   float(np.max(self.minimum - h, initial=0.0)), float(np.max(h - self.maximum, initial=0.0)))
+        return max(
+            float(np.max(np.abs(climb), initial=0.0)) - self.climb_rate,
+            float(np.max(self.minimum - h, initial=0.0)),
+            float(np.max(h - self.maximum, initial=0.0)),
+        )
 
     # the dense QP: h_1 … h_N, in every box row with the coefficient k of its axis
     def qp_box_terms(self, axis: int) -> dict[tuple[str, int], float]:
@@ -206,11 +209,11 @@ class AltitudePart(PartBase):
 
     def qp_bounds(self, qp: DenseQP) -> None:
         n, j = qp.n, qp.col(("h", 0))
-        qp.H[j:j + n, j:j + n] = 2.0 * self.weight * qp.eye
-        qp.f[j:j + n] = -2.0 * self.weight * self.minimum
-        qp.bl[j:j + n], qp.bu[j:j + n] = self.minimum, self.maximum
+        qp.H[j : j + n, j : j + n] = 2.0 * self.weight * qp.eye
+        qp.f[j : j + n] = -2.0 * self.weight * self.minimum
+        qp.bl[j : j + n], qp.bu[j : j + n] = self.minimum, self.maximum
         r = qp.row(("climb", 0))
-        qp.bl[r:r + n], qp.bu[r:r + n] = -self.tau * self.climb_rate, self.tau * self.climb_rate
+        qp.bl[r : r + n], qp.bu[r : r + n] = -self.tau * self.climb_rate, self.tau * self.climb_rate
 
     def qp_update(self, qp: DenseQP, data: Any) -> FloatArray:
         h0 = self._h0(data)
@@ -220,7 +223,7 @@ class AltitudePart(PartBase):
 
     def qp_plan(self, qp: DenseQP, x: FloatArray, data: Any) -> dict[str, FloatArray]:
         j = qp.col(("h", 0))
-        return {CLIMB: np.diff(x[j:j + qp.n], prepend=self._h0(data)) / self.tau}
+        return {CLIMB: np.diff(x[j : j + qp.n], prepend=self._h0(data)) / self.tau}
 
 
 def _positive(field: str, value: Any, limit: float) -> float:
@@ -228,9 +231,19 @@ def _positive(field: str, value: Any, limit: float) -> float:
 
 
 ARRAYS = (
-    LogArray(ALTITUDE, (), "altitude chosen by the MPC only: the camera's altitude h(t_k) [m]", "state",
-             lambda r: Panel("altitude [m]", "h", "scalar", (r.settings.altitude_min, r.settings.altitude_max),
-                             secondary=("half view [m]", r.settings.half_view_per_metre[0]))),
+    LogArray(
+        ALTITUDE,
+        (),
+        "altitude chosen by the MPC only: the camera's altitude h(t_k) [m]",
+        "state",
+        lambda r: Panel(
+            "altitude [m]",
+            "h",
+            "scalar",
+            (r.settings.altitude_min, r.settings.altitude_max),
+            secondary=("half view [m]", r.settings.half_view_per_metre[0]),
+        ),
+    ),
     LogArray(CLIMB, (), "altitude chosen by the MPC only: the climb rate applied over step k [m/s]", "input"),
 )
 
@@ -242,8 +255,12 @@ class _Spec(BaseSpec):
     def read(self, table: Table, **common: Any) -> Sensor:
         for derived in ("fov_min", "fov_max", "sigma"):
             if table.has(derived):
-                raise InputError(f"{table.path}.{derived}", table.data[derived], "is derived from the pinhole camera "
-                                 "(altitude, focal_length, image_size, pixel_sigma): leave it out")
+                raise InputError(
+                    f"{table.path}.{derived}",
+                    table.data[derived],
+                    "is derived from the pinhole camera "
+                    "(altitude, focal_length, image_size, pixel_sigma): leave it out",
+                )
         control = table.boolean("altitude_control", False)
         need: Any = ... if control else 0.0
         return Pinhole(
@@ -260,9 +277,14 @@ class _Spec(BaseSpec):
 
     def write(self, record: Sensor) -> dict[str, Any]:
         pin: Pinhole = record.settings
-        out: dict[str, Any] = {"altitude": pin.altitude, "focal_length": pin.focal_length,
-                               "image_size": list(pin.image_size), "pixel_sigma": pin.pixel_sigma,
-                               "altitude_control": pin.altitude_control, "altitude_weight": pin.altitude_weight}
+        out: dict[str, Any] = {
+            "altitude": pin.altitude,
+            "focal_length": pin.focal_length,
+            "image_size": list(pin.image_size),
+            "pixel_sigma": pin.pixel_sigma,
+            "altitude_control": pin.altitude_control,
+            "altitude_weight": pin.altitude_weight,
+        }
         if pin.altitude_control:
             out.update(altitude_min=pin.altitude_min, altitude_max=pin.altitude_max, climb_rate=pin.climb_rate)
         return out
@@ -270,37 +292,48 @@ class _Spec(BaseSpec):
     def check(self, record: Sensor, field: str, scenario: ScenarioView) -> None:
         pin = record.settings
         if not isinstance(pin, Pinhole):
-            raise InputError(f"{field}.altitude", None, "a pinhole sensor needs its settings (altitude, focal_length, "
-                             "image_size, pixel_sigma)")
+            raise InputError(
+                f"{field}.altitude",
+                None,
+                "a pinhole sensor needs its settings (altitude, focal_length, image_size, pixel_sigma)",
+            )
         alt = _positive(f"{field}.altitude", pin.altitude, MAX_LENGTH)
         _positive(f"{field}.focal_length", pin.focal_length, 1e9)
         for axis in (0, 1):
             _positive(f"{field}.image_size[{axis}]", pin.image_size[axis], 1e9)
         check_number(f"{field}.pixel_sigma", pin.pixel_sigma, positive=True, limit=1e9)
         if pin.sigma(alt) < MIN_SIGMA:
-            raise InputError(f"{field}.pixel_sigma", pin.pixel_sigma,
-                             f"gives sigma_s = {pin.sigma(alt):g} m, below {MIN_SIGMA:g}")
+            raise InputError(
+                f"{field}.pixel_sigma", pin.pixel_sigma, f"gives sigma_s = {pin.sigma(alt):g} m, below {MIN_SIGMA:g}"
+            )
         if not isinstance(pin.altitude_control, bool):
             raise InputError(f"{field}.altitude_control", pin.altitude_control, "expected true or false")
         check_number(f"{field}.altitude_weight", pin.altitude_weight, minimum=0.0, limit=1e6)
         lo_fov, hi_fov = pin.fov(alt)
         if (*lo_fov, *hi_fov) != (*record.fov_min, *record.fov_max) or pin.sigma(alt) != record.sigma:
-            raise InputError(f"{field}.fov_min", list(record.fov_min), "must be the pinhole's field of view "
-                             "(derived from altitude, focal_length and image_size)")
+            raise InputError(
+                f"{field}.fov_min",
+                list(record.fov_min),
+                "must be the pinhole's field of view (derived from altitude, focal_length and image_size)",
+            )
         if pin.altitude_control:
             h_min = _positive(f"{field}.altitude_min", pin.altitude_min, MAX_LENGTH)
             h_max = _positive(f"{field}.altitude_max", pin.altitude_max, MAX_LENGTH)
             if h_min >= h_max:
                 raise InputError(f"{field}.altitude_min", h_min, f"must be < altitude_max = {h_max}")
             if not h_min <= alt <= h_max:
-                raise InputError(f"{field}.altitude", alt,
-                                 f"must be within [altitude_min, altitude_max] = [{h_min}, {h_max}]")
+                raise InputError(
+                    f"{field}.altitude", alt, f"must be within [altitude_min, altitude_max] = [{h_min}, {h_max}]"
+                )
             _positive(f"{field}.climb_rate", pin.climb_rate, MAX_SPEED)
             from vsmpc.models import CAMERA_MODELS, velocity_cameras
 
             if not CAMERA_MODELS.get(scenario.camera.model).velocity_input:
-                raise InputError(f"{field}.altitude_control", True, f"needs the {' or '.join(velocity_cameras())} "
-                                 "camera (the altitude is a velocity-controlled axis)")
+                raise InputError(
+                    f"{field}.altitude_control",
+                    True,
+                    f"needs the {' or '.join(velocity_cameras())} camera (the altitude is a velocity-controlled axis)",
+                )
 
     def chain_refusal(self, record: Sensor) -> str | None:
         return "an altitude chosen by the MPC" if record.settings.altitude_control else None
@@ -310,13 +343,36 @@ class _Spec(BaseSpec):
         if not pin.altitude_control:
             return SquareCamera.of(scenario)  # the square sensor it derives, exactly
         s = scenario.sensor
-        return AltitudeCamera(np.array(pin.half_view_per_metre), pin.pixel_sigma / pin.focal_length,
-                              np.array(scenario.landmark, dtype=float), pin.altitude, pin.altitude_min,
-                              pin.altitude_max, pin.climb_rate, pin.altitude_weight, scenario.tau,
-                              np.array(s.fov_min), np.array(s.fov_max), s.sigma)
+        return AltitudeCamera(
+            np.array(pin.half_view_per_metre),
+            pin.pixel_sigma / pin.focal_length,
+            np.array(scenario.landmark, dtype=float),
+            pin.altitude,
+            pin.altitude_min,
+            pin.altitude_max,
+            pin.climb_rate,
+            pin.altitude_weight,
+            scenario.tau,
+            np.array(s.fov_min),
+            np.array(s.fov_max),
+            s.sigma,
+        )
 
 
-MODEL = _Spec(kind="sensor", name="pinhole",
-              summary="a pinhole camera at an altitude, optionally chosen by the MPC",
-              keys=("altitude", "focal_length", "image_size", "pixel_sigma", "altitude_control", "altitude_min",
-                    "altitude_max", "climb_rate", "altitude_weight"), all_arrays=ARRAYS)
+MODEL = _Spec(
+    kind="sensor",
+    name="pinhole",
+    summary="a pinhole camera at an altitude, optionally chosen by the MPC",
+    keys=(
+        "altitude",
+        "focal_length",
+        "image_size",
+        "pixel_sigma",
+        "altitude_control",
+        "altitude_min",
+        "altitude_max",
+        "climb_rate",
+        "altitude_weight",
+    ),
+    all_arrays=ARRAYS,
+)

@@ -68,8 +68,9 @@ class SquareCamera:
 
 class _Spec(BaseSpec):
     def read(self, table: Table, **common: Any) -> Sensor:
-        return Sensor(fov_min=table.vec2("fov_min"), fov_max=table.vec2("fov_max"),
-                      sigma=table.number("sigma", positive=True))
+        return Sensor(
+            fov_min=table.vec2("fov_min"), fov_max=table.vec2("fov_max"), sigma=table.number("sigma", positive=True)
+        )
 
     def write(self, record: Sensor) -> dict[str, Any]:
         return {"fov_min": list(record.fov_min), "fov_max": list(record.fov_max), "sigma": record.sigma}
@@ -78,5 +79,9 @@ class _Spec(BaseSpec):
         return SquareCamera.of(scenario)
 
 
-MODEL = _Spec(kind="sensor", name="square", summary="the paper's sensor: a square field of view in metres",
-              keys=("fov_min", "fov_max", "sigma"))
+MODEL = _Spec(
+    kind="sensor",
+    name="square",
+    summary="the paper's sensor: a square field of view in metres",
+    keys=("fov_min", "fov_max", "sigma"),
+)

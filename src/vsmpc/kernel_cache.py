@@ -1,0 +1,154 @@
+"""Where vsmpc's compiled kernels are kept between processes: a cache that survives installation.
+
+numba's own cache keys a kernel by its source file's modification time and by the machine's CPU, so
+a cache built anywhere else (a wheel's build) is stale after ``pip install`` and on another machine.
+vsmpc's kernels (:func:`vsmpc.compiled.jit`) use this cache instead:
+
+- **stamped by content**: a kernel's entries are valid while its source file's bytes are the same
+  (their SHA-256), whatever the file's time;
+- **for a generic CPU**: vsmpc compiles its kernels for numba's ``generic`` x86-64 (or aarch64) target,
+  unless ``NUMBA_CPU_NAME`` says otherwise, so that entries built on one machine load on every other
+  of its architecture (measured on the paper's loop: as fast as code for this machine's CPU);
+- **two folders**: the one shipped inside the package (``vsmpc/_kernels``, filled when the wheel is
+  built: the first run after installing compiles nothing), read only; and a writable one for what it
+  lacks, ``VSMPC_CACHE_DIR`` if set, else the user's cache folder (``$XDG_CACHE_HOME`` or ``~/.cache``,
+  ``vsmpc/kernels``), else a folder in the temporary directory. With none writable (a read-only
+  installation and home), kernels that are not shipped are compiled in each process, and one line
+  says so;
+- **checked**: an entry that cannot be read, or that holds another function (a damaged or swapped
+  file), is discarded and compiled again, and the rebuilt entry replaces it.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import sys
+import tempfile
+import warnings
+from functools import cache
+from pathlib import Path
+from typing import Any
+
+PACKAGE = Path(__file__).resolve().parent
+SHIPPED = PACKAGE / "_kernels"
+"""The cache shipped inside the package (written by ``python -m vsmpc.warm_up --build``)."""
+
+
+@cache
+def source_stamp(path: str) -> str:
+    """SHA-256 of a source file's bytes (what an entry is valid for)."""
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
+@cache
+def writable_dir() -> Path | None:
+    """The folder new entries go to: ``VSMPC_CACHE_DIR``, the user's cache folder, a temporary one, or None."""
+    candidates = []
+    if os.environ.get("VSMPC_CACHE_DIR"):
+        candidates.append(Path(os.environ["VSMPC_CACHE_DIR"]))
+    else:
+        base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+        candidates.append(Path(base) / "vsmpc" / "kernels")
+        candidates.append(Path(tempfile.gettempdir()) / f"vsmpc-kernels-{os.getuid() if hasattr(os, 'getuid') else 0}")
+    for path in candidates:
+        try:
+            path.mkdir(parents=True, exist_ok=True)
+            tempfile.TemporaryFile(dir=path).close()
+            return path
+        except OSError:
+            continue
+    print(
+        "vsmpc: no writable folder for the compiled kernels (set VSMPC_CACHE_DIR): kernels that are not "
+        "shipped with the package are compiled in every process",
+        file=sys.stderr,
+    )
+    return None
+
+
+def use_generic_cpu(numba: Any) -> None:
+    """Compile for numba's generic CPU (portable entries) unless the user chose a CPU."""
+    if "NUMBA_CPU_NAME" not in os.environ:
+        numba.config.CPU_NAME = "generic"
+        numba.config.CPU_FEATURES = ""
+
+
+def kernel_cache(py_func: Any) -> Any:
+    """The cache object of one kernel (what ``Dispatcher._cache`` holds)."""
+    from numba.core import caching
+
+    class _Impl(caching.CompileResultCacheImpl):
+        def __init__(self, func: Any, locator: Any) -> None:  # the locator is ours: no search
+            self._lineno = func.__code__.co_firstlineno
+            self._locator = locator
+            modname = os.path.splitext(os.path.basename(func.__code__.co_filename))[0]
+            fullname = f"{modname}.{func.__qualname__}"
+            self._filename_base = self.get_filename_base(fullname, getattr(sys, "abiflags", ""))
+
+    class _Locator(caching._CacheLocator):
+        def __init__(self, func: Any, path: Path) -> None:
+            self._py_file = func.__code__.co_filename
+            self._lineno = func.__code__.co_firstlineno
+            self._path = str(path)
+
+        def get_cache_path(self) -> str:
+            return self._path
+
+        def get_source_stamp(self) -> str:
+            return source_stamp(self._py_file)
+
+        def get_disambiguator(self) -> str:
+            return str(self._lineno)
+
+        @classmethod
+        def from_function(cls, py_func: Any, py_file: str) -> None:  # never searched for
+            return None
+
+    class KernelCache(caching.Cache):
+        """Entries from the shipped folder or the writable one; new entries to the writable one."""
+
+        _impl_class = _Impl  # type: ignore[assignment]
+
+        def __init__(self, func: Any) -> None:
+            self._name, self._py_func = repr(func), func
+            user = writable_dir()
+            self._impl = _Impl(func, _Locator(func, user if user is not None else SHIPPED))
+            stamp = self._impl.locator.get_source_stamp()
+            base = self._impl.filename_base
+            self._cache_path = str(user) if user is not None else str(SHIPPED)
+            self._files = [caching.IndexDataCacheFile(str(d), base, stamp) for d in (user, SHIPPED) if d is not None]
+            self._writable = self._files[0] if user is not None else None
+            self._cache_file = self._files[0]
+            self.enable()
+
+        def _load_overload(self, sig: Any, target_context: Any) -> Any:
+            if not self._enabled:
+                return None
+            key = self._index_key(sig, target_context.codegen())
+            for f in self._files:
+                try:
+                    data = f.load(key)
+                    if data is None:
+                        continue
+                    cres = self._impl.rebuild(target_context, data)
+                except Exception:  # a damaged entry: compile again (the new entry replaces it)
+                    continue
+                if cres.fndesc.qualname.split(".")[-1] != self._py_func.__name__:  # another function's entry
+                    continue
+                return cres
+            return None
+
+        def _save_overload(self, sig: Any, data: Any) -> None:
+            if not self._enabled or self._writable is None or not self._impl.check_cachable(data):
+                return
+            key = self._index_key(sig, data.codegen)
+            try:
+                self._writable.save(key, self._impl.reduce(data))
+            except OSError as exc:  # a full disk, a folder gone read-only: keep the kernel in memory only
+                warnings.warn(
+                    f"vsmpc: cannot save a compiled kernel ({exc}); it is compiled again in the next process",
+                    RuntimeWarning,
+                    stacklevel=2,
+                )
+
+    return KernelCache(py_func)
