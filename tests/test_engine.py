@@ -137,3 +137,62 @@ def test_numba_s_product_is_numpy_s_bit_for_bit():
         for _ in range(50):
             w = rng.uniform(-2, 2, (n, 2 * nr))
             assert np.array_equal(dot(op, w), np.matmul(op, w)), (n, nr)
+
+
+# ----------------------------------------------------------------------------------------------- command line
+def test_run_engine_python_writes_the_same_run(tmp_path, capsys):
+    from vsmpc.cli import main
+
+    logs = []
+    for engine_name in ("auto", "python"):
+        out = tmp_path / engine_name
+        assert main(["run", "--steps", "120", "--engine", engine_name, "--out", str(out), "--no-figures"]) == 0
+        logs.append(np.load(out / "run.npz"))
+    a, b = logs
+    assert [k for k in a.files if k != "solve_time" and not np.array_equal(a[k], b[k], equal_nan=True)] == []
+
+
+def test_run_engine_compiled_refuses_what_it_cannot_run_in_one_line(tmp_path, capsys):
+    from vsmpc.cli import main
+
+    out = tmp_path / "r"
+    assert main(["run", "agile-uav", "--steps", "5", "--engine", "compiled", "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("vsmpc: error: engine: the compiled engine does not run the camera model") and "\n" not in err
+    assert not out.exists()
+
+
+def test_the_summary_is_printed_before_the_figures_are_drawn(tmp_path, capsys, monkeypatch):
+    from vsmpc import plotting
+    from vsmpc.cli import main
+
+    drawn = plotting.write_figures
+
+    def marked(*args, **kwargs):
+        print("DRAWING")
+        return drawn(*args, **kwargs)
+
+    monkeypatch.setattr(plotting, "write_figures", marked)
+    assert main(["run", "--steps", "40", "--out", str(tmp_path / "r")]) == 0
+    out = capsys.readouterr().out
+    assert out.index("success:") < out.index("solve time:") < out.index("DRAWING") < out.index("figure.png")
+
+
+def test_sweep_engine_python_gives_the_same_rows_and_compiled_refuses_before_writing(tmp_path, capsys):
+    import json
+
+    from vsmpc.cli import main
+
+    rows = []
+    for engine_name in ("auto", "python"):
+        out = tmp_path / engine_name
+        args = ["sweep", "--seeds", "0:3", "--horizon", "1,22", "--steps", "80", "--workers", "1"]
+        assert main([*args, "--engine", engine_name, "--out", str(out), "--quiet"]) == 0
+        lines = [json.loads(x) for x in (out / "results.jsonl").read_text().splitlines()]
+        rows.append(sorted((json.dumps(r["cell"]), r["seed"], json.dumps(r["metrics"])) for r in lines))
+    assert rows[0] == rows[1] and len(rows[0]) == 6
+    out = tmp_path / "refused"
+    args = ["sweep", "agile-uav", "--seeds", "0:2", "--steps", "5", "--engine", "compiled", "--out", str(out)]
+    assert main(args) == 2
+    assert "the compiled engine does not run" in capsys.readouterr().err
+    assert not out.exists()

@@ -86,7 +86,7 @@ def test_the_summary_explains_violation_and_warns_on_failures(capsys):
     log = vsmpc.simulate(vsmpc.paper_scenario(), steps=50)
     m = metrics(log)
     m["status_counts"] = dict(m["status_counts"], VIOLATION=30, FALLBACK=10)
-    print_summary(log, m, Path("runs/x"))
+    print_summary(log, m)
     captured = capsys.readouterr()
     assert "VIOLATION 30: steps whose plan cannot reach" in captured.out
     assert "warning: the solver failed on 10 of 50 steps (20%)" in captured.err

@@ -9,6 +9,7 @@ import signal
 import subprocess
 import sys
 import time
+from functools import partial
 from pathlib import Path
 from typing import Any
 
@@ -73,6 +74,13 @@ def crashing_run(task: Task) -> dict[str, Any]:
     if task.seed == 2:
         os._exit(3)  # a worker process that dies (segfault, OOM kill)
     return run_metrics(task)
+
+
+def quick_run(task: Task) -> dict[str, Any]:
+    """A run that costs nothing (the pool's bookkeeping under test), dying on seed 13."""
+    if task.seed == 13:
+        os._exit(3)
+    return {"seed_twice": 2 * task.seed, "pid": os.getpid()}
 
 
 def hanging_run(task: Task) -> dict[str, Any]:
@@ -216,6 +224,20 @@ def test_a_dying_worker_is_replaced_and_its_run_is_an_error_row(reference: dict[
     assert compared([r for r in outcome.rows if r["status"] == "ok"]) == good
     assert run_sweep(small_sweep(), out, workers=1, retry_errors=True).ran == 2
     assert compared(file_rows(out)) == reference["rows"]
+
+
+def test_batches_lose_no_run_and_a_death_in_one_costs_only_its_run(tmp_path: Path) -> None:
+    from vsmpc.sweep.engines import MAX_BATCH, LocalPool, batch_size
+
+    assert batch_size(1000, 2) == MAX_BATCH and batch_size(40, 1) == 5 and batch_size(3, 2) == 1
+    sweep = Sweep(paper_scenario(), seeds=parse_seeds("0:40"), horizons=(1,), steps=5)
+    rows = list(LocalPool(workers=1).rows(partial(run_row, run=quick_run), list(sweep.tasks())))
+    assert sorted(r["seed"] for r in rows) == list(range(40))  # each run once, batches of 5
+    by_seed = {r["seed"]: r for r in rows}
+    assert by_seed[13]["status"] == "error" and "WorkerDied" in by_seed[13]["error"]
+    assert all(by_seed[s]["metrics"]["seed_twice"] == 2 * s for s in range(40) if s != 13)
+    # seeds 14 and 15 (sent in 13's batch) ran on the replacement worker
+    assert by_seed[14]["metrics"]["pid"] != by_seed[12]["metrics"]["pid"]
 
 
 def test_a_run_over_the_time_limit_is_an_error_row(reference: dict[str, Any], tmp_path: Path) -> None:

@@ -206,6 +206,7 @@ class ClosedLoop:
         else:
             assert self._engine is not None
             self._engine.reset()
+            self._engine.run(self.k)  # loads the compiled run now (no step): no step's time includes it
             self._from_engine()
         self._wall += time.perf_counter() - start
         return self.observation

@@ -4,8 +4,11 @@ numba's own cache keys a kernel by its source file's modification time and by th
 a cache built anywhere else (a wheel's build) is stale after ``pip install`` and on another machine.
 vsmpc's kernels (:func:`vsmpc.compiled.jit`) use this cache instead:
 
-- **stamped by content**: a kernel's entries are valid while its source file's bytes are the same
-  (their SHA-256), whatever the file's time;
+- **stamped by content**: a kernel's entries are valid while the bytes of its source file and of the
+  files of every kernel it calls, transitively, are the same (:func:`dependencies`; their SHA-256),
+  whatever the files' times. (numba's own cache checks the caller's file only: an edited callee left
+  the compiled loop running its old, inlined code on a workspace of the new size, and the process
+  crashed at exit with a corrupted heap.)
 - **for a generic CPU**: vsmpc compiles its kernels for numba's ``generic`` x86-64 (or aarch64) target,
   unless ``NUMBA_CPU_NAME`` says otherwise, so that entries built on one machine load on every other
   of its architecture (measured on the paper's loop: as fast as code for this machine's CPU);
@@ -26,6 +29,7 @@ import os
 import sys
 import tempfile
 import warnings
+from collections.abc import Iterator
 from functools import cache
 from pathlib import Path
 from typing import Any
@@ -37,8 +41,47 @@ SHIPPED = PACKAGE / "_kernels"
 
 @cache
 def source_stamp(path: str) -> str:
-    """SHA-256 of a source file's bytes (what an entry is valid for)."""
+    """SHA-256 of a source file's bytes."""
     return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
+def _codes(code: Any) -> Iterator[Any]:
+    """A code object and the code objects nested in it (closures, comprehensions)."""
+    yield code
+    for const in code.co_consts:
+        if hasattr(const, "co_names"):
+            yield from _codes(const)
+
+
+def dependencies(py_func: Any) -> list[Path]:
+    """The package's source files a kernel's machine code depends on: its own, and those of every
+    kernel, intrinsic or function it names, transitively (a compiled caller carries its callees'
+    code inlined, so a callee's edit must invalidate the caller's entries too)."""
+    files: set[Path] = set()
+    todo, seen = [py_func], set()
+    while todo:
+        fn = todo.pop()
+        if id(fn) in seen:
+            continue
+        seen.add(id(fn))
+        files.add(Path(fn.__code__.co_filename).resolve())
+        for code in _codes(fn.__code__):
+            for name in code.co_names:
+                obj = fn.__globals__.get(name)
+                inner = getattr(obj, "py_func", None) or getattr(obj, "_defn", None) or obj
+                if hasattr(inner, "__code__") and hasattr(inner, "__globals__"):
+                    todo.append(inner)
+    return sorted(f for f in files if f.is_file())
+
+
+def kernel_stamp(py_func: Any) -> str:
+    """What a kernel's entries are valid for: the SHA-256 of its :func:`dependencies` (their paths, relative
+    to the package for its own files, and their bytes): the same in every installation of the same sources."""
+    h = hashlib.sha256()
+    for path in dependencies(py_func):
+        name = path.relative_to(PACKAGE).as_posix() if path.is_relative_to(PACKAGE) else str(path)
+        h.update(name.encode() + b"\0" + source_stamp(str(path)).encode())
+    return h.hexdigest()
 
 
 @cache
@@ -87,6 +130,7 @@ def kernel_cache(py_func: Any) -> Any:
 
     class _Locator(caching._CacheLocator):
         def __init__(self, func: Any, path: Path) -> None:
+            self._func = func
             self._py_file = func.__code__.co_filename
             self._lineno = func.__code__.co_firstlineno
             self._path = str(path)
@@ -95,7 +139,7 @@ def kernel_cache(py_func: Any) -> Any:
             return self._path
 
         def get_source_stamp(self) -> str:
-            return source_stamp(self._py_file)
+            return kernel_stamp(self._func)
 
         def get_disambiguator(self) -> str:
             return str(self._lineno)
@@ -111,15 +155,30 @@ def kernel_cache(py_func: Any) -> Any:
 
         def __init__(self, func: Any) -> None:
             self._name, self._py_func = repr(func), func
-            user = writable_dir()
-            self._impl = _Impl(func, _Locator(func, user if user is not None else SHIPPED))
-            stamp = self._impl.locator.get_source_stamp()
-            base = self._impl.filename_base
-            self._cache_path = str(user) if user is not None else str(SHIPPED)
-            self._files = [caching.IndexDataCacheFile(str(d), base, stamp) for d in (user, SHIPPED) if d is not None]
-            self._writable = self._files[0] if user is not None else None
-            self._cache_file = self._files[0]
+            self._user = writable_dir()
+            self._impl = _Impl(func, _Locator(func, self._user if self._user is not None else SHIPPED))
+            self._cache_path = str(self._user) if self._user is not None else str(SHIPPED)
+            self._opened: list[Any] | None = None
             self.enable()
+
+        @property
+        def _files(self) -> list[Any]:
+            """The index files, opened at the first load or save (when every callee is defined: the stamp
+            covers their sources)."""
+            if self._opened is None:
+                stamp = self._impl.locator.get_source_stamp()
+                base = self._impl.filename_base
+                folders = (self._user, SHIPPED)
+                self._opened = [caching.IndexDataCacheFile(str(d), base, stamp) for d in folders if d is not None]
+            return self._opened
+
+        @property
+        def _writable(self) -> Any:
+            return self._files[0] if self._user is not None else None
+
+        @property  # numba's Cache keeps it as an attribute (flush() uses it)
+        def _cache_file(self) -> Any:  # type: ignore[override]
+            return self._files[0]
 
         def _load_overload(self, sig: Any, target_context: Any) -> Any:
             if not self._enabled:

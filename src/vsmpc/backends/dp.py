@@ -171,6 +171,8 @@ class DPBackend:
             [p.delta_minus, p.delta_plus, p.hessian, p.weight, p.tau, n * float(np.dot(p.landmark, p.landmark))],
             dtype=np.float64,
         )
+        # load (or compile) the lean step now, so that no step's solve_time includes it
+        self.solve_step(np.zeros(2), np.zeros((n, p.n_targets - 1, 2)), 0)
 
     def reset(self) -> None:
         """Nothing is kept between calls."""

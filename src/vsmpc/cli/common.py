@@ -55,3 +55,16 @@ def load_scenario(path: str | None, horizon: int | str | None = None) -> Scenari
             raise InputError("--horizon", horizon, "must be >= 1 or 'auto'")
         s = s.with_(horizon=horizon)
     return s
+
+
+def add_engine_argument(parser: argparse.ArgumentParser) -> None:
+    from vsmpc.engine import ENGINES
+
+    parser.add_argument(
+        "--engine",
+        default="auto",
+        choices=ENGINES,
+        help="closed-loop engine: auto (the compiled loop where it runs the scenario's models, estimator, "
+        "controller and policy, else the Python loop), compiled (refuse what it cannot run), python (the "
+        "reference loop); the run is the same bit for bit",
+    )

@@ -9,7 +9,14 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from vsmpc.cli.common import DefaultsFormatter, add_scenario_argument, choices_help, horizon_arg, load_scenario
+from vsmpc.cli.common import (
+    DefaultsFormatter,
+    add_engine_argument,
+    add_scenario_argument,
+    choices_help,
+    horizon_arg,
+    load_scenario,
+)
 from vsmpc.errors import InputError
 from vsmpc.horizon import report
 from vsmpc.layout import Layout
@@ -63,6 +70,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         choices=("on", "off"),
         help="search around the target's model after a miss (default: the scenario's, off)",
     )
+    add_engine_argument(run)
     run.add_argument("--seed", type=int, default=0, help="seed of numpy.random.default_rng for all noise")
     run.add_argument("--steps", type=int, default=None, help="number of steps K (default: the scenario's)")
     run.add_argument(
@@ -179,16 +187,18 @@ def _run(args: argparse.Namespace, s: Any, n: int, steps: int, noise: Any, label
             noise=noise,
             controller=args.controller,
             progress=lambda _k: bar.update(1),
+            engine=args.engine,
         )
     if args.noise:
         log.meta["noise_file"] = str(args.noise)
     figures = figure_writer(log, not args.no_figures, args.animate, args.quiet)
+    if not args.quiet:  # the summary first: the figures take longer than the run
+        print_summary(log, results.metrics(log))
+        sys.stdout.flush()
     folder = results.write_run(log, staging.out, also=figures, staging=staging)
     if not args.quiet:
-        print_summary(log, results.metrics(log), folder)
         drawn = [n for n in ("figure.png", "top_view.png", "vehicles.png", "animation.gif") if (folder / n).exists()]
-        if drawn:
-            print(f"wrote {', '.join(f'{folder}/{n}' for n in drawn)}")
+        print(f"wrote {', '.join(f'{folder}/{n}' for n in ['run.npz', 'summary.json', *drawn])}")
     return 0
 
 
@@ -239,7 +249,7 @@ def figure_writer(log: Any, figures: bool, animation: bool, quiet: bool) -> Call
     return write
 
 
-def print_summary(log: Any, m: dict[str, Any], folder: Path) -> None:
+def print_summary(log: Any, m: dict[str, Any]) -> None:
     s = log.scenario
     who = f"solver = {log.solver}" if log.controller == "mpc" else f"controller = {log.controller}"
     print(
@@ -282,7 +292,6 @@ def print_summary(log: Any, m: dict[str, Any], folder: Path) -> None:
         )
     if m.get("search_phases"):
         print(f"search on a miss: {m['search_phases']} phases, {m['search_steps']} steps")
-    print(f"wrote {folder}/run.npz, {folder}/summary.json")
 
 
 FAILURE_WARNING = 0.10

@@ -7,7 +7,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from vsmpc.cli.common import add_scenario_argument, load_scenario
+from vsmpc.cli.common import add_engine_argument, add_scenario_argument, load_scenario
 
 EPILOG = """\
 examples:
@@ -89,6 +89,7 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg,
         "(robots.0.sigma=0.05,0.09; camera.sigma=0.07; sensor.fov_max.0=0.1); repeatable",
     )
     p.add_argument("--steps", type=int, default=None, help="steps K per run (default: the scenario's)")
+    add_engine_argument(p)
     eng = p.add_mutually_exclusive_group()
     eng.add_argument("--workers", type=int, default=None, help="local worker processes (default: the number of cores)")
     eng.add_argument(
@@ -186,6 +187,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
             progress=progress,
             retry_errors=args.retry_errors,
             timeout=args.timeout,
+            engine=args.engine,
         )
     except SweepAborted as exc:
         print(

@@ -11,7 +11,8 @@ The sweep folder ``DIR`` holds:
   added (the old rows stay, the new seeds run), and refuses (InputError, exit 2) any other change.
   The engine and the number of workers are not settings: they do not change results.
 - ``results.jsonl``: one JSON object per finished run, appended by the main process as the run
-  finishes, flushed and fsynced. On resume, rows already there are skipped (key: cell and seed), a
+  finishes, written at once (an interrupted or killed sweep keeps every row) and fsynced every
+  half second and at the end. On resume, rows already there are skipped (key: cell and seed), a
   half-written last line (a kill during the write) is discarded, and no row is ever written twice.
   A row is ``{"cell", "seed", "horizon", "solver", "status": "ok"|"error", "error", "metrics", "timing"}``;
   ``metrics`` are :func:`vsmpc.results.metrics` without the wall-clock entries, which are in
@@ -32,6 +33,7 @@ row already written, and the same command resumes it.
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 from functools import partial
@@ -110,6 +112,7 @@ def run_sweep(
     retry_errors: bool = False,
     summarise: bool = True,
     timeout: float | None = None,
+    engine: str = "auto",
 ) -> Outcome:
     """Run (or resume) ``sweep`` into ``out``; returns every row and the summary.
 
@@ -118,20 +121,26 @@ def run_sweep(
     ``row=None`` before the first run and after each run. ``scheduler`` (an address or a
     ``distributed`` cluster object) selects Dask; otherwise a local pool of ``workers`` processes
     (default ``os.cpu_count()``), where a run longer than ``timeout`` seconds becomes an error row.
+    ``engine`` is the closed loop's (:mod:`vsmpc.engine`: ``auto``, ``compiled``, ``python``); it is not a
+    setting of the sweep (the rows are the same bit for bit), and ``compiled`` is refused before anything
+    is written for a cell the compiled loop cannot run.
     """
     out = Path(out)
     tasks = sweep.tasks()  # validates every cell before anything is written
+    if engine != "auto":
+        tasks = [dataclasses.replace(t, engine=engine) for t in tasks]
+        _check_engine(tasks)
     if scheduler is not None and timeout is not None:
         raise InputError("--timeout", timeout, "works with the local pool only (Dask cannot stop a running task)")
-    engine: LocalPool | DaskEngine = DaskEngine(scheduler) if scheduler is not None else LocalPool(workers, timeout)
+    pool: LocalPool | DaskEngine = DaskEngine(scheduler) if scheduler is not None else LocalPool(workers, timeout)
     try:
         check_folder(out)
         out.mkdir(parents=True, exist_ok=True)
         with _locked(out):  # before sweep.json is written: two sweeps started together cannot mix
             prepare(out, sweep)
-            return _run_locked(sweep, out, tasks, engine, run, progress, retry_errors, summarise)
+            return _run_locked(sweep, out, tasks, pool, run, progress, retry_errors, summarise)
     finally:
-        engine.close()
+        pool.close()
 
 
 def _run_locked(
@@ -181,6 +190,21 @@ def _run_locked(
     if summarise:
         outcome.table = write_summary(sweep, out, rows)
     return outcome
+
+
+def _check_engine(tasks: Sequence[Task]) -> None:
+    """Build one closed loop per cell with the tasks' engine: an unknown engine, or ``compiled`` for a cell it
+    cannot run, is an InputError before the sweep starts."""
+    from vsmpc.closed_loop import ClosedLoop
+
+    seen: set[str] = set()
+    for t in tasks:
+        key = cell_key(t.cell)
+        if key not in seen:
+            seen.add(key)
+            ClosedLoop(
+                t.scenario, horizon=t.horizon, solver=t.solver, steps=1, controller=t.controller, engine=t.engine
+            )
 
 
 def summary_table(sweep: Sweep, rows: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:

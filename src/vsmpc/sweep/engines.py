@@ -14,7 +14,7 @@ import threading
 import time
 import traceback
 from collections.abc import Callable, Iterator, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -42,22 +42,23 @@ def run_metrics(task: Task) -> dict[str, Any]:
 
 def run_log(task: Task) -> RunLog:
     """The run log of one task (the run :func:`run_metrics` summarises)."""
-    loop = _closed_loop(task.scenario, task.horizon, task.solver, task.steps, task.controller, threading.get_ident())
+    loop = _closed_loop(
+        task.scenario, task.horizon, task.solver, task.steps, task.controller, task.engine, threading.get_ident()
+    )
     loop.reset(seed=task.seed)
-    while not loop.done:
-        loop.step()
+    loop.run()
     return loop.log()
 
 
 @functools.lru_cache(maxsize=8)
 def _closed_loop(
-    scenario: Scenario, horizon: int, solver: str, steps: int | None, controller: str, thread: int
+    scenario: Scenario, horizon: int, solver: str, steps: int | None, controller: str, engine: str, thread: int
 ) -> ClosedLoop:
     """The cell's loop of this thread (a Dask worker runs several tasks at once in threads: a loop is
     never shared between two of them)."""
     from vsmpc.closed_loop import ClosedLoop
 
-    return ClosedLoop(scenario, horizon=horizon, solver=solver, steps=steps, controller=controller)
+    return ClosedLoop(scenario, horizon=horizon, solver=solver, steps=steps, controller=controller, engine=engine)
 
 
 RunFunction = Callable[[Task], dict[str, Any]]
@@ -100,21 +101,33 @@ class WorkerDied(RuntimeError):
 
 
 def _worker_main(conn: Any, fn: Callable[[Task], dict[str, Any]]) -> None:
-    """A local worker: receive a task, send its row, until told to stop or the parent goes away."""
+    """A local worker: receive a batch of tasks, send each one's row as it finishes, until told to stop or
+    the parent goes away."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C goes to the process group; the parent handles it
     signal.signal(signal.SIGTERM, _quiet_exit)  # a terminated sweep: no traceback from its workers
     while True:
         try:
-            task = conn.recv()
+            batch = conn.recv()
         except (EOFError, OSError):
             return
-        if task is None:
+        if batch is None:
             return
-        row = fn(task)
-        try:
-            conn.send(row)
-        except (BrokenPipeError, EOFError, OSError):  # the parent is gone
-            return
+        for task in batch:
+            row = fn(task)
+            try:
+                conn.send(row)
+            except (BrokenPipeError, EOFError, OSError):  # the parent is gone
+                return
+
+
+def batch_size(runs: int, workers: int) -> int:
+    """Runs handed to a worker at a time: about an eighth of its share, between 1 and :data:`MAX_BATCH`
+    (few calls, and the last batches still spread over the workers)."""
+    return max(1, min(MAX_BATCH, runs // (8 * max(workers, 1))))
+
+
+MAX_BATCH = 32
+"""Most runs in one worker call."""
 
 
 def _quiet_exit(signum: int, frame: Any) -> None:
@@ -125,8 +138,12 @@ def _quiet_exit(signum: int, frame: Any) -> None:
 class _Slot:
     proc: Any
     conn: Any
-    task: Task | None = None
-    started: float = 0.0
+    batch: list[Task] = field(default_factory=list)  # sent, rows not yet received; the first is running
+    started: float = 0.0  # when the running one started (the previous row's arrival)
+
+    @property
+    def task(self) -> Task | None:
+        return self.batch[0] if self.batch else None
 
 
 MAX_TIMEOUT = 7 * 24 * 3600.0
@@ -136,10 +153,11 @@ MAX_TIMEOUT = 7 * 24 * 3600.0
 class LocalPool:
     """A pool of ``workers`` local processes (spawned: no inherited threads or state).
 
-    Each worker runs one task at a time, so the pool knows which run each worker is on: a run that
-    exceeds ``timeout`` seconds has its worker killed and becomes an error row (``TimeoutError``);
-    a worker that dies is replaced and its run tried once more, then recorded as an error row
-    (:class:`WorkerDied`). Either way the sweep goes on. (NLopt's COBYLA can loop inside one call,
+    Each worker is handed a batch of runs (:func:`batch_size`) and sends each run's row as it
+    finishes, so the pool knows which run each worker is on: a run that exceeds ``timeout`` seconds
+    has its worker killed and becomes an error row (``TimeoutError``); a worker that dies is replaced
+    and its run tried once more, then recorded as an error row (:class:`WorkerDied`); the rest of
+    the batch goes back to the queue. Either way the sweep goes on. (NLopt's COBYLA can loop inside one call,
     ignoring its time and evaluation caps, where only killing the process stops it.)
     """
 
@@ -162,6 +180,7 @@ class LocalPool:
 
         ctx = multiprocessing.get_context("spawn")
         queue = deque(tasks)
+        size = batch_size(len(queue), self.workers)
         crashes: dict[tuple[str, int], int] = {}
         slots: list[_Slot] = []
 
@@ -174,10 +193,18 @@ class LocalPool:
             return _Slot(proc, parent)
 
         def assign(slot: _Slot) -> None:
-            slot.task = queue.popleft() if queue else None
-            if slot.task is not None:
-                slot.started = time.monotonic()
-                slot.conn.send(slot.task)
+            """Send the worker its next batch (queued behind the run it is on, if any)."""
+            batch = [queue.popleft() for _ in range(min(size, len(queue)))]
+            if batch:
+                if not slot.batch:
+                    slot.started = time.monotonic()
+                slot.batch.extend(batch)
+                slot.conn.send(batch)
+
+        def requeue(slot: _Slot) -> None:
+            """The batch's runs after the running one go back to the front of the queue."""
+            queue.extendleft(reversed(slot.batch[1:]))
+            slot.batch = slot.batch[:1]
 
         def replace(slot: _Slot) -> _Slot:
             with contextlib.suppress(Exception):
@@ -213,11 +240,15 @@ class LocalPool:
                         except (EOFError, OSError):
                             row = None
                     if row is not None:
-                        assign(slot)  # the worker starts its next run while this row is written
+                        slot.batch.pop(0)
+                        slot.started = now
+                        if len(slot.batch) <= 1:
+                            assign(slot)  # the next batch waits in the pipe: the worker never idles
                         yield row
                     elif not slot.proc.is_alive() or slot.conn.closed:
                         code = slot.proc.exitcode
                         crashes[task.key] = crashes.get(task.key, 0) + 1
+                        requeue(slot)
                         new = replace(slot)
                         if crashes[task.key] > self.RETRIES:
                             yield error_row(
@@ -231,6 +262,7 @@ class LocalPool:
                             queue.appendleft(task)
                         assign(new)
                     elif self.timeout is not None and now - slot.started >= self.timeout:
+                        requeue(slot)
                         new = replace(slot)
                         yield error_row(
                             task,
@@ -287,33 +319,42 @@ class DaskEngine:
         self.client.close()
 
     def rows(self, fn: Callable[[Task], dict[str, Any]], tasks: Sequence[Task]) -> Iterator[dict[str, Any]]:
-        """Rows in the order runs finish; at most a few runs per worker thread are queued at a time."""
+        """Rows in the order batches finish (:func:`batch_size` runs per Dask task); at most a few batches
+        per worker thread are queued at a time. A batch whose worker was killed repeatedly runs again one
+        run per Dask task, so that only the run at fault becomes an error row (``KilledWorker``)."""
         from distributed import KilledWorker, as_completed
 
         client = self.client
-        window = max(4, 4 * sum(client.nthreads().values()))
-        todo = iter(tasks)
-        task_of: dict[Any, Task] = {}
+        threads = max(1, sum(client.nthreads().values()))
+        window = max(4, 4 * threads)
+        size = batch_size(len(tasks), threads)
+        todo = iter([list(tasks[i : i + size]) for i in range(0, len(tasks), size)])
+        batch_of: dict[Any, list[Task]] = {}
         queue = as_completed(loop=client.loop)
 
-        def submit(t: Task) -> None:
-            fut = client.submit(fn, t, pure=False)
-            task_of[fut.key] = t
+        def submit(batch: list[Task]) -> None:
+            fut = client.submit(run_batch, fn, batch, pure=False)
+            batch_of[fut.key] = batch
             queue.add(fut)
 
         try:
-            for t in itertools.islice(todo, window):
-                submit(t)
+            for b in itertools.islice(todo, window):
+                submit(b)
             for fut in queue:
-                task = task_of.pop(fut.key)
+                batch = batch_of.pop(fut.key)
                 try:
-                    row = fut.result()
-                except KilledWorker as exc:  # the run killed every worker Dask tried it on: its own fault
-                    row = error_row(task, exc)
+                    rows = fut.result()
+                except KilledWorker as exc:  # a run killed every worker Dask tried it on: its own fault
+                    if len(batch) > 1:
+                        for t in batch:
+                            submit([t])
+                        fut.release()
+                        continue
+                    rows = [error_row(batch[0], exc)]
                 except Exception as exc:  # cancelled, or the cluster went away: not the run's fault
                     raise SweepAborted(f"the Dask cluster failed ({type(exc).__name__}: {exc})") from exc
                 fut.release()
-                yield row
+                yield from rows
                 nxt = next(todo, None)
                 if nxt is not None:
                     submit(nxt)
@@ -322,6 +363,11 @@ class DaskEngine:
             if left:
                 with contextlib.suppress(Exception):
                     client.cancel(left)
+
+
+def run_batch(fn: Callable[[Task], dict[str, Any]], batch: Sequence[Task]) -> list[dict[str, Any]]:
+    """The rows of a batch of runs, in order (one Dask task)."""
+    return [fn(t) for t in batch]
 
 
 # ----------------------------------------------------------------------------------------

@@ -201,6 +201,8 @@ class Task:
     solver: str
     steps: int | None
     controller: str = "mpc"
+    engine: str = "auto"
+    """The closed loop's engine (:mod:`vsmpc.engine`): not a setting, it does not change the run."""
 
     @property
     def key(self) -> tuple[str, int]:

@@ -113,18 +113,31 @@ def load_rows(out: Path, *, repair: bool = True) -> list[dict[str, Any]]:
 
 
 class _Appender:
-    """Appends rows durably: one line each, flushed and fsynced before the next."""
+    """Appends rows durably: one line each, written to the operating system at once (a killed or
+    interrupted sweep keeps every row it reported), and fsynced to the disk at most every
+    ``sync_every`` seconds and on close (a machine that loses power loses at most that much, which
+    the next invocation runs again). An fsync per row cost 4.3 ms on this machine's disk, more
+    than a compiled paper run (7 ms over two workers), and held the sweep's writer back.
+    """
 
-    def __init__(self, path: Path) -> None:
+    def __init__(self, path: Path, sync_every: float = 0.5) -> None:
         self.f = open(path, "ab")  # closed by close()
+        self.sync_every = sync_every
+        self.synced = time.monotonic()
 
     def append(self, row: dict[str, Any]) -> None:
         self.f.write(dumps(row, separators=(",", ":")).encode() + b"\n")
         self.f.flush()
-        os.fsync(self.f.fileno())
+        now = time.monotonic()
+        if now - self.synced >= self.sync_every:
+            os.fsync(self.f.fileno())
+            self.synced = now
 
     def close(self) -> None:
-        """Close the file; a second error here (the disk that failed the append) is not raised again."""
+        """fsync and close the file; a second error here (the disk that failed the append) is not raised again."""
+        with contextlib.suppress(OSError):
+            self.f.flush()
+            os.fsync(self.f.fileno())
         with contextlib.suppress(OSError):
             self.f.close()
 
