@@ -74,7 +74,7 @@ def test_the_engine_s_stamp_covers_the_dp_and_the_policies() -> None:
     from vsmpc.engine import kernels
 
     names = {p.relative_to(kernel_cache.PACKAGE).as_posix() for p in kernel_cache.dependencies(kernels.run.py_func)}
-    assert {"engine/kernels.py", "backends/chain.py", "backends/dp.py", "controllers/lookahead.py"} <= names
+    assert {"engine/kernels.py", "backends/chain.py", "backends/dp.py", "controllers/routes.py"} <= names
 
 
 def test_a_later_process_loads_and_an_edited_callee_recompiles_the_caller(pkg: Path, tmp_path: Path) -> None:

@@ -35,8 +35,9 @@ import itertools
 import numpy as np
 from numpy.typing import NDArray
 
-from vsmpc.compiled import jit
 from vsmpc.controllers.base import Observation, Viewpoints
+from vsmpc.controllers.routes import evaluate_orders as _evaluate
+from vsmpc.controllers.routes import legs as _legs
 from vsmpc.scenario import Scenario
 from vsmpc.uncertainty import sigmas
 
@@ -107,54 +108,6 @@ class LookaheadSelection:
         if h not in self._perm_cache:
             self._perm_cache[h] = np.array(list(itertools.permutations(range(h))), dtype=np.int64).reshape(-1, h)
         return self._perm_cache[h]
-
-
-@jit
-def _legs(
-    here: FloatArray, places: FloatArray, half_view: FloatArray, step: FloatArray, settle: float
-) -> tuple[FloatArray, FloatArray]:
-    """Leg times [steps] from the camera to every target, (n,), and between targets, (n, n): per axis the
-    distance until the target is within half the field of view, over the step length, the slower
-    axis, plus ``settle``."""
-    n = places.shape[0]
-    first = np.empty(n)
-    between = np.empty((n, n))
-    for a in range(n + 1):
-        for b in range(n):
-            worst = 0.0
-            for ax in range(2):
-                start = here[ax] if a == n else places[a, ax]
-                d = (abs(places[b, ax] - start) - half_view[ax]) / step[ax]
-                worst = max(worst, d)
-            if a == n:
-                first[b] = worst + settle
-            else:
-                between[a, b] = worst + settle
-    return first, between
-
-
-@jit
-def _evaluate(
-    deadline: FloatArray, first: FloatArray, between: FloatArray, orders: NDArray[np.int64]
-) -> tuple[float, int, bool]:
-    """Over the visiting ``orders`` (P, m): the best slack when leaving one step later, the index of
-    the order to start (least total time among those meeting every deadline, else largest slack),
-    and whether any meets every deadline."""
-    best_stay = -np.inf
-    best, best_feasible, best_value = 0, False, np.inf
-    for o in range(orders.shape[0]):
-        t, slack, prev = 0.0, np.inf, -1
-        for q in range(orders.shape[1]):
-            j = orders[o, q]
-            t += first[j] if prev < 0 else between[prev, j]
-            slack = min(slack, deadline[j] - t)
-            prev = j
-        best_stay = max(best_stay, slack - 1.0)  # the same order, leaving one step later
-        feasible = slack >= 0
-        value = t if feasible else -slack
-        if (feasible and not best_feasible) or (feasible == best_feasible and value < best_value):
-            best, best_feasible, best_value = o, feasible, value
-    return best_stay, best, best_feasible
 
 
 def transit_steps(log_selected: NDArray[np.int64], log_seen: NDArray[np.bool_]) -> list[int]:

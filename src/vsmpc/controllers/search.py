@@ -44,25 +44,10 @@ import numpy as np
 from numpy.typing import NDArray
 
 from vsmpc.controllers.base import Observation, Viewpoints
+from vsmpc.controllers.routes import square_rings
 from vsmpc.scenario import ControllerSettings, Scenario
 
 FloatArray = NDArray[np.float64]
-
-
-def square_rings(rings: int) -> FloatArray:
-    """Offsets of an expanding square in cell units, ring 1 … ``rings`` (8r cells each, the nearest
-    first), (M, 2)."""
-    out = []
-    for r in range(1, rings + 1):
-        side = range(-r, r + 1)
-        ring = (
-            [(r, y) for y in side]
-            + [(x, r) for x in reversed(side)][1:]
-            + [(-r, y) for y in reversed(side)][1:]
-            + [(x, -r) for x in side][1:-1]
-        )
-        out.extend(sorted(ring, key=lambda c: c[0] ** 2 + c[1] ** 2))  # the nearest cells of a ring first
-    return np.array(out, dtype=float).reshape(-1, 2)
 
 
 class Search:

@@ -29,6 +29,8 @@ from typing import Any, cast
 import numpy as np
 from numpy.typing import NDArray
 
+from vsmpc.engine import state as st
+
 FloatArray = NDArray[np.float64]
 ClosedLoop = Any
 """A :class:`vsmpc.closed_loop.ClosedLoop` (not imported: the loop imports this engine)."""
@@ -100,11 +102,11 @@ class CompiledLoop:
         est: Any = loop.estimator  # one of the kinds refusal() accepts
         ctrl: Any = loop.controller
         nr, nt = s.n_robots, s.n_robots + 1
-        self.kind = kn.PAPER if kind(est) == SUPPORTED["estimator"][0] else kn.KALMAN
+        self.kind = st.PAPER if kind(est) == SUPPORTED["estimator"][0] else st.KALMAN
         sensor = loop.sensor
         sigma_s = float(sensor.sigma)
         self.eye = np.eye(nt)
-        if self.kind == kn.PAPER:
+        if self.kind == st.PAPER:
             add_n = n * s.tau**2 * est.sigmas**2  # as (19) computes it
             growth = est.growth
             process = np.zeros((nt, nt))
@@ -126,7 +128,7 @@ class CompiledLoop:
         )
         cam, rob = loop.camera_vehicle, loop.robot_vehicles
         sel = ctrl.selection
-        selection = (kn.RULE_20, kn.ROUND_ROBIN, kn.GREEDY, kn.LOOKAHEAD)[
+        selection = (st.RULE_20, st.ROUND_ROBIN, st.GREEDY, st.LOOKAHEAD)[
             SUPPORTED["selection policy"].index(kind(sel))
         ]
         mpc = kind(ctrl) == SUPPORTED["controller"][0]
@@ -137,7 +139,7 @@ class CompiledLoop:
             np.asarray(cam.velocity_max, dtype=float),
             self.growth,
             np.asarray(process, dtype=np.float64),
-            kn.MPC_DP if mpc else kn.FULL_SPEED,
+            st.MPC_DP if mpc else st.FULL_SPEED,
             selection,
             search is not None,
             np.asarray(est.thresholds, dtype=np.float64),
@@ -146,7 +148,7 @@ class CompiledLoop:
         half_view, step_length = np.zeros(2), np.zeros(2)
         settle = alpha = margin = 0.0
         urgent = 0
-        if selection == kn.LOOKAHEAD:
+        if selection == st.LOOKAHEAD:
             views[0], views[1] = sel.views.landmark, sel.views.centre
             half_view, step_length = sel.views.half_view, sel.step_length
             settle, alpha, margin, urgent = float(sel.settle), float(sel.alpha), float(sel.margin), int(sel.urgent)
@@ -176,12 +178,12 @@ class CompiledLoop:
     # ------------------------------------------------------------------ a run
     def reset(self) -> None:
         """Take the state of the loop's world and agent just reset (t_0), and observe step 0."""
-        loop, kn = self.loop, self.kn
+        loop = self.loop
         world, est = loop.world, cast(Any, loop.estimator)
         nr, nt = loop.scenario.n_robots, loop.scenario.n_robots + 1
         self.camera, self.robots = world.camera.copy(), world.robots.copy()
         self.world = (self.camera, self.robots)
-        if self.kind == kn.PAPER:
+        if self.kind == st.PAPER:
             cm, rm, p = est.camera_model.copy(), est.robots_model.copy(), est.uncertainty.copy()
             mean, P = np.zeros((nt, 2)), np.zeros((nt, nt))
         else:
@@ -199,8 +201,8 @@ class CompiledLoop:
             np.zeros(nt),
             np.zeros((nt, 2)),
         )
-        self.s_int = np.zeros(kn.N_ISTATE, dtype=np.int64)
-        self.s_int[[kn.I_LA, kn.I_S_TARGET, kn.I_S_NCELLS, kn.I_FAIL]] = -1
+        self.s_int = np.zeros(st.N_ISTATE, dtype=np.int64)
+        self.s_int[[st.I_LA, st.I_S_TARGET, st.I_S_NCELLS, st.I_FAIL]] = -1
         self.s_float = np.zeros(4 + 2 * nr)
         self.cells = np.zeros((0, 2))
         log = loop._log
@@ -238,7 +240,7 @@ class CompiledLoop:
 
     @property
     def k(self) -> int:
-        return int(self.s_int[self.kn.I_K])
+        return int(self.s_int[st.I_K])
 
     def run(self, k_end: int, override: int = -3, velocity: FloatArray | None = None) -> int:
         """Steps up to ``k_end``; returns the step at which the Python loop must take over (−1: none)."""
@@ -270,7 +272,7 @@ class CompiledLoop:
         loop.world.camera, loop.world.robots = self.camera.copy(), self.robots.copy()
         est: Any = loop.estimator
         est.camera_model, est.robots_model, est.uncertainty, est.seen = cm.copy(), rm.copy(), p.copy(), seen.copy()
-        if self.kind == self.kn.KALMAN:
+        if self.kind == st.KALMAN:
             est.mean, est.P = mean.copy(), P.copy()
             est.covariance = est.P.diagonal().copy()[:, None, None] * np.eye(2)
 

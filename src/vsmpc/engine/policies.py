@@ -1,0 +1,229 @@
+"""The compiled loop's selection policies: rule (20), greedy and the look-ahead
+(:mod:`vsmpc.controllers`), and the search on a miss (:mod:`vsmpc.controllers.search`), written again as
+loops expression for expression (see :mod:`vsmpc.engine.kernels`), calling the look-ahead's own compiled
+scoring."""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+from vsmpc.compiled import jit
+from vsmpc.controllers.routes import evaluate_orders as _evaluate
+from vsmpc.controllers.routes import legs as _legs
+from vsmpc.controllers.routes import square_rings as _square_rings
+from vsmpc.engine.state import (
+    I_LA,
+    I_S_FOUND,
+    I_S_INDEX,
+    I_S_NCELLS,
+    I_S_PHASES,
+    I_S_PLACE,
+    I_S_TARGET,
+    I_S_WAITING,
+    BoolArray,
+    FloatArray,
+    IntArray,
+)
+
+
+# ----------------------------------------------------------------------------------------------- selection
+@jit
+def rule_20(predicted: FloatArray, p_max: FloatArray) -> int:
+    """(20) read as its prose: the largest excess if any, else the smallest prediction; ties to the lowest index."""
+    best, best_value = 0, predicted[0] - p_max[0]
+    for j in range(1, predicted.size):
+        e = predicted[j] - p_max[j]
+        if e > best_value:
+            best, best_value = j, e
+    if best_value >= 0:
+        return best
+    low, low_value = 0, predicted[0]
+    for j in range(1, predicted.size):
+        if predicted[j] < low_value:
+            low, low_value = j, predicted[j]
+    return low
+
+
+@jit
+def greedy(p: FloatArray, p_max: FloatArray) -> int:
+    """The largest p_j / p_max_j now (ties to the lowest index)."""
+    best, best_value = 0, p[0] / p_max[0]
+    for j in range(1, p.size):
+        v = p[j] / p_max[j]
+        if v > best_value:
+            best, best_value = j, v
+    return best
+
+
+@jit
+def viewpoints(views: FloatArray, rm: FloatArray, places: FloatArray) -> None:
+    """Every target's viewpoint: m + centre for the landmark, r_jm − centre for robot j (``views`` = landmark
+    viewpoint, centre)."""
+    for ax in range(2):
+        places[0, ax] = views[0, ax]
+    for i in range(rm.shape[0]):
+        for ax in range(2):
+            places[i + 1, ax] = rm[i, ax] - views[1, ax]
+
+
+@jit
+def lookahead_choose(
+    current: int,
+    alpha: float,
+    p: FloatArray,
+    p_max: FloatArray,
+    growth: FloatArray,
+    first: FloatArray,
+    between: FloatArray,
+    perms: IntArray,
+    counts: IntArray,
+    urgent: int,
+    margin: float,
+) -> tuple[int, bool]:
+    """:meth:`vsmpc.controllers.lookahead.LookaheadSelection._choose` (``current`` −1 for none)."""
+    deadline = (alpha * p_max - p) / growth
+    by = np.argsort(deadline, kind="mergesort")
+    if current >= 0:
+        keep = np.empty(by.size - 1, dtype=np.int64)
+        q = 0
+        for b in by:
+            if b != current:
+                keep[q] = b
+                q += 1
+        by = keep
+    h = min(urgent, by.size)
+    count = counts[h]
+    orders = np.empty((count, by.size), dtype=np.int64)
+    for o in range(count):
+        for q in range(h):
+            orders[o, q] = by[perms[h, o, q]]
+        for q in range(h, by.size):
+            orders[o, q] = by[q]
+    best_stay, best, feasible = _evaluate(deadline, first, between, orders)
+    if current >= 0 and best_stay >= margin:
+        return current, True
+    return int(orders[best, 0]), feasible
+
+
+@jit
+def lookahead(
+    istate: IntArray,
+    seen: BoolArray,
+    cm: FloatArray,
+    rm: FloatArray,
+    p: FloatArray,
+    p_max: FloatArray,
+    growth: FloatArray,
+    views: FloatArray,
+    half_view: FloatArray,
+    step_length: FloatArray,
+    settle: float,
+    alpha: float,
+    margin: float,
+    urgent: int,
+    perms: IntArray,
+    counts: IntArray,
+    places: FloatArray,
+) -> int:
+    """:meth:`vsmpc.controllers.lookahead.LookaheadSelection.select` (its target in ``istate[I_LA]``)."""
+    current = istate[I_LA]
+    if current >= 0 and not seen[current]:
+        return current
+    viewpoints(views, rm, places)
+    first, between = _legs(cm, places, half_view, step_length, settle)
+    choice, feasible = lookahead_choose(current, alpha, p, p_max, growth, first, between, perms, counts, urgent, margin)
+    if not feasible:
+        choice, feasible = lookahead_choose(
+            current, 1.0, p, p_max, growth, first, between, perms, counts, urgent, margin
+        )
+    istate[I_LA] = choice
+    return choice
+
+
+# ----------------------------------------------------------------------------------------------- the search
+@jit
+def square_rings(rings: int) -> FloatArray:
+    """:func:`vsmpc.controllers.routes.square_rings` itself (object mode: once a search phase)."""
+    with numba.objmode(out="float64[:, :]"):
+        out = _square_rings(rings)
+    return out
+
+
+@jit
+def _viewpoint(views: FloatArray, rm: FloatArray, target: int, out: FloatArray) -> None:
+    for ax in range(2):
+        out[ax] = views[0, ax] if target == 0 else rm[target - 1, ax] - views[1, ax]
+
+
+@jit
+def search_offset(
+    istate: IntArray,
+    fstate: FloatArray,
+    cells: FloatArray,
+    seen: BoolArray,
+    cm: FloatArray,
+    rm: FloatArray,
+    p: FloatArray,
+    target: int,
+    views: FloatArray,
+    half_view: FloatArray,
+    cell: FloatArray,
+    after: int,
+    reach: float,
+    learn: bool,
+    offset: FloatArray,
+) -> tuple[bool, FloatArray]:
+    """:meth:`vsmpc.controllers.search.Search.offset`: (whether to fly a cell, the cells' table). ``fstate``
+    holds found (0:2) and the last place (2:4); ``cells`` the current table (possibly reallocated)."""
+    place = np.empty(2)
+    if target != istate[I_S_TARGET] or seen[target]:
+        old = istate[I_S_TARGET]
+        if learn and old > 0 and seen[old] and istate[I_S_NCELLS] >= 0 and istate[I_S_PLACE] == 1:
+            _viewpoint(views, rm, old, place)
+            for ax in range(2):
+                fstate[ax] = place[ax] - fstate[2 + ax]
+            istate[I_S_FOUND] = 1
+        istate[I_S_TARGET], istate[I_S_WAITING], istate[I_S_NCELLS] = target, 0, -1
+        if seen[target]:
+            return False, cells
+    _viewpoint(views, rm, target, place)
+    fstate[2], fstate[3] = place[0], place[1]
+    istate[I_S_PLACE] = 1
+    if istate[I_S_NCELLS] < 0:
+        on = True
+        for ax in range(2):
+            if not (abs(cm[ax] - place[ax]) <= half_view[ax]):
+                on = False
+        istate[I_S_WAITING] = istate[I_S_WAITING] + 1 if on else 0
+        if istate[I_S_WAITING] < after:
+            return False, cells
+        radius = reach * math.sqrt(p[target])
+        rings = max(1, math.ceil(radius / min(cell[0], cell[1])))
+        pattern = square_rings(rings)
+        extra = 1 if (learn and istate[I_S_FOUND] == 1 and target > 0) else 0
+        cells = np.empty((pattern.shape[0] + extra, 2))
+        if extra:
+            cells[0, 0], cells[0, 1] = fstate[0], fstate[1]
+        for q in range(pattern.shape[0]):
+            for ax in range(2):
+                cells[q + extra, ax] = pattern[q, ax] * cell[ax]
+        istate[I_S_NCELLS], istate[I_S_INDEX] = cells.shape[0], 0
+        istate[I_S_PHASES] += 1
+    while istate[I_S_INDEX] < istate[I_S_NCELLS]:
+        q = istate[I_S_INDEX]
+        near = True
+        for ax in range(2):
+            if not (abs(cm[ax] - (place[ax] + cells[q, ax])) <= half_view[ax] / 2):
+                near = False
+        if not near:
+            break
+        istate[I_S_INDEX] += 1
+    if istate[I_S_INDEX] >= istate[I_S_NCELLS]:
+        istate[I_S_NCELLS], istate[I_S_WAITING] = -1, 0
+        return False, cells
+    for ax in range(2):
+        offset[ax] = cells[istate[I_S_INDEX], ax]
+    return True, cells
