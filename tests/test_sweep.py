@@ -83,6 +83,13 @@ def quick_run(task: Task) -> dict[str, Any]:
     return {"seed_twice": 2 * task.seed, "pid": os.getpid()}
 
 
+def preloaded_run(task: Task) -> dict[str, Any]:
+    """What a worker had loaded before its first run."""
+    import vsmpc.engine
+
+    return {"kernels": "vsmpc.engine.kernels" in sys.modules, "engine_file": vsmpc.engine.__file__}
+
+
 def hanging_run(task: Task) -> dict[str, Any]:
     if task.seed == 0 and task.horizon == 5:
         time.sleep(120)  # as NLopt's COBYLA stuck inside one call
@@ -238,6 +245,16 @@ def test_batches_lose_no_run_and_a_death_in_one_costs_only_its_run(tmp_path: Pat
     assert all(by_seed[s]["metrics"]["seed_twice"] == 2 * s for s in range(40) if s != 13)
     # seeds 14 and 15 (sent in 13's batch) ran on the replacement worker
     assert by_seed[14]["metrics"]["pid"] != by_seed[12]["metrics"]["pid"]
+
+
+@pytest.mark.skipif(sys.platform == "win32", reason="no fork server on Windows: workers are spawned there")
+def test_workers_start_with_the_compiled_loop_loaded() -> None:
+    import vsmpc.engine
+    from vsmpc.sweep.engines import LocalPool
+
+    sweep = Sweep(paper_scenario(), seeds=parse_seeds("0:2"), horizons=(1,), steps=5)
+    rows = list(LocalPool(workers=2).rows(partial(run_row, run=preloaded_run), list(sweep.tasks())))
+    assert [r["metrics"] for r in rows] == [{"kernels": True, "engine_file": vsmpc.engine.__file__}] * 2
 
 
 def test_a_run_over_the_time_limit_is_an_error_row(reference: dict[str, Any], tmp_path: Path) -> None:

@@ -111,7 +111,8 @@ def _worker_main(conn: Any, fn: Callable[[Task], dict[str, Any]]) -> None:
         except (EOFError, OSError):
             return
         if batch is None:
-            return
+            conn.close()
+            os._exit(0)  # nothing to flush: skip the interpreter's teardown (0.3 s with numba loaded)
         for task in batch:
             row = fn(task)
             try:
@@ -150,8 +151,21 @@ MAX_TIMEOUT = 7 * 24 * 3600.0
 """Longest ``--timeout`` [s]: a week."""
 
 
+def worker_context() -> Any:
+    """Where local workers come from: forked from a fork server that has loaded numba and the compiled
+    loop's kernels once (:mod:`vsmpc.sweep.preload`), so that a worker starts in milliseconds, not the
+    1.2 s of a fresh process; the server itself starts clean (no threads or state of the parent's), at
+    the first sweep of a process and with that process's environment then. Where there is no fork
+    server (Windows), spawned processes."""
+    if "forkserver" not in multiprocessing.get_all_start_methods():
+        return multiprocessing.get_context("spawn")
+    ctx = multiprocessing.get_context("forkserver")
+    ctx.set_forkserver_preload(["vsmpc.sweep.preload"])
+    return ctx
+
+
 class LocalPool:
-    """A pool of ``workers`` local processes (spawned: no inherited threads or state).
+    """A pool of ``workers`` local processes (:func:`worker_context`: no inherited threads or state).
 
     Each worker is handed a batch of runs (:func:`batch_size`) and sends each run's row as it
     finishes, so the pool knows which run each worker is on: a run that exceeds ``timeout`` seconds
@@ -178,7 +192,7 @@ class LocalPool:
         from collections import deque
         from multiprocessing.connection import wait as wait_ready
 
-        ctx = multiprocessing.get_context("spawn")
+        ctx = worker_context()
         queue = deque(tasks)
         size = batch_size(len(queue), self.workers)
         crashes: dict[tuple[str, int], int] = {}
