@@ -1,16 +1,19 @@
-"""``vsmpc sweep`` of the paper's scenario at N = 22, ``dp`` against ``qp``, and the dp backend's first compilation.
+"""``vsmpc sweep`` of the paper's scenario at N = 22 on 2 workers: the compiled loop against ``--engine python``.
 
-Sweep: ``vsmpc sweep --seeds 0:RUNS --horizon 22 --solver S --workers 2 --quiet`` into a fresh
-temporary folder, as a user runs it (a new process: imports, worker start, every run, the summary
-and ``rates.png``); wall time of the whole command, dp then qp then dp again (the dp figure is the
-mean of its two). Compilation: a new process that runs 2 steps with ``dp``, once with an empty
-numba cache folder (``NUMBA_CACHE_DIR``: what the first call after installation costs) and once
-with the cache it has just written (what every later process, sweep workers included, pays).
+Each measurement is the whole command as a user runs it, in a new process into a fresh temporary
+folder: ``vsmpc sweep --seeds 0:RUNS --horizon 22 --workers 2 --quiet`` (the default engine, which is
+the compiled loop for this scenario) and the same with ``--engine python`` (imports, the workers'
+start, every run, the rows written, the summary and ``rates.png``). Order: compiled, python,
+compiled (the compiled figure is the mean of its two, so that a drift of the machine's load shows
+as their difference). The rows of the two engines are compared too (metrics equal, bit for bit).
+
+Targets (issue "Performance II"): 1000 runs ≥ 5× faster than ``--engine python`` and ≤ 6 s on an idle
+machine.
 """
 
 from __future__ import annotations
 
-import os
+import json
 import subprocess
 import sys
 import tempfile
@@ -21,7 +24,7 @@ from typing import Any
 import common
 
 RUNS, QUICK_RUNS = 1000, 100
-PROBE = "import vsmpc; vsmpc.simulate(vsmpc.paper_scenario(), steps=2)"
+TARGET_RATIO, TARGET_WALL = 5.0, 6.0
 
 
 def _vsmpc() -> list[str]:
@@ -29,39 +32,46 @@ def _vsmpc() -> list[str]:
     return [str(exe)] if exe.exists() else [sys.executable, "-m", "vsmpc"]
 
 
-def _wall(cmd: list[str], env: dict[str, str] | None = None) -> float:
+def _wall(cmd: list[str]) -> float:
     t0 = time.perf_counter()
-    subprocess.run(cmd, check=True, env=env, stdout=subprocess.DEVNULL, timeout=1800)
+    subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL, timeout=3600)
     return time.perf_counter() - t0
+
+
+def _metrics(folder: Path) -> list[tuple[str, int, str]]:
+    rows = [json.loads(line) for line in (folder / "results.jsonl").read_text().splitlines()]
+    return sorted((json.dumps(r["cell"]), r["seed"], json.dumps(r["metrics"])) for r in rows)
 
 
 def run(quick: bool = False) -> dict[str, Any]:
     runs = QUICK_RUNS if quick else RUNS
-    walls: dict[str, list[float]] = {"dp": [], "qp": []}
+    walls: dict[str, list[float]] = {"compiled": [], "python": []}
+    same = True
     with tempfile.TemporaryDirectory(prefix="vsmpc-bench-sweep-") as tmp:
-        for i, solver in enumerate(("dp", "qp", "dp")):
-            out = Path(tmp) / f"{solver}-{i}"
-            walls[solver].append(_wall([*_vsmpc(), "sweep", "--seeds", f"0:{runs}", "--horizon", "22", "--solver",
-                                        solver, "--workers", "2", "--quiet", "--out", str(out)]))
-        cache = Path(tmp) / "numba-cache"
-        env = dict(os.environ, NUMBA_CACHE_DIR=str(cache))
-        cold = _wall([sys.executable, "-c", PROBE], env)
-        warm = _wall([sys.executable, "-c", PROBE], env)
-    dp = sum(walls["dp"]) / len(walls["dp"])
-    return {"runs": runs, "dp_wall_s": walls["dp"], "qp_wall_s": walls["qp"], "dp_mean_s": dp,
-            "qp_over_dp": walls["qp"][0] / dp, "dp_runs_per_s": runs / dp, "process_cold_cache_s": cold,
-            "process_warm_cache_s": warm}
+        folders = {}
+        for i, engine in enumerate(("compiled", "python", "compiled")):
+            out = Path(tmp) / f"{engine}-{i}"
+            flag = ["--engine", "python"] if engine == "python" else []
+            walls[engine].append(_wall([*_vsmpc(), "sweep", "--seeds", f"0:{runs}", "--horizon", "22", "--workers",
+                                        "2", "--quiet", *flag, "--out", str(out)]))
+            folders.setdefault(engine, out)
+        same = _metrics(folders["compiled"]) == _metrics(folders["python"])
+    compiled = sum(walls["compiled"]) / len(walls["compiled"])
+    return {"runs": runs, "compiled_wall_s": walls["compiled"], "python_wall_s": walls["python"],
+            "compiled_mean_s": compiled, "python_over_compiled": walls["python"][0] / compiled,
+            "runs_per_s": runs / compiled, "rows_equal": same}
 
 
 def report(res: dict[str, Any]) -> str:
-    body = [[res["runs"], " / ".join(f"{w:.1f} s" for w in res["dp_wall_s"]), f"{res['qp_wall_s'][0]:.1f} s",
-             f"{res['qp_over_dp']:.1f}x", f"{res['dp_runs_per_s']:.0f}"]]
-    t1 = common.table(["runs", "dp wall (twice)", "qp wall", "qp/dp", "dp runs/s"], body,
-                      "vsmpc sweep, paper scenario, N = 22, 2 workers (whole command)")
-    body = [[f"{res['process_cold_cache_s']:.2f} s", f"{res['process_warm_cache_s']:.2f} s"]]
-    t2 = common.table(["empty numba cache", "with its cache"], body,
-                      "A new process running 2 dp steps (imports included)")
-    return t1 + "\n\n" + t2
+    ratio, wall = res["python_over_compiled"], res["compiled_mean_s"]
+    full = res["runs"] == RUNS  # the targets are for 1000 runs (a quick run is mostly the processes' start)
+    verdict = ("ok" if ratio >= TARGET_RATIO and wall <= TARGET_WALL else "MISSED") if full else "(quick)"
+    body = [[res["runs"], " / ".join(f"{w:.2f} s" for w in res["compiled_wall_s"]),
+             f"{res['python_wall_s'][0]:.2f} s", f"{ratio:.1f}x", f"{res['runs_per_s']:.0f}",
+             "yes" if res["rows_equal"] else "NO", verdict]]
+    return common.table(["runs", "compiled wall (twice)", "python wall", "python/compiled", "runs/s",
+                         "rows equal", f"≥{TARGET_RATIO:g}x, ≤{TARGET_WALL:g} s"], body,
+                        "vsmpc sweep, paper scenario, N = 22, dp, 2 workers (whole command)")
 
 
 def main() -> None:

@@ -217,10 +217,21 @@ def parser(description: str) -> argparse.ArgumentParser:
 def main(name: str, doc: str, run: Callable[[bool], Any], report: Callable[[Any], str]) -> None:
     """The command line of one benchmark script: ``--quick``, ``--json FILE``; prints its tables."""
     args = parser(doc.splitlines()[0]).parse_args()
+    print(load_line("start"), flush=True)
     res = run(args.quick)
     print(report(res))
+    print(load_line("end"))
     if args.json:
         write_json(args.json, {"machine": machine(), name: res})
+
+
+def load_line(when: str) -> str:
+    """The machine's load averages (1, 5, 15 min) and core count, printed with every benchmark's figures."""
+    try:
+        one, five, fifteen = os.getloadavg()
+    except OSError:
+        return f"load at {when}: unknown"
+    return f"load at {when}: {one:.2f} {five:.2f} {fifteen:.2f} (1/5/15 min) on {os.cpu_count()} cores"
 
 
 def machine() -> dict[str, Any]:

@@ -9,6 +9,8 @@ from __future__ import annotations
 import time
 from typing import Any
 
+import bench_engine
+import bench_first_run
 import bench_gap
 import bench_loop
 import bench_models
@@ -18,8 +20,9 @@ import bench_step
 import bench_sweep
 import common
 
-BENCHES = {"bench_step": bench_step, "bench_gap": bench_gap, "bench_loop": bench_loop, "bench_scaling": bench_scaling,
-           "bench_selection": bench_selection, "bench_models": bench_models, "bench_sweep": bench_sweep}
+BENCHES = {"bench_step": bench_step, "bench_engine": bench_engine, "bench_gap": bench_gap, "bench_loop": bench_loop,
+           "bench_scaling": bench_scaling, "bench_selection": bench_selection, "bench_models": bench_models,
+           "bench_sweep": bench_sweep, "bench_first_run": bench_first_run}
 
 
 def main() -> None:
@@ -27,6 +30,7 @@ def main() -> None:
     started = common.now_utc()
     payload: dict[str, Any] = {"started": started, "quick": args.quick, "machine": common.machine(), "wall_s": {}}
     total = time.perf_counter()
+    print(common.load_line("start"), flush=True)
     for name, mod in BENCHES.items():
         t0 = time.perf_counter()
         res = mod.run(args.quick)
@@ -35,6 +39,7 @@ def main() -> None:
         print(mod.report(res))
         print(f"({name}: {payload['wall_s'][name]:.1f} s)\n", flush=True)
     payload["wall_s"]["total"] = time.perf_counter() - total
+    print(common.load_line("end"))
     print(f"total benchmark time {payload['wall_s']['total']:.1f} s")
     stamp = started.replace(":", "").replace("-", "")
     paths = [args.json] if args.json else [common.RESULTS / "latest.json", common.RESULTS / f"bench-{stamp}.json"]

@@ -329,13 +329,13 @@ print(sum(st.cache_hits.values()), sum(st.cache_misses.values()))
 
 @pytest.mark.slow
 def test_a_later_process_loads_the_compiled_step_from_the_cache(tmp_path):
-    """The first process with an empty numba cache compiles the lean step; the next one loads it
+    """The first process with an empty kernel cache compiles the lean step; the next one loads it
     (what every sweep worker does after the first run on a machine)."""
     import os
     import subprocess
     import sys
 
-    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "cache"))
+    env = dict(os.environ, VSMPC_CACHE_DIR=str(tmp_path / "cache"))
     counts = []
     for _ in range(2):
         out = subprocess.run(

@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import os
 import subprocess
 import sys
 import tarfile
+import zipfile
 from pathlib import Path
 
 import pytest
@@ -53,15 +55,39 @@ def test_the_wheel_installs_in_a_fresh_venv_and_runs_from_another_folder(dist, t
     subprocess.run(pip, check=True, timeout=900, capture_output=True)
     elsewhere = tmp_path / "elsewhere"
     elsewhere.mkdir()
-    run = subprocess.run(
-        [str(venv / "bin" / "vsmpc"), "run", "paper", "--steps", "20", "--no-figures", "--out", "out"],
-        cwd=elsewhere,
-        capture_output=True,
-        text=True,
-        timeout=600,
-    )
-    assert run.returncode == 0, run.stderr
-    assert (elsewhere / "out" / "summary.json").exists() and "success" in run.stdout
+    with zipfile.ZipFile(wheel) as zf:
+        shipped = [n for n in zf.namelist() if n.startswith("vsmpc/_kernels/") and n.endswith(".nbc")]
+    assert len(shipped) >= 20  # the kernels compiled at build time (build_backend/vsmpc_build.py)
+    home = tmp_path / "home"  # a user with an empty cache: the first run must compile nothing
+    env = dict(os.environ, HOME=str(home), XDG_CACHE_HOME=str(home / ".cache"))
+    env.pop("VSMPC_CACHE_DIR", None)
+    for args in (
+        ["run", "paper", "--steps", "20", "--no-figures", "--out", "out"],
+        ["run", "paper", "--steps", "20", "--no-figures", "--engine", "python", "--out", "out-py"],
+        [
+            "run",
+            "paper",
+            "--steps",
+            "20",
+            "--no-figures",
+            "--estimator",
+            "kalman",
+            "--selection",
+            "lookahead",
+            "--search",
+            "on",
+            "--out",
+            "out-la",
+        ],
+    ):
+        run = subprocess.run(
+            [str(venv / "bin" / "vsmpc"), *args], cwd=elsewhere, capture_output=True, text=True, timeout=600, env=env
+        )
+        assert run.returncode == 0, run.stderr
+        assert "success" in run.stdout
+    assert (elsewhere / "out" / "summary.json").exists()
+    compiled = list((home / ".cache" / "vsmpc" / "kernels").glob("*.nbc"))
+    assert compiled == [], [p.name for p in compiled]
     listed = subprocess.run(
         [str(venv / "bin" / "vsmpc"), "scenarios"], cwd=elsewhere, capture_output=True, text=True, timeout=300
     )

@@ -20,28 +20,53 @@ Algorithm. The dynamic programme, backwards from V_{N+1} = 0:
     Q_n = g_n + V_{n+1},   z_n = argmin Q_n,   V_n(p) = Q_n(clip(z_n, p + τu⁻, p + τu⁺)),
 
 where g_n is stage n's term. Every Q_n is convex and piecewise quadratic, so Q_n' is increasing
-and piecewise affine with jumps: it is stored exactly as sorted breakpoints x_0 < … < x_{K−1}
-and, on each of the K+1 pieces, the derivative a_j c + b_j. Adding g_n adds h to every a_j, f_n
-to every b_j, and a breakpoint at each finite box bound (−W on the pieces left of lo, +W right
-of hi). z_n is the zero crossing of Q_n' (inside a piece, −b_j/a_j, or at a jump). V_n' is Q_n'
-with the part left of z_n shifted by −τu⁺, the part right of it by −τu⁻, and a flat zero piece
-in between (a shift by d turns a c + b into a c + (b + a d)). Forward pass: c_n = clip(z_n,
-c_{n−1} + τu⁻, c_{n−1} + τu⁺). No tolerance, no iterations: the answer is the exact optimum up
-to rounding (the tests hold it to DAQP's plan within 1e-9 m).
+and piecewise affine with jumps. It is stored as a "slope trick" with quadratic pieces: each
+breakpoint holds a *local delta*, (x, Δa, e) adding Δa (c − x) + e to the derivative for c > x;
+the breakpoints left of a current *middle piece* form the left side, those right of it the right
+side, and the middle piece's derivative α c + β is kept explicitly. Per stage:
 
-Complexity. Each stage adds at most 6 breakpoints (4 box bounds, 2 from the split at z_n), and
-breakpoints outside stage n's reachable set [c_0 + n τu⁻, c_0 + n τu⁺] are dropped (Q_n is only
-evaluated there), so K ≤ 6N and a stage costs O(K) with sorted arrays: O(N²) time, O(N)
-memory per axis (a two-heap form would give O(N log N); the array form is fast enough here).
-Measured whole MPC steps (``benchmarks/bench_step.py``, ``bench_scaling.py``; 2-core shared
-machine, medians): 25 µs at N = 22 (DAQP's step: 156 µs), 0.6–0.7 ms at N = 200 and 2–3 ms at
-N = 400, whatever the number of robots.
+- adding g_n: h c + f_n on every piece is α += h, β += f_n; each finite box bound is a breakpoint
+  with a jump (W at lo and at hi, −W on the pieces left of lo; an inverted box lo > hi, whose
+  penalty is W |c − (lo + hi)/2| + const, a jump of 2W at the midpoint); infinite bounds are dropped;
+- z_n, the zero crossing: the side tops are moved across one at a time while the middle piece is
+  positive at the left top (or negative at the right top); then z_n = −β/α, clamped to the tops
+  (a crossing at a jump);
+- V_n': the left side shifted by −τu⁺, the right side by −τu⁻, a flat zero piece in between. A
+  side's positions are stored as keys against a lazy offset (x = off_l − key on the left, key +
+  off_r on the right), so a shift moves the offset only; the flat piece becomes the middle piece
+  (α = β = 0) and its ends, z_n − τu⁺ and z_n − τu⁻, two new breakpoints with the deltas
+  (−α, −Q_n'(z_n)) and (α, Q_n'(z_n)).
 
-Compilation. The solver is compiled by numba with ``cache=True`` (:mod:`vsmpc.compiled`): the
-first process after installation compiles it and the lean step (a new process running two steps
-took 3.7 s with an empty cache against 0.8 s with it, imports included) and writes the machine
-code to ``__pycache__``; later processes, sweep workers included, load it from there.
-numba is a dependency of vsmpc; where it cannot be imported, building the backend raises ImportError.
+When the crossing is at a jump, the breakpoint of the split that lands on it is merged with the
+breakpoint that made the jump (held back during the search), so every stored jump e is ≥ 0 up to
+rounding and breakpoints at the same position may be moved in any order (ties: lo = hi, repeated
+boxes, bounds on shifted breakpoints). Breakpoints outside the reachable set are not dropped (none
+of the former pruning is kept): they stay in their side, never visited unless the crossing goes
+there. Forward pass: c_n = clip(z_n, c_{n−1} + τu⁻, c_{n−1} + τu⁺). No tolerance, no iterations,
+no cap: the answer is the exact optimum up to rounding (the tests hold it to DAQP's plan within
+1e-9 m, and to the former sorted-array form, ``tests/chain_reference.py``, within 5e-13 m at h = 6).
+
+Data structure and complexity. Each side is a sorted stack plus a binary min-heap of records
+(key, Δa, e) in the workspace, its top the smaller key of the two tops. A breakpoint whose key is at
+most the stack's top key, a new extreme, goes on the stack in O(1): the split's two breakpoints
+and every moved one are such; box bounds inside a side go on the heap in O(log N). A stage adds
+at most 6 breakpoints (≤ 6N stored, O(N) memory) and costs O(log N) plus one O(1)–O(log N) move per
+breakpoint the crossing passes: O((N + P) log N) per axis for P passes in all. On the paper's
+problems P ≈ 1.5 N at N = 200 … 1600, so O(N log N); P grows only when the unconstrained optimum
+jumps far beyond the rate bounds between stages (f alternating by ±1e7 with h = 6 gives P ≈ N²/2,
+still 4x faster than the sorted form, O(N²), whose stage scans every breakpoint of the reachable set).
+Measured (``benchmarks/bench_chain.py``, dp_axis alone, paper problems, 2-core shared machine,
+medians, side by side): 1.9 / 23 / 41 / 181 µs at N = 22 / 200 / 400 / 1600 against the sorted
+form's 3.2 / 279 / 1199 / 18390 µs; growth exponent over N = 200 … 1600 1.00 (1.08–1.15 on its
+synthetic problems; the sorted form's 2.0). Whole MPC steps of the paper's scenario
+(``MPCController.plan``): 17 µs at N = 22, 51 µs at N = 200, 0.10 ms at N = 400, 0.38 ms at
+N = 1600 (the sorted form: 15 µs, 0.63 ms, 2.4 ms, 36 ms).
+
+Compilation. The solver is compiled by numba through :func:`vsmpc.compiled.jit`, its machine code
+kept in vsmpc's kernel cache (:mod:`vsmpc.kernel_cache`: stamped by source content, shipped in the
+wheel): a process that finds no entry compiles it (about 2 s for this module), later ones load it
+(0.35 s to the first solve, imports included). numba is a dependency of vsmpc; where it cannot be
+imported, building the backend raises ImportError.
 """
 
 from __future__ import annotations
@@ -55,54 +80,101 @@ FloatArray = NDArray[np.float64]
 
 
 def workspace_size(horizon: int) -> int:
-    """Floats of the workspace :func:`dp_axis` needs at horizon N: six knot arrays and z."""
+    """Floats of the workspace :func:`dp_axis` needs at horizon N: per side a stack and a heap of
+    up to 6N + 8 breakpoints (3 floats each), and z."""
     cap = 6 * horizon + 8
-    return 6 * cap + 4 + horizon
+    return 12 * cap + horizon
 
 
 @jit
-def _insert(xs: FloatArray, a: FloatArray, b: FloatArray, k: int, x: float) -> tuple[int, int]:
-    """Make ``x`` a breakpoint (splitting the piece that holds it): (new K, its index)."""
-    lo, hi = 0, k
-    while lo < hi:  # first breakpoint ≥ x
-        mid = (lo + hi) // 2
-        if xs[mid] < x:
-            lo = mid + 1
-        else:
-            hi = mid
-    pos = lo
-    if pos < k and xs[pos] == x:
-        return k, pos
-    for i in range(k, pos, -1):
-        xs[i] = xs[i - 1]
-    for i in range(k + 1, pos, -1):
-        a[i] = a[i - 1]
-        b[i] = b[i - 1]
-    xs[pos] = x
-    return k + 1, pos
+def _push(hp: FloatArray, size: int, key: float, da: float, e: float) -> int:
+    """Push the breakpoint (key, Δa, e) on the min-heap ``hp`` (records of 3 floats): the new size."""
+    i = size
+    while i > 0:
+        p = (i - 1) >> 1
+        if hp[3 * p] <= key:
+            break
+        hp[3 * i] = hp[3 * p]
+        hp[3 * i + 1] = hp[3 * p + 1]
+        hp[3 * i + 2] = hp[3 * p + 2]
+        i = p
+    hp[3 * i] = key
+    hp[3 * i + 1] = da
+    hp[3 * i + 2] = e
+    return size + 1
 
 
 @jit
-def _add_box(xs: FloatArray, a: FloatArray, b: FloatArray, k: int, lo: float, hi: float, w: float) -> int:
-    """Add the derivative of W max(lo − c, c − hi, 0) to the stored Q'; the new K."""
-    if lo > hi:  # inverted box: W |c − mid| + const, one jump of 2W at the midpoint
-        if not (np.isfinite(lo) and np.isfinite(hi)):
-            return k
-        k, m = _insert(xs, a, b, k, 0.5 * (lo + hi))
-        for j in range(m + 1):
-            b[j] -= w
-        for j in range(m + 1, k + 1):
-            b[j] += w
-        return k
-    if np.isfinite(lo):
-        k, m = _insert(xs, a, b, k, lo)
-        for j in range(m + 1):
-            b[j] -= w
-    if np.isfinite(hi):
-        k, m = _insert(xs, a, b, k, hi)
-        for j in range(m + 1, k + 1):
-            b[j] += w
-    return k
+def _pop(hp: FloatArray, size: int) -> int:
+    """Remove the top of the min-heap ``hp`` (read it first): the new size."""
+    size -= 1
+    key, da, e = hp[3 * size], hp[3 * size + 1], hp[3 * size + 2]
+    i = 0
+    while True:
+        m = 2 * i + 1
+        if m >= size:
+            break
+        if m + 1 < size and hp[3 * m + 3] < hp[3 * m]:
+            m += 1
+        if hp[3 * m] >= key:
+            break
+        hp[3 * i] = hp[3 * m]
+        hp[3 * i + 1] = hp[3 * m + 1]
+        hp[3 * i + 2] = hp[3 * m + 2]
+        i = m
+    hp[3 * i] = key
+    hp[3 * i + 1] = da
+    hp[3 * i + 2] = e
+    return size
+
+
+@jit
+def _add(st: FloatArray, ns: int, hp: FloatArray, nh: int, key: float, da: float, e: float) -> tuple[int, int]:
+    """Add a breakpoint to one side (a stack sorted with its smallest key on top, and a min-heap):
+    on the stack when its key is at most the stack's top key (O(1)), else on the heap. (ns, nh)."""
+    if ns == 0 or key <= st[3 * ns - 3]:
+        st[3 * ns] = key
+        st[3 * ns + 1] = da
+        st[3 * ns + 2] = e
+        return ns + 1, nh
+    return ns, _push(hp, nh, key, da, e)
+
+
+@jit
+def _top(st: FloatArray, ns: int, hp: FloatArray, nh: int) -> tuple[int, float, float, float]:
+    """The breakpoint of smallest key on one side: (where: 1 the stack, 0 the heap, −1 none; key, Δa, e)."""
+    if ns > 0 and (nh == 0 or st[3 * ns - 3] <= hp[0]):
+        return 1, st[3 * ns - 3], st[3 * ns - 2], st[3 * ns - 1]
+    if nh > 0:
+        return 0, hp[0], hp[1], hp[2]
+    return -1, np.inf, 0.0, 0.0
+
+
+@jit
+def _add_jump(
+    sl: FloatArray,
+    nsl: int,
+    hl: FloatArray,
+    nhl: int,
+    sr: FloatArray,
+    nsr: int,
+    hr: FloatArray,
+    nhr: int,
+    off_l: float,
+    off_r: float,
+    x: float,
+    e: float,
+) -> tuple[int, int, int, int, float]:
+    """Add a breakpoint at ``x`` with a jump ``e`` (no change of slope): (nsl, nhl, nsr, nhr, what
+    the middle piece's constant term takes: ``e`` when it went on the left side, else 0).
+
+    It goes on the right side when it is at or right of the right top, else on the left side."""
+    where, key, _, _ = _top(sr, nsr, hr, nhr)
+    if where >= 0 and x >= key + off_r:
+        nsr, nhr = _add(sr, nsr, hr, nhr, x - off_r, 0.0, e)
+        return nsl, nhl, nsr, nhr, 0.0
+    nsl, nhl = _add(sl, nsl, hl, nhl, off_l - x, 0.0, e)
+    return nsl, nhl, nsr, nhr, e
 
 
 @jit
@@ -127,84 +199,125 @@ def dp_axis(
     solver allocates nothing.
     """
     n = f.shape[0]
-    cap = 6 * n + 8
-    xs = work[0:cap]
-    a = work[cap : 2 * cap + 1]
-    b = work[2 * cap + 1 : 3 * cap + 2]
-    xs2 = work[3 * cap + 2 : 4 * cap + 2]
-    a2 = work[4 * cap + 2 : 5 * cap + 3]
-    b2 = work[5 * cap + 3 : 6 * cap + 4]
-    z = work[6 * cap + 4 : 6 * cap + 4 + n]
-    k = 0  # V_{N+1}' = 0: one piece, no breakpoint
-    a[0] = 0.0
-    b[0] = 0.0
+    cap = 3 * (6 * n + 8)
+    # left side: breakpoints left of the middle piece, key off_l − x (smallest key: rightmost);
+    # right side: those right of it, key x − off_r (smallest key: leftmost)
+    sl, hl = work[0:cap], work[cap : 2 * cap]
+    sr, hr = work[2 * cap : 3 * cap], work[3 * cap : 4 * cap]
+    z = work[4 * cap : 4 * cap + n]
+    nsl, nhl, nsr, nhr = 0, 0, 0, 0
+    off_l, off_r = 0.0, 0.0
+    alpha, beta = 0.0, 0.0  # the middle piece of Q' (between the two sides' tops): α c + β
     for t in range(n - 1, -1, -1):
-        # Q_t' = g_t' + V_{t+1}'
-        ft = f[t]
-        for j in range(k + 1):
-            a[j] += h
-            b[j] += ft
-        k = _add_box(xs, a, b, k, sel_lo[t], sel_hi[t], w)
-        if use_others:
-            k = _add_box(xs, a, b, k, oth_lo[t], oth_hi[t], w)
-        # Q_t is only ever evaluated on the reachable set R = [c0 + (t+1) d_lo, c0 + (t+1) d_hi]:
-        # drop the breakpoints outside it (the end pieces extend affinely, Q_t stays convex and
-        # unchanged on R, and the clip of the forward pass gives the same c_t).
-        r_lo, r_hi = c0 + (t + 1) * d_lo, c0 + (t + 1) * d_hi
-        i0 = 0
-        while i0 < k and xs[i0] < r_lo:
-            i0 += 1
-        i1 = k
-        while i1 > i0 and xs[i1 - 1] > r_hi:
-            i1 -= 1
-        if i0 > 0 or i1 < k:
-            for i in range(i0, i1):
-                xs[i - i0] = xs[i]
-            for i in range(i0, i1 + 1):
-                a[i - i0] = a[i]
-                b[i - i0] = b[i]
-            k = i1 - i0
-        # zero crossing of the increasing Q_t': first piece whose right end is ≥ 0
-        j = 0
-        while j < k and a[j] * xs[j] + b[j] < 0.0:
-            j += 1
-        left_ok = j > 0 and a[j] * xs[j - 1] + b[j] >= 0.0
-        if left_ok:  # crossing at the jump on breakpoint j − 1
-            zt = xs[j - 1]
-            n_left, first_right = j - 1, j  # left pieces 0..n_left, right pieces first_right..k
-        else:
-            zt = -b[j] / a[j]
-            if j > 0 and zt <= xs[j - 1]:
-                zt = xs[j - 1]
-                n_left, first_right = j - 1, j
-            elif j < k and zt >= xs[j]:
-                zt = xs[j]
-                n_left, first_right = j, j + 1
+        # Q_t' = g_t' + V_{t+1}': h c + f_t on every piece, then the boxes' breakpoints
+        alpha += h
+        beta += f[t]
+        for box in range(2):
+            if box == 0:
+                lo, hi = sel_lo[t], sel_hi[t]
+            elif use_others:
+                lo, hi = oth_lo[t], oth_hi[t]
             else:
-                n_left, first_right = j, j
+                break
+            # the box's change of β summed first (a multiple of W, exact), then added once
+            if lo > hi:  # inverted box: W |c − mid| + const, −W left of mid, a jump of 2W at it
+                if np.isfinite(lo) and np.isfinite(hi):
+                    nsl, nhl, nsr, nhr, g = _add_jump(
+                        sl, nsl, hl, nhl, sr, nsr, hr, nhr, off_l, off_r, 0.5 * (lo + hi), 2.0 * w
+                    )
+                    beta += g - w
+            else:  # −W left of lo, a jump of W at lo and one at hi
+                db = 0.0
+                if np.isfinite(lo):
+                    nsl, nhl, nsr, nhr, g = _add_jump(sl, nsl, hl, nhl, sr, nsr, hr, nhr, off_l, off_r, lo, w)
+                    db += g - w
+                if np.isfinite(hi):
+                    nsl, nhl, nsr, nhr, g = _add_jump(sl, nsl, hl, nhl, sr, nsr, hr, nhr, off_l, off_r, hi, w)
+                    db += g
+                beta += db
+        # zero crossing of the increasing Q_t': move breakpoints across, one at a time, until the
+        # middle piece holds it (its value at the left top ≤ 0, at the right top ≥ 0). The last
+        # one moved is held back ("pending", on side −1: right of the middle piece, +1: left):
+        # when the crossing is at its jump, the new breakpoint of the split merges with it.
+        side = 0
+        px, pda, pe = 0.0, 0.0, 0.0
+        while True:
+            where, key, da, e = _top(sl, nsl, hl, nhl)
+            if where < 0:
+                break
+            x = off_l - key
+            if alpha * x + beta <= 0.0:
+                break
+            if side != 0:
+                nsr, nhr = _add(sr, nsr, hr, nhr, px - off_r, pda, pe)
+            if where == 1:
+                nsl -= 1
+            else:
+                nhl = _pop(hl, nhl)
+            px, pda, pe = x, da, e
+            alpha -= pda
+            beta -= pe - pda * px
+            side = -1
+        if side == 0:
+            while True:
+                where, key, da, e = _top(sr, nsr, hr, nhr)
+                if where < 0:
+                    break
+                x = key + off_r
+                if alpha * x + beta >= 0.0:
+                    break
+                if side != 0:
+                    nsl, nhl = _add(sl, nsl, hl, nhl, off_l - px, pda, pe)
+                if where == 1:
+                    nsr -= 1
+                else:
+                    nhr = _pop(hr, nhr)
+                px, pda, pe = x, da, e
+                alpha += pda
+                beta += pe - pda * px
+                side = 1
+        where, key, _, _ = _top(sl, nsl, hl, nhl)
+        lt = off_l - key if where >= 0 else -np.inf
+        where, key, _, _ = _top(sr, nsr, hr, nhr)
+        rt = key + off_r if where >= 0 else np.inf
+        if side < 0:
+            rt = px
+        elif side > 0:
+            lt = px
+        # α ≥ h > 0 on every piece of positive width; at a jump the root of the middle piece lies
+        # beyond one of its ends, and the crossing is that end. Where breakpoints coincide the middle
+        # piece may have no width (lt = rt) and any slope: the crossing is that point.
+        if alpha > 0.0:
+            zt = -beta / alpha
+            if not zt >= lt:
+                zt = lt
+            if not zt <= rt:
+                zt = rt
+        else:
+            zt = lt if lt > -np.inf else rt
         z[t] = zt
         if t == 0:
             break
-        # V_t' from Q_t': left part shifted by −d_hi, right part by −d_lo, a flat 0 in between
-        for i in range(n_left + 1):
-            a2[i] = a[i]
-            b2[i] = b[i] + a[i] * d_hi
-        for i in range(n_left):
-            xs2[i] = xs[i] - d_hi
-        xs2[n_left] = zt - d_hi
-        a2[n_left + 1] = 0.0
-        b2[n_left + 1] = 0.0
-        xs2[n_left + 1] = zt - d_lo
-        off = n_left + 2 - first_right
-        for i in range(first_right, k + 1):
-            a2[i + off] = a[i]
-            b2[i + off] = b[i] + a[i] * d_lo
-        for i in range(first_right, k):
-            xs2[i + off] = xs[i] - d_lo
-        k = k + off
-        xs, xs2 = xs2, xs
-        a, a2 = a2, a
-        b, b2 = b2, b
+        # V_t': left part shifted by −d_hi, right part by −d_lo, a flat 0 in between: the flat
+        # piece becomes the middle piece, its ends z − d_hi and z − d_lo two new breakpoints with
+        # the deltas (−α, −Q'(z)) and (α, Q'(z)) (keys set before the offsets move, so that a
+        # breakpoint at z keeps its exact key). Both are their side's top: on its stack, O(1).
+        qz = alpha * zt + beta
+        if side > 0 and zt == px:  # crossing at the pending breakpoint's jump: merge with it
+            nsl, nhl = _add(sl, nsl, hl, nhl, off_l - px, pda - alpha, pe - qz)
+        else:
+            if side > 0:
+                nsl, nhl = _add(sl, nsl, hl, nhl, off_l - px, pda, pe)
+            nsl, nhl = _add(sl, nsl, hl, nhl, off_l - zt, -alpha, -qz)
+        if side < 0 and zt == px:
+            nsr, nhr = _add(sr, nsr, hr, nhr, px - off_r, pda + alpha, pe + qz)
+        else:
+            if side < 0:
+                nsr, nhr = _add(sr, nsr, hr, nhr, px - off_r, pda, pe)
+            nsr, nhr = _add(sr, nsr, hr, nhr, zt - off_r, alpha, qz)
+        off_l -= d_hi
+        off_r -= d_lo
+        alpha, beta = 0.0, 0.0
     prev = c0
     for t in range(n):
         ct = z[t]
