@@ -59,6 +59,7 @@ class AgentNode:
     def __init__(self, scenario: vsmpc.Scenario, publish) -> None:
         horizon = vsmpc.horizon.resolve(scenario)
         self.agent = vsmpc.Agent(scenario, horizon, check_runnable(scenario, horizon, STEPS))
+        self.agent.prepare()  # load the compiled solver now, not in the first measurement's callback
         self.publish, self.tau, self.sent = publish, scenario.tau, []
 
     def on_measurement(self, t: float, measurement: vsmpc.Measurement) -> None:

@@ -196,3 +196,26 @@ def test_sweep_engine_python_gives_the_same_rows_and_compiled_refuses_before_wri
     assert main(args) == 2
     assert "the compiled engine does not run" in capsys.readouterr().err
     assert not out.exists()
+
+
+_LOADED = """
+import vsmpc
+from vsmpc.backends import dp
+from vsmpc.engine import kernels
+loop = vsmpc.ClosedLoop(vsmpc.paper_scenario(), steps=3, engine={engine!r})
+print(len(dp._lean_step.overloads), len(kernels.run.overloads))
+"""
+
+
+@pytest.mark.parametrize(("engine_name", "expected"), [("python", "1 0"), ("auto", "0 1")])
+def test_a_loop_loads_its_compiled_code_before_the_first_step_and_only_that(engine_name, expected):
+    """The Python loop loads the dp lean step when it is built (no step's solve_time includes it); the
+    compiled loop loads its run kernel at reset and leaves the Python step's code alone."""
+    import subprocess
+    import sys
+
+    done = subprocess.run(
+        [sys.executable, "-c", _LOADED.format(engine=engine_name)], capture_output=True, text=True, timeout=300
+    )
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.split() == expected.split()

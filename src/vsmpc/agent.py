@@ -84,6 +84,14 @@ class Agent:
             self.controller = controller
         self.reset()
 
+    def prepare(self) -> None:
+        """Load (or compile) the compiled code of the controller now: call it before the first step of a
+        real-time loop, so that the first step does not pay for it (:class:`~vsmpc.closed_loop.ClosedLoop`
+        does, on its Python engine)."""
+        prepare = getattr(self.controller, "prepare", None)
+        if prepare is not None:
+            prepare()
+
     def reset(self) -> None:
         """Forget the run: the estimator's models back to t_0, the controller's state cleared."""
         self.estimator.reset()

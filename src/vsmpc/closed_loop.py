@@ -153,6 +153,8 @@ class ClosedLoop:
                 raise InputError("engine", engine, f"the compiled engine does not run {reason}: use engine 'python'")
             if reason is None:
                 self._engine = CompiledLoop(self)
+        if self._engine is None:
+            self.agent.prepare()  # the compiled engine loads its own kernels at reset
         self.seed = seed
         self.noise: Noise | None = None
         self.reset(seed=seed, noise=noise)
@@ -245,6 +247,7 @@ class ClosedLoop:
         """The engine met a step it leaves to Python (a plan that is not finite): run the run again on the Python
         loop up to step k, with the same overrides, and go on there."""
         overrides = self._overrides[:k]
+        self.agent.prepare()
         self.world.reset(self.noise)  # type: ignore[arg-type]
         self.agent.reset()
         self._python, self.k = True, 0

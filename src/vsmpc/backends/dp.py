@@ -171,11 +171,14 @@ class DPBackend:
             [p.delta_minus, p.delta_plus, p.hessian, p.weight, p.tau, n * float(np.dot(p.landmark, p.landmark))],
             dtype=np.float64,
         )
-        # load (or compile) the lean step now, so that no step's solve_time includes it
-        self.solve_step(np.zeros(2), np.zeros((n, p.n_targets - 1, 2)), 0)
 
     def reset(self) -> None:
         """Nothing is kept between calls."""
+
+    def prepare(self) -> None:
+        """Load (or compile) the compiled lean step now, so that no step's ``solve_time`` includes it."""
+        n = self.problem.horizon
+        self.solve_step(np.zeros(2), np.zeros((n, self.problem.n_targets - 1, 2)), 0)
 
     def solve(self, data: StepData, warm: FloatArray | None = None) -> Solution:
         p = self.problem

@@ -100,6 +100,13 @@ class MPCController:
     def solver(self) -> str:
         return self.backend.name
 
+    def prepare(self) -> None:
+        """Load (or compile) the backend's compiled code before the first step (a backend's ``prepare()``,
+        where it has one), so that no step's ``solve_time`` includes it."""
+        prepare = getattr(self.backend, "prepare", None)
+        if prepare is not None:
+            prepare()
+
     def reset(self) -> None:
         self.previous = None
         self.searching = False

@@ -33,7 +33,9 @@ row already written, and the same command resumes it.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
+import threading
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 from functools import partial
@@ -163,6 +165,8 @@ def _run_locked(
     if progress is not None:
         progress(total - len(todo), total, None)
     fn = partial(run_row, run=run)
+    if summarise and todo:  # the figure's imports (0.5 s) while the workers start, not after the last run
+        threading.Thread(target=_import_figure_code, daemon=True).start()
     rows_iter: Iterator[dict[str, Any]] = engine.rows(fn, todo) if todo else iter(())
     appender = _Appender(out / RESULTS_FILE)
     ran = 0
@@ -190,6 +194,12 @@ def _run_locked(
     if summarise:
         outcome.table = write_summary(sweep, out, rows)
     return outcome
+
+
+def _import_figure_code() -> None:
+    with contextlib.suppress(Exception):  # only a head start: write_summary imports them anyway
+        import matplotlib.backends.backend_agg
+        import matplotlib.figure  # noqa: F401
 
 
 def _check_engine(tasks: Sequence[Task]) -> None:
