@@ -43,7 +43,16 @@ from pathlib import Path
 from typing import Any
 
 from vsmpc.errors import InputError
-from vsmpc.sweep.engines import DaskEngine, LocalPool, RunFunction, WorkerDied, error_row, run_metrics, run_row
+from vsmpc.sweep.engines import (
+    DaskEngine,
+    LocalPool,
+    RunFunction,
+    WorkerDied,
+    error_row,
+    run_metrics,
+    run_row,
+    start_worker_server,
+)
 from vsmpc.sweep.spec import (
     FORMAT,
     RESULTS_FILE,
@@ -128,6 +137,8 @@ def run_sweep(
     is written for a cell the compiled loop cannot run.
     """
     out = Path(out)
+    if scheduler is None:
+        start_worker_server()
     tasks = sweep.tasks()  # validates every cell before anything is written
     if engine != "auto":
         tasks = [dataclasses.replace(t, engine=engine) for t in tasks]

@@ -164,6 +164,15 @@ def worker_context() -> Any:
     return ctx
 
 
+def start_worker_server() -> None:
+    """Start the fork server now (it preloads while the caller prepares the sweep); no-op without one."""
+    ctx = worker_context()
+    if ctx.get_start_method() == "forkserver":
+        from multiprocessing import forkserver
+
+        forkserver.ensure_running()
+
+
 class LocalPool:
     """A pool of ``workers`` local processes (:func:`worker_context`: no inherited threads or state).
 
