@@ -49,7 +49,8 @@ def _install(tmp: Path, name: str, build_kernels: bool) -> Path:
 
 def _timed(cmd: list[str], cwd: Path, env: dict[str, str]) -> float:
     t0 = time.perf_counter()
-    subprocess.run(cmd, check=True, cwd=cwd, env=env, stdout=subprocess.DEVNULL, timeout=1800)
+    subprocess.run(cmd, check=True, cwd=cwd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                   timeout=1800)
     return time.perf_counter() - t0
 
 
@@ -64,10 +65,11 @@ def _first_runs(venv: Path, tmp: Path, name: str) -> dict[str, Any]:
     out: dict[str, Any] = {}
     for run in ("first", "warm"):
         before = len(list(user_cache.glob("*.nbc"))) if user_cache.exists() else 0
-        out[f"{run}_wall_s"] = _timed([exe, "run", "paper", "--out", run], work, env)
-        out[f"{run}_compiled_entries"] = len(list(user_cache.glob("*.nbc"))) - before if user_cache.exists() else 0
+        wall = _timed([exe, "run", "paper", "--out", run], work, env)
+        compiled = len(list(user_cache.glob("*.nbc"))) - before if user_cache.exists() else 0
         with np.load(work / run / "run.npz") as z:
-            out[f"{run}_first_step_s"] = float(z["solve_time"][0])
+            out[run] = {"wall_s": wall, "compiled_entries": compiled, "first_step_s": float(z["solve_time"][0]),
+                        "max_step_s": float(np.max(z["solve_time"]))}
     out["help_s"] = statistics.median(_timed([exe, "--help"], work, env) for _ in range(3))
     return out
 
@@ -84,14 +86,16 @@ def report(res: dict[str, Any]) -> str:
     rows = []
     for name, label in (("shipped", "wheel with its kernels"), ("bare", "wheel without kernels")):
         r = res[name]
-        gap = r["first_wall_s"] - r["warm_wall_s"]
-        rows.append([label, f"{r['first_wall_s']:.2f} s", f"{r['warm_wall_s']:.2f} s", f"{gap:+.2f} s",
-                     common.fmt_time(r["first_step_s"]), r["first_compiled_entries"], f"{r['help_s']:.2f} s"])
+        first, warm = r["first"], r["warm"]
+        rows.append([label, f"{first['wall_s']:.2f} s", f"{warm['wall_s']:.2f} s",
+                     f"{first['wall_s'] - warm['wall_s']:+.2f} s", common.fmt_time(first["first_step_s"]),
+                     common.fmt_time(first["max_step_s"]), first["compiled_entries"], f"{r['help_s']:.2f} s"])
     s = res["shipped"]
-    ok = (s["first_step_s"] < TARGET_FIRST_STEP and s["first_wall_s"] - s["warm_wall_s"] <= TARGET_GAP
+    ok = (s["first"]["first_step_s"] < TARGET_FIRST_STEP and s["first"]["wall_s"] - s["warm"]["wall_s"] <= TARGET_GAP
           and s["help_s"] <= TARGET_HELP)
-    out = common.table(["installation", "first run", "warm run", "first − warm", "first step", "compiled",
-                        "--help"], rows, "A fresh installation's first `vsmpc run paper` (whole command, new process)")
+    out = common.table(["installation", "first run", "warm run", "first − warm", "first step", "max step",
+                        "kernels compiled", "--help"], rows,
+                       "A fresh installation's first `vsmpc run paper` (whole command, new process)")
     return out + (f"\ntargets (first step < 10 ms, first − warm ≤ 2 s, --help ≤ 0.5 s, with the shipped kernels): "
                   f"{'ok' if ok else 'MISSED'}")
 

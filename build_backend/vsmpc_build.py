@@ -23,6 +23,17 @@ from setuptools import build_meta as _setuptools
 from setuptools.build_meta import *  # noqa: F403  (every hook is setuptools' unless defined here)
 
 ROOT = Path(__file__).resolve().parents[1]
+KERNEL_BUILD_REQUIRES = ["numpy>=2.0", "scipy>=1.13", "numba>=0.68", "daqp>=0.10"]
+"""What compiling the kernels needs besides setuptools: the runtime dependencies the packaged scenarios'
+runs import (``tests/test_packaging.py`` holds them to ``pyproject.toml``'s). Only a wheel's build asks
+for them: an editable install or an sdist needs setuptools alone."""
+
+
+def get_requires_for_build_wheel(config_settings: dict | None = None) -> list[str]:
+    requires = list(_setuptools.get_requires_for_build_wheel(config_settings))
+    if os.environ.get("VSMPC_BUILD_KERNELS", "1") != "0":
+        requires += KERNEL_BUILD_REQUIRES
+    return requires
 
 
 def build_wheel(

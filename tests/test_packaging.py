@@ -116,3 +116,17 @@ def test_the_lowest_constraints_pin_exactly_the_declared_minimums():
         tuple(map(int, pinned[k].split("."))) == tuple(map(int, (declared[k] + ".0.0").split(".")[:3]))
         for k in declared
     )
+
+
+def test_the_wheel_build_asks_for_runtime_dependencies_at_their_declared_minimums():
+    import ast
+
+    src = (ROOT / "build_backend" / "vsmpc_build.py").read_text()
+    node = next(
+        n for n in ast.parse(src).body if isinstance(n, ast.Assign) and n.targets[0].id == "KERNEL_BUILD_REQUIRES"
+    )
+    kernel_requires = set(ast.literal_eval(node.value))
+    project = tomllib.loads((ROOT / "pyproject.toml").read_text())
+    assert kernel_requires <= set(project["project"]["dependencies"])
+    assert {r.split(">=")[0] for r in kernel_requires} == {"numpy", "scipy", "numba", "daqp"}
+    assert project["build-system"]["requires"] == ["setuptools>=77"]  # editable installs need no numba

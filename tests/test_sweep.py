@@ -528,3 +528,17 @@ def test_controller_axis(tmp_path, capsys):
     assert "controller" in (out / "summary.csv").read_text().splitlines()[0]
     assert main([*argv[:4], "mpc,spiral", *argv[5:]]) == 2
     assert "--controller: unknown controller" in capsys.readouterr().err
+
+
+def test_the_command_starts_the_fork_server_first_for_a_local_sweep_only(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    import vsmpc.workers
+    from vsmpc import launch
+
+    started: list[bool] = []
+    monkeypatch.setattr(vsmpc.workers, "start_worker_server", lambda: started.append(True))
+    assert launch.main(["scenarios"]) == 0 and started == []
+    assert launch.main(["sweep", "--help"]) == 0 and started == []
+    args = ["sweep", "--seeds", "0:1", "--horizon", "1", "--steps", "5", "--workers", "1", "--quiet"]
+    assert launch.main([*args, "--out", str(tmp_path / "s")]) == 0 and started == [True]

@@ -1,5 +1,5 @@
 import sys
 
-from vsmpc.cli import main
+from vsmpc.launch import main
 
 sys.exit(main())

@@ -51,7 +51,6 @@ from vsmpc.sweep.engines import (
     error_row,
     run_metrics,
     run_row,
-    start_worker_server,
 )
 from vsmpc.sweep.spec import (
     FORMAT,
@@ -70,6 +69,7 @@ from vsmpc.sweep.spec import (
     parse_solvers,
 )
 from vsmpc.sweep.store import _Appender, _locked, _rewrite, _row_key, check_folder, load_rows, prepare
+from vsmpc.workers import start_worker_server
 
 __all__ = [
     "FORMAT",

@@ -6,7 +6,6 @@ import contextlib
 import functools
 import itertools
 import math
-import multiprocessing
 import os
 import signal
 import socket
@@ -20,6 +19,7 @@ from typing import TYPE_CHECKING, Any
 
 from vsmpc.errors import InputError
 from vsmpc.sweep.spec import TIMING_KEYS, SweepAborted, Task
+from vsmpc.workers import worker_context
 
 if TYPE_CHECKING:
     from vsmpc.closed_loop import ClosedLoop
@@ -149,28 +149,6 @@ class _Slot:
 
 MAX_TIMEOUT = 7 * 24 * 3600.0
 """Longest ``--timeout`` [s]: a week."""
-
-
-def worker_context() -> Any:
-    """Where local workers come from: forked from a fork server that has loaded numba and the compiled
-    loop's kernels once (:mod:`vsmpc.sweep.preload`), so that a worker starts in milliseconds, not the
-    1.2 s of a fresh process; the server itself starts clean (no threads or state of the parent's), at
-    the first sweep of a process and with that process's environment then. Where there is no fork
-    server (Windows), spawned processes."""
-    if "forkserver" not in multiprocessing.get_all_start_methods():
-        return multiprocessing.get_context("spawn")
-    ctx = multiprocessing.get_context("forkserver")
-    ctx.set_forkserver_preload(["vsmpc.sweep.preload"])
-    return ctx
-
-
-def start_worker_server() -> None:
-    """Start the fork server now (it preloads while the caller prepares the sweep); no-op without one."""
-    ctx = worker_context()
-    if ctx.get_start_method() == "forkserver":
-        from multiprocessing import forkserver
-
-        forkserver.ensure_running()
 
 
 class LocalPool:
