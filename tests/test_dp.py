@@ -321,7 +321,7 @@ def test_results_do_not_depend_on_blas_threads(tmp_path):
 _CACHE_SCRIPT = """
 import vsmpc
 from vsmpc.backends import dp
-vsmpc.simulate(vsmpc.paper_scenario(), steps=2)
+vsmpc.simulate(vsmpc.paper_scenario(), steps=2, engine="python")  # the Python loop calls the lean step
 st = dp._lean_step.stats
 print(sum(st.cache_hits.values()), sum(st.cache_misses.values()))
 """
