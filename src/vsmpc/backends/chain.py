@@ -27,7 +27,7 @@ side, and the middle piece's derivative α c + β is kept explicitly. Per stage:
 
 - adding g_n: h c + f_n on every piece is α += h, β += f_n; each finite box bound is a breakpoint
   with a jump (W at lo and at hi, −W on the pieces left of lo; an inverted box lo > hi, whose
-  penalty is W |c − (lo + hi)/2| + const, a jump of 2W at the midpoint); infinite bounds are dropped;
+  penalty is W·abs(c − (lo + hi)/2) + const, a jump of 2W at the midpoint); infinite bounds are dropped;
 - z_n, the zero crossing: the side tops are moved across one at a time while the middle piece is
   positive at the left top (or negative at the right top); then z_n = −β/α, clamped to the tops
   (a crossing at a jump);
