@@ -26,6 +26,7 @@ from vsmpc.backends.qp import QPBackend
 from vsmpc.controllers import MPCController
 from vsmpc.errors import InputError
 from vsmpc.problem import MPCProblem
+from vsmpc.results import metrics, solver_warning
 from vsmpc.scenario import Scenario, paper_scenario
 from vsmpc.scenario_file import load
 from vsmpc.solution import Status
@@ -259,6 +260,13 @@ def test_a_failed_step_is_retried_on_the_second_exact_backend():
     assert np.max(np.abs(log["u_camera"] - ref["u_camera"])) <= 1e-9
     assert MPCController(s, 22).retry_solver == "qp" and MPCController(s, 22, "qp").retry_solver == "dp"
     assert MPCController(s, 5, "cobyla").retry_solver is None
+    m = metrics(log)  # the run says which solver solved the steps, and that the chosen one kept failing
+    assert log.solver == "faulty" and m["steps_solved_by"] == {"faulty": 30, "qp": 90, "fallback": 0}
+    assert solver_warning(m, "faulty") == (
+        "the chosen solver faulty failed on 90 of 120 steps (75%); steps solved by: qp 90 "
+        "(a damaged install or an ill-posed scenario: see the status flags)"
+    )
+    assert solver_warning(metrics(ref), "dp") is None
 
 
 @pytest.mark.parametrize("solver", ["dp", "qp"])
@@ -343,3 +351,24 @@ def test_a_later_process_loads_the_compiled_step_from_the_cache(tmp_path):
         ).stdout.split()
         counts.append((int(out[0]), int(out[1])))
     assert counts[0] == (0, 1) and counts[1] == (1, 0)
+
+
+def test_vsmpc_run_says_loudly_when_the_chosen_solver_kept_failing(tmp_path, monkeypatch, capsys):
+    """A dp that fails on every step (as a damaged install would): the run still flies (qp solves each
+    step), and the summary, summary.json and stderr say which solver solved the steps."""
+    import json
+
+    from vsmpc.cli import main
+
+    def broken(self, *args, **kwargs):
+        raise RuntimeError("damaged")
+
+    monkeypatch.setattr(DPBackend, "solve", broken)
+    monkeypatch.setattr(DPBackend, "solve_step", broken)
+    out = tmp_path / "r"
+    assert main(["run", "--steps", "20", "--engine", "python", "--no-figures", "--out", str(out)]) == 0
+    captured = capsys.readouterr()
+    assert "steps solved by: dp 0, qp 20, fallback 0" in captured.out
+    assert "WARNING: the chosen solver dp failed on 20 of 20 steps (100%)" in captured.err
+    doc = json.loads((out / "summary.json").read_text())
+    assert doc["retry_solver"] == "qp" and doc["metrics"]["steps_solved_by"] == {"dp": 0, "qp": 20, "fallback": 0}

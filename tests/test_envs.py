@@ -83,3 +83,88 @@ def test_target_selection_flies_the_vehicle_models(scenario):
 def test_camera_velocity_refuses_a_double_integrator():
     with pytest.raises(vsmpc.InputError, match=r"^camera.model: .*single-integrator"):
         CameraVelocityEnv(scenario=load("agile-uav"), steps=10)
+
+
+# ---------------------------------------------------------------------- actions checked against the space
+OUTSIDE_DISCRETE = [1.5, 1.0, True, False, np.bool_(True), "2", ["1", "0"], "a", np.nan, np.array([1, 0]), None]
+OUTSIDE_DISCRETE += [object(), 3, -1, 10**30, np.array(1.0), np.float64(1.0), [1], (1,), {1: 1}]
+
+
+@pytest.mark.parametrize("action", OUTSIDE_DISCRETE, ids=repr)
+def test_target_selection_refuses_an_action_outside_its_space(action):
+    """1.5 (run as 1), True, "2" and ["1", "0"] were accepted; "a", NaN, arrays, None and objects were tracebacks."""
+    import gymnasium
+
+    from vsmpc.envs import InvalidAction
+
+    env = TargetSelectionEnv(steps=5)
+    env.reset(seed=0)
+    with pytest.raises(InvalidAction, match=r"^action .* is not in the action space Discrete\(3\)$") as err:
+        env.step(action)
+    assert isinstance(err.value, gymnasium.error.InvalidAction) and isinstance(err.value, ValueError)
+    assert err.value.action is action and err.value.space is env.action_space
+    assert env.loop.k == 0  # the step was not taken
+
+
+@pytest.mark.parametrize("action", [2, np.int64(2), np.int8(2), np.array(2), np.array(2, dtype=np.uint16)], ids=repr)
+def test_target_selection_takes_ints_and_numpy_integers(action):
+    env = TargetSelectionEnv(steps=5)
+    env.reset(seed=0)
+    _, _, _, _, info = env.step(action)
+    assert info["target"] == 2 and type(info["target"]) is int
+
+
+OUTSIDE_BOX = [1.5, True, "2", ["1", "0"], [True, False], "a", np.nan, [np.nan, 0.0], None, object(), [3.0, 0.0]]
+OUTSIDE_BOX += [np.array([2.5, 0.0]), np.array([0.0, 0.0, 0.0]), np.array([[0.0, 0.0]]), np.array([True, False])]
+OUTSIDE_BOX += [np.array(["1", "0"]), np.array([1j, 0]), [0.0, np.inf], [0.0, "0"], np.array([0.0, 0.0], dtype=object)]
+
+
+@pytest.mark.parametrize("action", OUTSIDE_BOX, ids=repr)
+def test_camera_velocity_refuses_an_action_outside_its_space(action):
+    from vsmpc.envs import InvalidAction
+
+    env = CameraVelocityEnv(steps=5)
+    env.reset(seed=0)
+    with pytest.raises(InvalidAction, match=r"is not in the action space Box\(-2.0, 2.0, \(2,\), float64\)$"):
+        env.step(action)
+    assert env.loop.k == 0
+
+
+@pytest.mark.parametrize(
+    "action",
+    [[0.5, -0.5], (0.5, -0.5), np.array([0.5, -0.5]), np.array([0.5, -0.5], dtype=np.float32), np.array([1, -1])],
+    ids=repr,
+)
+def test_camera_velocity_takes_real_arrays_and_sequences(action):
+    env = CameraVelocityEnv(steps=5)
+    env.reset(seed=0)
+    _, _, _, _, info = env.step(action)
+    assert np.array_equal(info["u_camera"], np.asarray(action, dtype=np.float64))
+
+
+def test_the_environments_take_a_packaged_scenario_name_and_refuse_other_types():
+    env = TargetSelectionEnv(scenario="crowd", steps=5)
+    assert env.scenario == load("crowd") and env.action_space.n == load("crowd").n_robots + 1
+    import gymnasium
+
+    made = gymnasium.make("vsmpc/CameraVelocity-v0", scenario="paper", steps=5)
+    made.reset(seed=1)
+    for bad in (3, 1.5, ["paper"], object()):
+        with pytest.raises(vsmpc.InputError, match=r"^scenario: expected a Scenario, the name of a packaged"):
+            TargetSelectionEnv(scenario=bad, steps=5)
+    with pytest.raises(vsmpc.InputError, match=r"^scenario: cannot read file"):
+        CameraVelocityEnv(scenario="no-such-scenario")
+
+
+@pytest.mark.parametrize("seed", [-1, 2**63, 1.5, "1", True])
+def test_reset_refuses_a_seed_in_one_line(seed):
+    env = TargetSelectionEnv(steps=5)
+    with pytest.raises(vsmpc.InputError, match=r"^seed: must be an integer from 0 to 2\*\*63 - 1"):
+        env.reset(seed=seed)
+
+
+def test_reset_takes_a_numpy_integer_seed_as_vsmpc_run_does():
+    env = TargetSelectionEnv(steps=5)
+    a, info = env.reset(seed=np.int64(3))
+    b, _ = env.reset(seed=3)
+    assert info["seed"] == 3 and all(np.array_equal(a[k], b[k]) for k in a)

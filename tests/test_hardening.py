@@ -77,9 +77,10 @@ def test_a_scenario_name_cannot_put_the_default_folder_outside_runs(tmp_path, ca
     bad = tmp_path / "evil.toml"
     bad.write_text(text.replace('name = "paper"', 'name = "../../victim"'))
     os.chdir(tmp_path)
-    assert main(["run", str(bad), "--steps", "5", "--force", "--no-figures"]) == 2
-    assert "name: expected a name" in capsys.readouterr().err
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["evil.toml"]
+    # any printable text is a name (Hardening III); the default folder is made of a safe form of it
+    assert main(["run", str(bad), "--steps", "5", "--force", "--no-figures", "--quiet"]) == 0
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["evil.toml", "runs"]
+    assert [p.name for p in (tmp_path / "runs").iterdir()] == ["victim-N22-dp-s0"]
 
 
 # ---------------------------------------------------------------------------- outputs

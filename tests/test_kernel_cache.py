@@ -95,6 +95,19 @@ def test_a_damaged_entry_is_compiled_again_and_replaced(pkg: Path, tmp_path: Pat
     assert run(pkg, cache)[:3] == (4.0, 1, 0)
 
 
+def test_an_entry_swapped_with_another_kernel_s_is_compiled_again_and_replaced(pkg: Path, tmp_path: Path) -> None:
+    """A cache file holding another kernel of the same signature (swapped, or copied over): the loader sees
+    the other function's name in it, discards it and compiles the right one (before: a wrong kernel ran,
+    or ``TypeError: _lean_step expected 8 arguments, got 5``)."""
+    cache = tmp_path / "cache"
+    run(pkg, cache)
+    (caller,) = cache.glob("*caller*.nbc")
+    (callee,) = cache.glob("*callee*.nbc")
+    caller.write_bytes(callee.read_bytes())
+    assert run(pkg, cache)[:3] == (4.0, 0, 1)  # callee's code would give 2.0
+    assert run(pkg, cache)[:3] == (4.0, 1, 0)
+
+
 def test_no_writable_folder_compiles_in_the_process_and_says_so(pkg: Path, tmp_path: Path) -> None:
     blocker = tmp_path / "a-file"
     blocker.write_text("")

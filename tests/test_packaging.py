@@ -85,11 +85,19 @@ def test_the_summary_explains_violation_and_warns_on_failures(capsys):
 
     log = vsmpc.simulate(vsmpc.paper_scenario(), steps=50)
     m = metrics(log)
+    assert m["steps_solved_by"] == {"dp": 50, "qp": 0, "fallback": 0}
     m["status_counts"] = dict(m["status_counts"], VIOLATION=30, FALLBACK=10)
+    m["steps_solved_by"] = {"dp": 36, "qp": 4, "fallback": 10}
     print_summary(log, m)
     captured = capsys.readouterr()
     assert "VIOLATION 30: steps whose plan cannot reach" in captured.out
-    assert "warning: the solver failed on 10 of 50 steps (20%)" in captured.err
+    assert "steps solved by: dp 36, qp 4, fallback 10" in captured.out
+    assert "WARNING: the chosen solver dp failed on 14 of 50 steps (28%); steps solved by: qp 4, fallback 10" in (
+        captured.err
+    )
+    m["steps_solved_by"] = {"dp": 45, "qp": 5, "fallback": 0}  # 10 %: not "kept failing"
+    print_summary(log, m)
+    assert "WARNING" not in capsys.readouterr().err
 
 
 def test_piped_output_gets_a_progress_line(tmp_path, monkeypatch, capsys):

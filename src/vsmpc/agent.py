@@ -19,11 +19,13 @@ simulated :class:`~vsmpc.world.World` (:class:`~vsmpc.closed_loop.ClosedLoop`), 
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
+from vsmpc.builtin_parts import SUPPORTED, kind
 from vsmpc.controllers import Controller, Observation, SelectionPolicy, make_controller
 from vsmpc.errors import InputError
 from vsmpc.estimators import Estimator, make_estimator
@@ -37,6 +39,98 @@ FloatArray = NDArray[np.float64]
 
 NO_TARGET = -1
 """The target of a step whose velocity was given with no target."""
+
+_OWN = frozenset(SUPPORTED["controller"] + SUPPORTED["selection policy"])
+"""The built-in controllers and selection policies, by exact class (those the compiled engine runs): they
+edit nothing of the observation they are given, so they are given the observation itself; any other
+(a subclass included) is given :meth:`Observation.read_only`."""
+
+_PARTS: dict[str, tuple[str, tuple[str, ...], tuple[str, ...]]] = {
+    "estimator": (
+        "an estimator name (paper, kalman, oracle) or an Estimator object",
+        ("reset", "correct", "predict", "propagate"),
+        ("camera_model", "robots_model", "uncertainty", "thresholds", "n_min"),
+    ),
+    "controller": (
+        "a controller name (mpc, round-robin, greedy) or a Controller object",
+        ("reset", "select", "plan"),
+        ("name", "solver"),
+    ),
+    "selection": (
+        "a selection policy name (paper, lookahead, round-robin, greedy) or an object",
+        ("reset", "select"),
+        (),
+    ),
+}
+"""What each part given to an agent must be: the expected kind, the methods and attributes an object needs."""
+
+
+def check_parts(controller: Any = None, selection: Any = None, estimator: Any = None) -> None:
+    """Refuse, in one :class:`~vsmpc.errors.InputError` naming the argument, a controller, selection policy or
+    estimator that is neither None, a name, nor an object with the methods (and attributes) of its protocol
+    (:class:`~vsmpc.controllers.Controller`, :class:`~vsmpc.controllers.SelectionPolicy`,
+    :class:`~vsmpc.estimators.Estimator`); a class given for an object; a selection policy given with a
+    controller object (which has its own). Names are checked by their registries when the parts are built."""
+    for field, value in (("controller", controller), ("selection", selection), ("estimator", estimator)):
+        if value is None or isinstance(value, str):
+            continue
+        expected, methods, attributes = _PARTS[field]
+        if isinstance(value, type):
+            raise InputError(field, value, f"expected {expected}, not a class (give an instance)")
+        missing = [f"{m}()" for m in methods if not callable(getattr(value, m, None))]
+        if len(missing) == len(methods):  # not an object of the kind at all
+            raise InputError(field, value, f"expected {expected}")
+        missing += [a for a in attributes if not hasattr(value, a)]
+        if missing:
+            raise InputError(field, value, f"expected {expected}: this one has no {', '.join(missing)}")
+    if selection is not None and controller is not None and not isinstance(controller, str):
+        raise InputError(
+            "selection",
+            selection,
+            "a controller object has its own selection policy: give the policy to the controller",
+        )
+
+
+def check_target(value: Any, n_targets: int, field: str = "target", policy: str | None = None) -> int:
+    """``value`` as a target 0 … ``n_targets`` − 1 (0 the landmark, i robot i), an ``int``.
+
+    Accepted: an integer-valued number (``int``, a NumPy integer or 0-d integer array, a float such as 2.0);
+    refused, in one :class:`~vsmpc.errors.InputError` naming ``field`` and the value: bools, NaN, other
+    types, and an integer that is not a target. ``policy`` names the selection policy that returned it.
+    """
+    j = _integer(value)
+    if j is not None and 0 <= j < n_targets:
+        return j
+    last = n_targets - 1
+    expected = f"an integer from 0 (landmark) to {last} (robot {last})"
+    if policy is None:
+        problem = f"must be an integer from 0 (landmark) to {last}"
+    else:
+        what = "no target" if j is None else "a target that does not exist"
+        problem = f"the selection policy {policy!r} returned {what}: expected {expected}"
+    if value is None:
+        problem += " (got None)"
+    raise InputError(field, value, problem)
+
+
+def _integer(value: Any) -> int | None:
+    """``value`` as an ``int`` when it is an integer-valued number (not a bool), else None."""
+    if isinstance(value, np.ndarray) and value.shape == () and value.dtype.kind in "iuf":
+        value = value[()]
+    if isinstance(value, (bool, np.bool_)):
+        return None
+    if isinstance(value, (int, np.integer)):
+        return int(value)
+    if isinstance(value, (float, np.floating)) and math.isfinite(value) and float(value).is_integer():
+        return int(value)
+    return None
+
+
+def _policy_name(controller: Any) -> str:
+    """The name of the selection policy of ``controller`` (its own name when it has no ``selection``)."""
+    owner = getattr(controller, "selection", controller)
+    name = getattr(owner, "name", None)
+    return name if isinstance(name, str) else type(owner).__name__
 
 
 class Agent:
@@ -67,6 +161,7 @@ class Agent:
         models: tuple[CameraModel, RobotModel, SensorModel] | None = None,
     ) -> None:
         s = scenario
+        check_parts(controller, selection, estimator)
         self.scenario = s
         self.horizon = int(horizon)
         self.desired = desired
@@ -119,12 +214,30 @@ class Agent:
     def act(self, obs: Observation, *, target: int | None = None, velocity: Any = None) -> Command:
         """The command of step ``obs.k``: the controller's target and plan (``target`` flies to that target
         instead of the policy's; ``velocity`` applies that camera velocity [m/s], clipped to (16), without
-        asking the controller), the robots' law (8), each clipped by its model's actuator."""
+        asking the controller), the robots' law (8), each clipped by its model's actuator.
+
+        The target, given or the policy's answer, is checked (:func:`check_target`: a target that does not
+        exist is an :class:`~vsmpc.errors.InputError` naming the policy and the value). A selection policy or
+        a controller other than the built-in ones is given :meth:`Observation.read_only` (an in-place edit
+        raises instead of changing the estimator), and a controller object's plan is checked."""
         k, known = obs.k, obs.known
+        n_targets = obs.n_targets
+        if target is not None:
+            target = check_target(target, n_targets)
         solution = None
         if velocity is None:
-            j = self.controller.select(obs) if target is None else target
-            solution = self.controller.plan(obs, j)
+            ctrl = self.controller
+            own = kind(ctrl) in _OWN  # else a user's controller: read-only views, its plan checked
+            policy = getattr(ctrl, "selection", None)
+            own_policy = own and (policy is None or kind(policy) in _OWN)  # else a user's policy: read-only views
+            guarded = obs if own_policy else obs.read_only()
+            if target is None:
+                j = check_target(ctrl.select(guarded), n_targets, "selection", _policy_name(ctrl))
+            else:
+                j = target
+            solution = ctrl.plan(obs if own else guarded, j)
+            if not own:
+                self._check_plan(solution)
             command = solution.u[0]
             first = {name: plan[0] for name, plan in solution.inputs.items()}
         else:
@@ -142,7 +255,14 @@ class Agent:
         robots = self.robots.control(self.desired[k], obs.robots_model, known)  # law (8)
         _, inputs = self.sensor.advance(known, first)
         return Command(
-            k, j, applied, robots, mean, inputs, solution, solution is not None and self.controller.searching
+            k,
+            j,
+            applied,
+            robots,
+            mean,
+            inputs,
+            solution,
+            solution is not None and bool(getattr(self.controller, "searching", False)),
         )
 
     def input_arrays(self, command: Command) -> dict[str, Any]:
@@ -158,6 +278,18 @@ class Agent:
     def propagate(self, command: Command) -> None:
         """Move the estimator's models with the step's commands (3) and grow the uncertainties (18)."""
         self.estimator.propagate(command.velocity, command.robots)
+
+    def _check_plan(self, solution: Any) -> None:
+        """A controller object's plan: a :class:`~vsmpc.solution.Solution` whose first command is finite."""
+        from vsmpc.solution import Solution
+
+        u = getattr(solution, "u", None)
+        ok = isinstance(solution, Solution) and isinstance(u, np.ndarray) and u.ndim >= 1 and u.shape[0] >= 1
+        if not ok or not np.all(np.isfinite(u[0])):  # type: ignore[index]
+            name = getattr(self.controller, "name", type(self.controller).__name__)
+            raise InputError(
+                "controller", solution, f"the controller {name!r} planned no finite first command (a Solution's u)"
+            )
 
     def _check_velocity(self, velocity: Any) -> FloatArray:
         try:

@@ -35,6 +35,7 @@ cannot run.
 
 from __future__ import annotations
 
+import os
 import time
 from dataclasses import dataclass
 from typing import Any
@@ -42,7 +43,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from vsmpc.agent import NO_TARGET, Agent
+from vsmpc.agent import NO_TARGET, Agent, check_parts, check_target
 from vsmpc.controllers import Controller, Observation, SelectionPolicy
 from vsmpc.engine import ENGINES, CompiledLoop
 from vsmpc.engine import refusal as engine_refusal
@@ -53,17 +54,43 @@ from vsmpc.layout import Layout
 from vsmpc.messages import Command, Measurement
 from vsmpc.models import camera_model, log_arrays, robot_model, sensor_model
 from vsmpc.models.spec import LogArray
-from vsmpc.noise import Noise, draw_noise
+from vsmpc.noise import Noise, check_seed, draw_noise
 from vsmpc.plugins import DEFAULT_SOLVER
 from vsmpc.runlog import RunLog
-from vsmpc.scenario import Scenario
+from vsmpc.scenario import MAX_STEPS, Scenario
 from vsmpc.solution import Solution
 from vsmpc.validation import check_runnable
 from vsmpc.world import World
 
 FloatArray = NDArray[np.float64]
 
-__all__ = ["NO_TARGET", "ClosedLoop", "StepRecord"]
+__all__ = ["NO_TARGET", "ClosedLoop", "StepRecord", "as_scenario"]
+
+
+def as_scenario(scenario: Any, field: str = "scenario") -> Scenario:
+    """``scenario`` itself, or the scenario a name or path names (:func:`vsmpc.load`: ``"paper"``,
+    ``"crowd"``, a TOML file), as the command line reads it; anything else is an InputError naming ``field``."""
+    if isinstance(scenario, Scenario):
+        return scenario
+    if isinstance(scenario, (str, os.PathLike)):
+        from vsmpc.scenario_file import load
+
+        return load(scenario)
+    problem = "expected a Scenario, the name of a packaged scenario (paper, crowd, ...) or a scenario file"
+    raise InputError(field, scenario, problem + (" (got None)" if scenario is None else ""))
+
+
+def _check_noise(noise: Any, steps: int, n_robots: int) -> Noise:
+    """``noise`` if it is a :class:`~vsmpc.noise.Noise` of K steps and N_r robots (its draws are checked when
+    it is built), else InputError naming ``noise``."""
+    if not isinstance(noise, Noise):
+        raise InputError("noise", noise, "expected a vsmpc.noise.Noise (camera, robots, measurements draws)")
+    expected = {"camera": (steps, 2), "robots": (steps, n_robots, 2), "measurements": (steps, n_robots + 1, 2)}
+    for name, shape in expected.items():
+        got = getattr(noise, name).shape
+        if got != shape:
+            raise InputError(f"noise[{name}]", got, f"expected shape {shape} (K = {steps} steps, N_r = {n_robots})")
+    return noise
 
 
 @dataclass(frozen=True, slots=True)
@@ -88,13 +115,18 @@ class StepRecord:
 class ClosedLoop:
     """The paper's closed loop, one step at a time.
 
+    Every argument is checked here, once: a wrong type or value is an :class:`~vsmpc.errors.InputError`
+    naming the argument and the value, before anything runs.
+
     Args:
-        scenario: the scenario (validated).
-        horizon: prediction horizon N (default: the scenario's, ``"auto"`` by (27)).
+        scenario: the scenario (validated), or the name of a packaged one or a scenario file (as
+            :func:`vsmpc.load` reads it).
+        horizon: prediction horizon N (default: the scenario's; ``"auto"`` by (27)).
         solver: the MPC backend (``dp``, the default, ``qp``, ``cobyla``), for the ``mpc`` controller.
         seed: seed of the run's noise (common random numbers).
         steps: number of steps K (default: the scenario's).
-        noise: standard normal draws to use instead of those of ``seed``.
+        noise: standard normal draws to use instead of those of ``seed`` (a :class:`~vsmpc.noise.Noise`
+            of K steps and the scenario's robots).
         controller: a controller name (``mpc``, ``round-robin``, ``greedy``) or object.
         selection: a selection policy name or object replacing the controller's own.
         estimator: an estimator name (``paper``, ``kalman``, ``oracle``) or object (default: the
@@ -117,16 +149,31 @@ class ClosedLoop:
         estimator: Estimator | str | None = None,
         engine: str = "auto",
     ) -> None:
-        s = scenario
-        if engine not in ENGINES:
+        s = as_scenario(scenario)
+        if not isinstance(engine, str) or engine not in ENGINES:
             raise InputError("engine", engine, f"unknown engine (known: {', '.join(ENGINES)})")
-        n = resolve(s) if horizon is None else horizon
+        check_parts(controller, selection, estimator)
+        if not isinstance(solver, str):  # a name is checked by the backends' registry when it is built
+            from vsmpc.plugins import BACKENDS
+
+            BACKENDS.check(solver, "solver")
+        if isinstance(horizon, str) and horizon == "auto":
+            n: Any = resolve(s.with_(horizon="auto"))
+        else:
+            n = resolve(s) if horizon is None else horizon
         if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
-            raise InputError("horizon", n, "must be an integer >= 1")
+            raise InputError("horizon", n, "must be an integer >= 1 (or 'auto')")
         k_steps = s.steps if steps is None else steps
         if isinstance(k_steps, bool) or not isinstance(k_steps, (int, np.integer)) or k_steps < 1:
             raise InputError("steps", k_steps, "must be an integer >= 1")
-        desired = check_runnable(s, int(n), int(k_steps), solver if controller in (None, "mpc") else "baseline")
+        if k_steps > MAX_STEPS:
+            raise InputError("steps", k_steps, f"must be <= {MAX_STEPS}")
+        if seed is not None:
+            check_seed(seed)
+        if noise is not None:
+            _check_noise(noise, int(k_steps), s.n_robots)
+        mpc = controller is None or (isinstance(controller, str) and controller == "mpc")
+        desired = check_runnable(s, int(n), int(k_steps), solver if mpc else "baseline")
         self.scenario = s
         self.horizon = int(n)
         self.steps = int(k_steps)
@@ -182,7 +229,11 @@ class ClosedLoop:
 
     @property
     def observation(self) -> Observation:
-        """The state of step k after its correction (what the controller is given)."""
+        """The state of step k after its correction (what the controller is given), as read-only views
+        (:meth:`~vsmpc.controllers.Observation.read_only`: its arrays are the estimator's)."""
+        return self._current().read_only()
+
+    def _current(self) -> Observation:
         if self._obs is None:
             raise RuntimeError("the run is over: call reset() to start another")
         return self._obs
@@ -191,7 +242,7 @@ class ClosedLoop:
         """Start a run again from t_0: with ``noise``, with the draws of ``seed``, or (neither) with
         the same noise as the last run. Returns the first observation."""
         if noise is not None:
-            self.noise = noise
+            self.noise = _check_noise(noise, self.steps, self.scenario.n_robots)
         elif seed is not None or self.noise is None:
             self.seed = 0 if seed is None else seed
             self.noise = draw_noise(self.seed, self.steps, self.scenario.n_robots)
@@ -223,6 +274,10 @@ class ClosedLoop:
     def run(self, progress: Any = None, chunk: int = 25) -> None:
         """Run the remaining steps (``progress(k)`` called after each, in chunks of ``chunk`` steps on the
         compiled engine)."""
+        if progress is not None and not callable(progress):
+            raise InputError("progress", progress, "expected a function progress(k), or None")
+        if isinstance(chunk, bool) or not isinstance(chunk, (int, np.integer)) or chunk < 1:
+            raise InputError("chunk", chunk, "must be an integer >= 1")
         while not self.done:
             if self._python:
                 record = self.step()
@@ -283,13 +338,13 @@ class ClosedLoop:
         if self.done:
             raise RuntimeError("the run is over: call reset() to start another")
         start = time.perf_counter()
-        obs, k, log = self.observation, self.k, self._log
+        obs, k, log = self._current(), self.k, self._log
         if target is not None:
             target = self._check_target(target)
         if not self._python:
             return self._engine_step(k, target, velocity, start)
+        cmd = self.agent.act(obs, target=target, velocity=velocity)  # checks the policy's answer
         self._overrides.append((target, velocity))
-        cmd = self.agent.act(obs, target=target, velocity=velocity)
         sol = cmd.solution
         if sol is not None:
             log["solve_time"][k], log["solver_status"][k], log["iterations"][k] = (
@@ -325,7 +380,7 @@ class ClosedLoop:
         v = None
         if velocity is not None:
             if not self.camera_vehicle.velocity_input:  # as the agent refuses it
-                self.agent.act(self.observation, target=target, velocity=velocity)
+                self.agent.act(self._current(), target=target, velocity=velocity)
             v = self.agent._check_velocity(velocity)
             override = -2 if target is None else 1000 + target
         else:
@@ -355,11 +410,8 @@ class ClosedLoop:
         cmd = Command(k, j, u, self._engine.last_robot_inputs(), u, {}, sol, bool(log["search"][k]))
         return StepRecord(k, j, u, sol, cmd)
 
-    def _check_target(self, target: int) -> int:
-        names = Layout(self.scenario.n_robots).target_names()
-        if isinstance(target, bool) or not isinstance(target, (int, np.integer)) or not 0 <= target < len(names):
-            raise InputError("target", target, f"must be an integer from 0 ({names[0]}) to {len(names) - 1}")
-        return int(target)
+    def _check_target(self, target: Any) -> int:
+        return check_target(target, Layout(self.scenario.n_robots).n_targets)
 
     # ------------------------------------------------------------------ the log
     def log(self) -> RunLog:
@@ -376,6 +428,7 @@ class ClosedLoop:
             **{name: a[:k].copy() for name, a in self._log.items()},
         }
         c = self.controller
+        retry = getattr(c, "retry_solver", None)  # the backend a failed step is retried on (metrics' steps_solved_by)
         return RunLog(
             scenario=s,
             horizon=self.horizon,
@@ -383,6 +436,7 @@ class ClosedLoop:
             seed=self.seed,
             arrays=arrays,
             wall_time=self._wall,
+            meta={"retry_solver": retry} if isinstance(retry, str) else {},
             controller=c.name,
         )
 

@@ -21,6 +21,17 @@ class InputError(ValueError):
         super().__init__(f"{field}: {problem}{got}")
 
 
-def _short(value: object, limit: int = 80) -> str:
-    text = repr(value)
+def _short(value: object, limit: int = 80, path_limit: int = 1024) -> str:
+    """The value on one line, at most ``limit`` characters (the start kept); a path (a string or path
+    object naming a file: a path separator in it) up to ``path_limit``, and beyond that its start and its
+    end, so that a long path keeps the file name."""
+    import os
+
+    text = " ".join(repr(value).split())  # one line: an array's or a container's repr spans several
+    is_path = isinstance(value, os.PathLike) or (isinstance(value, str) and ("/" in value or os.sep in value))
+    if is_path:
+        if len(text) <= path_limit:
+            return text
+        half = (path_limit - 3) // 2
+        return text[:half] + "..." + text[-half:]
     return text if len(text) <= limit else text[: limit - 3] + "..."

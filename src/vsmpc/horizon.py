@@ -145,8 +145,47 @@ def widening(s: Scenario) -> float:
     return math.sqrt(2.0) * w
 
 
+_D_MAX: dict[tuple[object, ...], tuple[float, Leg, Leg | None]] = {}
+"""d_max by what it depends on (the paths, the run's length, the landmark, the box (21)): the cells of a
+sweep that differ in other fields (noise, gains, settings) share it; at most 4096 entries."""
+
+
 def d_max_numeric(s: Scenario, horizon: int) -> tuple[float, Leg, Leg | None]:
     """d_max (31) for any trajectories, with the legs that give it (see module docstring)."""
+    key = (
+        tuple(r.trajectory for r in s.robots),
+        s.steps,
+        s.tau,
+        horizon,
+        s.landmark,
+        s.sensor.fov_min,
+        s.sensor.fov_max,
+        s.tolerance.delta_minus,
+    )
+    hit = _D_MAX.get(key)
+    if hit is None:
+        if len(_D_MAX) >= 4096:
+            _D_MAX.clear()
+        hit = _D_MAX[key] = _d_max_numeric(s, horizon)
+    return hit
+
+
+def _span(s: Scenario, horizon: int) -> float:
+    """The largest distance on one axis between the landmark and the paths [m] (shared as d_max is)."""
+    key = ("span", tuple(r.trajectory for r in s.robots), s.steps, s.tau, horizon, s.landmark)
+    hit = _SPAN.get(key)
+    if hit is None:
+        if len(_SPAN) >= 4096:
+            _SPAN.clear()
+        pts = np.vstack([np.asarray(s.landmark, dtype=float)[None], *reachable_sets(s, horizon)])
+        hit = _SPAN[key] = float(np.max(pts.max(axis=0) - pts.min(axis=0)))
+    return hit
+
+
+_SPAN: dict[tuple[object, ...], float] = {}
+
+
+def _d_max_numeric(s: Scenario, horizon: int) -> tuple[float, Leg, Leg | None]:
     sets = reachable_sets(s, horizon)
     m = np.asarray(s.landmark, dtype=float)[None]
     wide = widening(s)
@@ -173,8 +212,7 @@ def report(s: Scenario) -> HorizonReport:
     # the run length enters only for paths that do not repeat; use the scenario's horizon or a guess
     guess = s.horizon if isinstance(s.horizon, int) else 0
     d_max, leg_m, leg_r = d_max_numeric(s, guess)
-    pts = np.vstack([np.asarray(s.landmark, dtype=float)[None], *reachable_sets(s, guess)])
-    span = float(np.max(pts.max(axis=0) - pts.min(axis=0)))
+    span = _span(s, guess)
     ratio = CAMERA_MODELS.get(s.camera.model).crossing(s.camera, s.tau, d_max)
     if not (math.isfinite(d_max) and math.isfinite(ratio) and math.isfinite(span)):
         raise InputError(

@@ -7,6 +7,8 @@ the models (:mod:`vsmpc.models`) and the scenario file reader, which re-export t
 from __future__ import annotations
 
 import math
+import re
+import unicodedata
 from typing import Any
 
 from vsmpc.errors import InputError
@@ -26,7 +28,7 @@ MIN_SPEED = 1e-6
 MAX_ANGULAR = 1e3
 """Largest angular speed or frequency of a trajectory [rad/s]; the smallest non-zero one is 1e-6."""
 MAX_TIME = 1e9
-"""Largest waypoint time [s]."""
+"""Largest magnitude of a waypoint time [s] (times may be negative: a path defined before t₀)."""
 MIN_TAU, MAX_TAU = 1e-4, 10.0
 """Range of the sampling period τ [s]."""
 MAX_PHASE = 1e6
@@ -37,7 +39,7 @@ _RANGES: dict[str, tuple[float, float]] = {
     "length": (-MAX_LENGTH, MAX_LENGTH),
     "speed": (-MAX_SPEED, MAX_SPEED),
     "angular": (-MAX_ANGULAR, MAX_ANGULAR),
-    "time": (0.0, MAX_TIME),
+    "time": (-MAX_TIME, MAX_TIME),
     "phase": (-MAX_PHASE, MAX_PHASE),
 }
 
@@ -78,3 +80,39 @@ def check_integer(field: str, value: Any, *, minimum: int | None = None, maximum
     if maximum is not None and value > maximum:
         raise InputError(field, value if value < 10**20 else f"{str(value)[:20]}…", f"must be <= {maximum}")
     return value
+
+
+MAX_NAME = 200
+"""Longest scenario name [characters]."""
+MAX_FOLDER_NAME = 64
+"""Longest folder name derived from a scenario's name (:func:`folder_name`)."""
+_SAFE = re.compile(r"[A-Za-z0-9._-]{1,64}")
+
+
+def check_name(field: str, value: Any) -> str:
+    """A scenario's name: any printable text (letters of every script, spaces, punctuation), 1 to
+    :data:`MAX_NAME` characters, no control or other non-printable characters; else InputError.
+
+    The name is not a path: the default run folder is made of :func:`folder_name`."""
+    if not isinstance(value, str):
+        raise InputError(field, value, "expected a string")
+    if not 1 <= len(value) <= MAX_NAME or not value.isprintable():
+        raise InputError(field, value, f"expected printable text of 1 to {MAX_NAME} characters (no control characters)")
+    return value
+
+
+def folder_name(name: str) -> str:
+    """A safe folder name for the scenario name ``name`` (the start of its default run folder,
+    ``runs/<folder_name>-N…``): only ASCII letters, digits and ``._-``, never a path.
+
+    A name made of those already (every name of earlier versions) is kept as it is. Any other is
+    decomposed (NFKD: ``ü`` → ``u`` and a diaeresis, which is dropped), every run of other
+    characters becomes one ``-``, leading and trailing ``.`` and ``-`` are dropped, and it is cut
+    to :data:`MAX_FOLDER_NAME` characters; nothing left gives ``scenario``. ``Szenario ü 日本`` →
+    ``Szenario-u``, ``../../x`` → ``x``.
+    """
+    if _SAFE.fullmatch(name) and name not in (".", ".."):
+        return name
+    text = "".join(c for c in unicodedata.normalize("NFKD", name) if not unicodedata.combining(c))
+    text = re.sub(r"[^A-Za-z0-9._-]+", "-", text).strip(".-")
+    return text[:MAX_FOLDER_NAME].rstrip(".-") or "scenario"

@@ -14,7 +14,7 @@ set or by hardware (docs, "Driving the agent").
 
 from __future__ import annotations
 
-import json
+import os
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -30,6 +30,9 @@ from vsmpc.runlog import RunLog
 from vsmpc.scenario import Scenario
 
 FloatArray = NDArray[np.float64]
+
+_AGENT_OPTIONS = frozenset({"controller", "selection", "estimator", "solver"})
+"""What :func:`replay` passes on to the :class:`~vsmpc.agent.Agent`."""
 
 
 @dataclass
@@ -71,14 +74,14 @@ def measurement_of(arrays: dict[str, NDArray[Any]], k: int, state_names: tuple[s
 
 
 def _from_folder(folder: Path) -> tuple[Scenario, int, str, str, dict[str, NDArray[Any]]]:
-    from vsmpc.results import check_run_arrays, read_run
+    from vsmpc.results import check_run_arrays, read_run, read_summary
     from vsmpc.scenario_file import from_dict
 
     if not folder.is_dir():
         raise InputError("RUN_DIR", str(folder), "not a folder")
     arrays = read_run(folder)
     try:
-        doc = json.loads((folder / "summary.json").read_text(encoding="utf-8"))
+        doc = read_summary(folder)  # bounded: a regular file of at most SUMMARY_BYTES
         s = from_dict(doc["scenario"], name=str(doc["scenario"].get("name", "scenario")))
         horizon, solver, controller = int(doc["horizon"]), str(doc["solver"]), str(doc.get("controller", "mpc"))
     except InputError:
@@ -96,11 +99,25 @@ def replay(source: RunLog | str | Path, **agent_options: Any) -> Replay:
     solver and controller; ``agent_options`` (``selection=``, ``estimator=``, ``controller=``, objects or
     names) replace them, e.g. a policy object the run was given in code.
     """
+    unknown = sorted(set(agent_options) - _AGENT_OPTIONS)
+    if unknown:
+        raise InputError(
+            unknown[0], agent_options[unknown[0]], f"not an agent option ({', '.join(sorted(_AGENT_OPTIONS))})"
+        )
     if isinstance(source, RunLog):
         s, horizon, controller, arrays = source.scenario, source.horizon, source.controller, source.arrays
         solver = source.solver
-    else:
+        if not isinstance(s, Scenario):
+            raise InputError("log.scenario", s, "expected a Scenario")
+        from vsmpc.results import check_run_arrays
+
+        check_run_arrays(arrays, s.n_robots, "log", s)
+    elif isinstance(source, (str, os.PathLike)):
         s, horizon, solver, controller, arrays = _from_folder(Path(source))
+    else:
+        raise InputError("source", source, "expected a RunLog or a run folder")
+    if isinstance(horizon, bool) or not isinstance(horizon, (int, np.integer)) or horizon < 1:
+        raise InputError("horizon", horizon, "must be an integer >= 1")
     missing = [n for n in ("measurement", "measurement_sigma") if n not in arrays]
     if missing:
         raise InputError(

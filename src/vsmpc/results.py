@@ -31,9 +31,10 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from vsmpc.atomic import umask
+from vsmpc.atomic import naming, umask
 from vsmpc.errors import InputError
 from vsmpc.horizon import report
+from vsmpc.marks import mark
 from vsmpc.runlog import RunLog, Status
 from vsmpc.scenario_file import to_dict
 
@@ -56,8 +57,20 @@ def visits(seen: NDArray[np.bool_]) -> NDArray[np.int64]:
     return np.asarray(visit_start_mask(seen).sum(axis=0), dtype=np.int64)
 
 
+def _check_log(log: Any) -> None:
+    """A :class:`~vsmpc.runlog.RunLog` of at least one step (what metrics and a run folder need), else
+    InputError naming ``log``."""
+    if not isinstance(log, RunLog):
+        raise InputError("log", log, "expected a RunLog (simulate() or ClosedLoop.log())")
+    t = log.arrays.get("t") if isinstance(log.arrays, dict) else None
+    if not isinstance(t, np.ndarray) or t.ndim != 1 or t.size < 1:
+        got = "no array t" if not isinstance(t, np.ndarray) else f"t of shape {t.shape}"
+        raise InputError("log", got, "a run log needs at least one step (run the loop first)")
+
+
 def metrics(log: RunLog) -> dict[str, Any]:
-    """The metrics of ``summary.json`` for one run."""
+    """The metrics of ``summary.json`` for one run (of at least one step)."""
+    _check_log(log)
     a = log.arrays
     err_nominal = np.linalg.norm(a["robots"] - a["robots_nominal"], axis=-1).max(axis=0)
     err_desired = np.linalg.norm(a["robots"] - a["robots_desired"], axis=-1).max(axis=0)
@@ -80,6 +93,7 @@ def metrics(log: RunLog) -> dict[str, Any]:
         "solve_time_p99": float(np.percentile(st, 99)),
         "solve_time_max": float(st.max()),
         "status_counts": faults,
+        "steps_solved_by": solved_by(log.solver, status, log.meta.get("retry_solver")),
         "max_violation": float(np.nanmax(a["violation"])) if np.any(np.isfinite(a["violation"])) else None,
         "camera_distance": travel,
         "search_steps": int(np.count_nonzero(a["search"])) if "search" in a else 0,
@@ -88,6 +102,48 @@ def metrics(log: RunLog) -> dict[str, Any]:
         else 0,
         "wall_time": log.wall_time,
     }
+
+
+def solved_by(solver: str, status: NDArray[Any], retry: str | None = None) -> dict[str, int]:
+    """How many steps each solver actually solved: ``solver`` (the chosen backend), the backend a failed
+    step was retried on (``retry``, the controller's ``retry_solver`` recorded in the log's ``meta``;
+    by default the second exact backend, :data:`vsmpc.backends.SECOND_EXACT`) on the steps flagged
+    RETRIED, and ``fallback`` for the
+    steps that flew the previous plan (FALLBACK: no solver gave one). A controller without an MPC
+    (``solver`` ``"baseline"``) counts all its steps under its own name. Zero counts are kept, so that a
+    sweep's rows all have the same keys."""
+    from vsmpc.backends import SECOND_EXACT
+
+    retried = int(np.count_nonzero(status & Status.RETRIED))
+    fallback = int(np.count_nonzero(status & Status.FALLBACK))
+    out = {solver: int(status.size) - retried - fallback}
+    second = retry if isinstance(retry, str) else SECOND_EXACT.get(solver)
+    if second is not None and second != solver:
+        out[second] = retried
+    out["fallback"] = fallback
+    return out
+
+
+SOLVER_WARNING = 0.10
+"""Share of a run's steps past which the chosen solver is said to have kept failing (steps retried on the
+second exact backend, or flown on the previous plan): ``vsmpc run`` and ``vsmpc sweep`` warn."""
+
+
+def solver_warning(m: dict[str, Any], solver: str) -> str | None:
+    """The warning for the metrics ``m`` of a run whose chosen ``solver`` kept failing (more than
+    :data:`SOLVER_WARNING` of its steps solved by another solver or not at all), else None."""
+    by = m.get("steps_solved_by")
+    if not isinstance(by, dict) or solver not in by:
+        return None
+    steps = sum(int(v) for v in by.values())
+    others = steps - int(by[solver])
+    if steps == 0 or others <= SOLVER_WARNING * steps:
+        return None
+    parts = ", ".join(f"{name} {n}" for name, n in by.items() if name != solver and n)
+    return (
+        f"the chosen solver {solver} failed on {others} of {steps} steps ({others / steps:.0%}); "
+        f"steps solved by: {parts} (a damaged install or an ill-posed scenario: see the status flags)"
+    )
 
 
 def versions() -> dict[str, str]:
@@ -136,8 +192,8 @@ def is_run_folder(path: Path) -> bool:
         return False
     try:
         entries = list(path.iterdir())
-        doc = json.loads((path / "summary.json").read_text(encoding="utf-8"))
-    except (OSError, ValueError):
+        doc = read_summary(path)
+    except (OSError, ValueError):  # InputError is a ValueError
         return False
     if not (isinstance(doc, dict) and {"scenario", "metrics"} <= set(doc) and (path / "run.npz").is_file()):
         return False
@@ -149,10 +205,13 @@ def check_out_dir(out: Path, force: bool) -> None:
     anything but an empty folder or a run folder (:func:`is_run_folder`), which are all it replaces."""
     if out.is_symlink():
         raise InputError("--out", str(out), "is a symbolic link (give the folder itself)")
+    if out.exists() and not out.is_dir():
+        from vsmpc.reading import kind_of
+
+        what = "a file" if out.is_file() else kind_of(out.stat().st_mode)
+        raise InputError("--out", str(out), f"is {what}, not a folder: give a folder for the run; nothing was touched")
     if out.exists() and not force:
         raise InputError("--out", str(out), "folder exists (use --force to replace it)")
-    if out.exists() and not out.is_dir():
-        raise InputError("--out", str(out), "exists and is not a folder")
     if out.exists() and not (is_run_folder(out) or not any(out.iterdir())):
         raise InputError(
             "--out",
@@ -178,8 +237,10 @@ def clean_stale(out: Path) -> list[Path]:
     for tmp in out.parent.glob(f".{out.name}.*"):
         marker = tmp / PARTIAL
         try:
-            pid = int(marker.read_text().strip())
-        except (OSError, ValueError):
+            from vsmpc.reading import MARKER_BYTES, read_bytes
+
+            pid = int(read_bytes(marker, str(marker), MARKER_BYTES).strip())
+        except (OSError, ValueError):  # not ours (InputError is a ValueError): left alone
             continue
         if not _alive(pid):
             shutil.rmtree(tmp, ignore_errors=True)
@@ -275,12 +336,17 @@ def write_run(
     before it is renamed into place, so they are part of the same atomic step. ``staging``, an
     already opened :class:`Staging` for ``out``, is used instead of opening one here.
     """
+    _check_log(log)  # before the folder is touched
     stage = staging if staging is not None else Staging(out, force)
     try:
         tmp = stage.tmp if stage.tmp is not None else stage.open()
-        write_into(tmp, log, extra)
-        if also is not None:
-            also(tmp)
+        with naming(stage.out, tmp):  # a full disk names the run folder, not the temporary one
+            write_into(tmp, log, extra)
+            if also is not None:
+                also(tmp)
+            for f in tmp.iterdir():  # figures and animations carry vsmpc's mark (vsmpc.marks)
+                if f.suffix in (".png", ".gif", ".mp4"):
+                    mark(f)
         return stage.commit()
     finally:
         stage.discard()
@@ -300,6 +366,18 @@ def finite_json(obj: Any) -> Any:
 def dumps(obj: Any, **kwargs: Any) -> str:
     """Strict JSON (``allow_nan=False``) of ``obj`` with non-finite floats as null."""
     return json.dumps(finite_json(obj), allow_nan=False, **kwargs)
+
+
+SUMMARY_FILE = "summary.json"
+
+
+def read_summary(folder: str | Path, field: str = "RUN_DIR") -> Any:
+    """The document of ``summary.json`` in a run folder: a regular file of at most
+    :data:`vsmpc.reading.SUMMARY_BYTES`, strict JSON nesting at most :data:`vsmpc.reading.MAX_DEPTH`
+    deep (InputError naming ``field`` otherwise: ``cannot read summary.json: …``)."""
+    from vsmpc.reading import SUMMARY_BYTES, read_json
+
+    return read_json(Path(folder) / SUMMARY_FILE, field, SUMMARY_BYTES, what=SUMMARY_FILE)
 
 
 def read_run(folder: str | Path) -> dict[str, NDArray[Any]]:
@@ -350,9 +428,12 @@ def check_run_arrays(arrays: dict[str, NDArray[Any]], n_robots: int, where: str,
         "iterations": ((k,), "i"),
         "search": ((k,), "b"),
     }
+    positive = ["uncertainty", "threshold"]
     if scenario is not None:
         for extra in log_arrays(scenario):
             shapes[extra.name] = (extra.full_shape(k, nr), "f")
+            if extra.positive:
+                positive.append(extra.name)
     for name, a in arrays.items():
         if name not in shapes:
             continue
@@ -371,6 +452,7 @@ def check_run_arrays(arrays: dict[str, NDArray[Any]], n_robots: int, where: str,
             raise InputError(f"{where}: run.npz[{name}]", "nan/inf", "values must be finite")
     if "selected" in arrays and not np.all((arrays["selected"] >= -1) & (arrays["selected"] < nt)):
         raise InputError(f"{where}: run.npz[selected]", "out of range", f"targets are -1 … {nt - 1}")
-    for name in ("uncertainty", "threshold"):
+    for name in positive:
         if name in arrays and not np.all(arrays[name] > 0):
-            raise InputError(f"{where}: run.npz[{name}]", "<= 0", "variances must be > 0")
+            what = "variances" if name in ("uncertainty", "threshold") else "values"
+            raise InputError(f"{where}: run.npz[{name}]", "<= 0", f"{what} must be > 0")

@@ -7,7 +7,6 @@ every problem (missing folder, corrupt or truncated ``run.npz``, missing arrays,
 
 from __future__ import annotations
 
-import json
 from collections.abc import Mapping
 from dataclasses import dataclass
 from functools import cached_property
@@ -77,7 +76,7 @@ class RunView:
     @classmethod
     def from_folder(cls, folder: str | Path) -> RunView:
         """From a run folder (``run.npz`` + ``summary.json``); :class:`InputError` if missing or corrupt."""
-        from vsmpc.results import check_run_arrays, read_run
+        from vsmpc.results import check_run_arrays, read_run, read_summary
         from vsmpc.scenario_file import from_dict
 
         folder = Path(folder)
@@ -88,7 +87,7 @@ class RunView:
         if missing:
             raise InputError("RUN_DIR", str(folder), f"run.npz lacks arrays {', '.join(missing)}")
         try:
-            doc = json.loads((folder / "summary.json").read_text(encoding="utf-8"))
+            doc = read_summary(folder)  # bounded: a regular file of at most SUMMARY_BYTES
             s = from_dict(doc["scenario"], name=str(doc["scenario"].get("name", "scenario")))
         except InputError:
             raise

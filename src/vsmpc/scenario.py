@@ -19,8 +19,7 @@ and the value.
 from __future__ import annotations
 
 import math
-import re
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field, fields, replace
 from typing import Any, Literal
 
 from vsmpc.errors import InputError
@@ -36,6 +35,7 @@ from vsmpc.limits import (  # re-exported: the ranges and checks of every scenar
     MIN_SPEED,
     MIN_TAU,
     check_integer,
+    check_name,
     check_number,
 )
 from vsmpc.models import CAMERA_MODELS, ROBOT_MODELS, SENSOR_MODELS
@@ -143,11 +143,13 @@ class Scenario:
         return len(self.robots)
 
     def with_(self, **changes: Any) -> Scenario:
-        """A copy with some top-level fields changed (validated, as every scenario)."""
+        """A copy with some top-level fields changed (validated, as every scenario); a name that is not a
+        field is an InputError naming it."""
+        known = [f.name for f in fields(self)]
+        for key, value in changes.items():
+            if key not in known:
+                raise InputError(key, value, f"not a field of Scenario (fields: {', '.join(known)})")
         return replace(self, **changes)
-
-
-_NAME = re.compile(r"[A-Za-z0-9._-]{1,64}")
 
 
 def _check_pair(field: str, value: Any, limit: float = MAX_LENGTH) -> None:
@@ -197,11 +199,10 @@ def _check_trajectory(field: str, traj: Any) -> None:
 
 def _check_fields(s: Scenario) -> None:
     """Types and ranges of every field, with the path a scenario file would give it."""
-    if not isinstance(s.name, str) or not _NAME.fullmatch(s.name) or s.name in (".", ".."):
-        raise InputError("name", s.name, "expected a name of letters, digits and ._- (at most 64; not a path)")
+    check_name("name", s.name)  # any printable text; the default folder is limits.folder_name(name)
     check_number("simulation.tau", s.tau, positive=True, minimum=MIN_TAU, limit=MAX_TAU)
     check_integer("simulation.steps", s.steps, minimum=1, maximum=MAX_STEPS)
-    if s.horizon != "auto":
+    if not (isinstance(s.horizon, str) and s.horizon == "auto"):
         check_integer("simulation.horizon", s.horizon, minimum=1, maximum=MAX_HORIZON)
     if not isinstance(s.camera, Camera):
         raise InputError("camera", s.camera, "expected a Camera")
@@ -215,10 +216,14 @@ def _check_fields(s: Scenario) -> None:
     _check_pair("sensor.fov_min", s.sensor.fov_min)
     _check_pair("sensor.fov_max", s.sensor.fov_max)
     check_number("sensor.sigma", s.sensor.sigma, positive=True, minimum=MIN_SIGMA, limit=MAX_LENGTH)
+    if not isinstance(s.tolerance, Tolerance):
+        raise InputError("tolerance", s.tolerance, "expected a Tolerance")
     check_number("tolerance.delta_plus", s.tolerance.delta_plus, limit=MAX_LENGTH)
     check_number("tolerance.delta_minus", s.tolerance.delta_minus, limit=MAX_LENGTH)
     sv = s.solver
-    if sv.penalty_weight != "auto":
+    if not isinstance(sv, SolverSettings):
+        raise InputError("solver", sv, "expected a SolverSettings")
+    if not (isinstance(sv.penalty_weight, str) and sv.penalty_weight == "auto"):
         check_number("solver.penalty_weight", sv.penalty_weight, positive=True, limit=1e12)
     check_number("solver.cobyla_max_time", sv.cobyla_max_time, minimum=0.0, limit=3600.0)
     check_integer("solver.cobyla_max_eval", sv.cobyla_max_eval, minimum=1, maximum=10**7)

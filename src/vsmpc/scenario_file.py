@@ -11,6 +11,7 @@ estimators and selection policies are checked against their registries, which im
 from __future__ import annotations
 
 import difflib
+import os
 import tomllib
 from pathlib import Path
 from typing import Any, Literal
@@ -138,25 +139,30 @@ def packaged_names() -> list[str]:
     return sorted(f.stem for f in PACKAGED.glob("*.toml"))
 
 
-def load(path: str | Path) -> Scenario:
-    """Load a scenario from a TOML file (or the name of a packaged one, e.g. ``paper``)."""
+def load(path: str | os.PathLike[Any]) -> Scenario:
+    """Load a scenario from a TOML file (or the name of a packaged one, e.g. ``paper``).
+
+    The file must be a regular file of at most :data:`vsmpc.reading.SCENARIO_BYTES` in UTF-8 (a
+    byte-order mark at its start is allowed), nesting at most :data:`vsmpc.reading.MAX_DEPTH` deep."""
+    from vsmpc.reading import MAX_DEPTH, SCENARIO_BYTES, check_depth, read_text
+
     p = Path(path)
-    if not p.exists() and not p.suffix:
+    if not p.exists() and not p.is_symlink() and not p.suffix:
         packaged = PACKAGED / f"{p.name}.toml"
         if packaged.exists():
             p = packaged
-    try:
-        text = p.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        hint = ""
-        if not p.exists() and not p.suffix:
+        else:
             close = difflib.get_close_matches(p.name.replace("_", "-"), packaged_names(), n=1)
             hint = f"; did you mean {close[0]!r}?" if close else f"; packaged scenarios: {', '.join(packaged_names())}"
-        raise InputError("scenario", str(path), f"cannot read file: {exc.__class__.__name__}{hint}") from None
+            raise InputError("scenario", str(path), f"cannot read file: FileNotFoundError{hint}")
+    text = read_text(p, "scenario", SCENARIO_BYTES, what="file")
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
-        raise InputError(str(path), "", f"malformed TOML: {exc}") from None
+        raise InputError(str(path), None, f"malformed TOML: {exc}") from None
+    except RecursionError:
+        raise InputError(str(path), None, f"malformed TOML: nested more than {MAX_DEPTH} levels deep") from None
+    check_depth(data, str(path))
     return from_dict(data, name=p.stem)
 
 

@@ -8,9 +8,15 @@ same inputs with the same message:
 - Nmin_j and p_max_j (23)–(26) finite and > 0; d_max and N of (27) finite, N ≤ MAX_HORIZON;
 - the desired paths r_i*(t_k) finite over the whole run and its horizon;
 - the memory the run needs, estimated from K, N, N_r and the solver, at most :data:`MEMORY_LIMIT`.
+
+A sweep checks its cells with :func:`check_cell`, the same checks with what depends only on the paths
+shared between cells (:meth:`vsmpc.sweep.Sweep.tasks`), and its number of local workers with
+:func:`check_workers` (bounded by the cores and the available memory).
 """
 
 from __future__ import annotations
+
+import os
 
 import numpy as np
 from numpy.typing import NDArray
@@ -39,6 +45,41 @@ def check_runnable(s: Scenario, horizon: int, steps: int, solver: str = "dp") ->
     else return the desired paths r_i*(t_k), k = 0 … K+N−1, (K+N, N_r, 2), which it had to check.
     ``solver`` is the MPC backend, or ``"baseline"`` for a controller without one."""
     from vsmpc import dynamics
+
+    _check_scale(s, horizon, steps, solver)
+    table = dynamics.desired_table(tuple(r.trajectory for r in s.robots), s.tau, steps + horizon)
+    _check_paths(s, table)
+    return table
+
+
+def check_cell(s: Scenario, horizon: int, steps: int, solver: str = "dp") -> None:
+    """:func:`check_runnable` for one of many scenarios that share their paths (a sweep's cells): the same
+    checks and errors, the desired paths' verdict shared by every scenario with the same trajectories, τ
+    and run length (at most :data:`_PATHS_MAX` kept), so only what differs between cells is checked again."""
+    from vsmpc import dynamics
+
+    _check_scale(s, horizon, steps, solver)
+    trajectories = tuple(r.trajectory for r in s.robots)
+    key = (trajectories, s.tau, steps + horizon)
+    bad = _PATHS.get(key, ...)
+    if bad is ...:
+        table = dynamics.desired_table(trajectories, s.tau, steps + horizon)
+        rows = ~np.isfinite(table).all(axis=(0, 2))
+        bad = int(np.flatnonzero(rows)[0]) if rows.any() else None
+        if len(_PATHS) >= _PATHS_MAX:
+            _PATHS.clear()
+        _PATHS[key] = bad
+    if bad is not None:
+        _refuse_path(s, bad)
+
+
+_PATHS: dict[tuple[object, ...], int | None] = {}
+"""The first robot whose desired path is not finite over a run (None: all are), by (paths, τ, K + N)."""
+_PATHS_MAX = 4096
+
+
+def _check_scale(s: Scenario, horizon: int, steps: int, solver: str) -> None:
+    """The checks of :func:`check_runnable` before the desired paths: solver, memory, horizon, (23)–(27)."""
     from vsmpc.horizon import report
     from vsmpc.uncertainty import thresholds
 
@@ -66,11 +107,63 @@ def check_runnable(s: Scenario, horizon: int, steps: int, solver: str = "dp") ->
                 "scenario", name, "is not finite (or not positive): sigmas, tau or delta_minus out of scale"
             )
     report(s)  # d_max and N of (27): raises InputError when not finite
-    table = dynamics.desired_table(tuple(r.trajectory for r in s.robots), s.tau, steps + horizon)
+
+
+def _check_paths(s: Scenario, table: NDArray[np.float64]) -> None:
     bad = ~np.isfinite(table).all(axis=(0, 2))
     if bad.any():
-        i = int(np.flatnonzero(bad)[0])
-        raise InputError(
-            f"robots[{i}].trajectory", s.robots[i].trajectory.kind, "gives positions that are not finite over the run"
-        )
-    return table
+        _refuse_path(s, int(np.flatnonzero(bad)[0]))
+
+
+def _refuse_path(s: Scenario, i: int) -> None:
+    raise InputError(
+        f"robots[{i}].trajectory", s.robots[i].trajectory.kind, "gives positions that are not finite over the run"
+    )
+
+
+WORKER_MEMORY = 165 * 2**20
+"""Memory of one local sweep worker [bytes] (about 165 MB: numpy, numba, the compiled loop, a run)."""
+WORKERS_PER_CORE = 4
+"""Most local sweep workers per core: more only share the cores and cost memory."""
+
+
+def available_memory() -> int | None:
+    """The memory the system can give without swapping [bytes] (Linux ``MemAvailable``, else the free
+    physical memory), or None where neither is known."""
+    try:
+        with open("/proc/meminfo", encoding="ascii") as f:
+            for line in f:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    try:
+        return int(os.sysconf("SC_AVPHYS_PAGES")) * int(os.sysconf("SC_PAGE_SIZE"))
+    except (AttributeError, OSError, ValueError):
+        return None
+
+
+def max_workers() -> tuple[int, str]:
+    """The most local sweep workers this machine takes, and why: at most :data:`WORKERS_PER_CORE` per
+    core and as many as the available memory holds at :data:`WORKER_MEMORY` each (at least 1)."""
+    cores = os.cpu_count() or 1
+    limit, why = WORKERS_PER_CORE * cores, f"{WORKERS_PER_CORE} x the {cores} cores"
+    memory = available_memory()
+    if memory is not None and memory // WORKER_MEMORY < limit:
+        limit = max(1, memory // WORKER_MEMORY)
+        why = f"the {memory / 2**30:.1f} GiB of memory available hold {limit} of about {WORKER_MEMORY // 2**20} MB"
+    return limit, why
+
+
+def check_workers(workers: object) -> int | None:
+    """``--workers``: None (one per core) or an integer from 1 to :func:`max_workers`; else InputError."""
+    if workers is None:
+        return None
+    if isinstance(workers, bool) or not isinstance(workers, int):
+        raise InputError("--workers", workers, "expected an integer")
+    if workers < 1:
+        raise InputError("--workers", workers, "must be >= 1")
+    limit, why = max_workers()
+    if workers > limit:
+        raise InputError("--workers", workers, f"must be <= {limit} ({why})")
+    return workers

@@ -6,7 +6,11 @@ Imports nothing but :mod:`multiprocessing`, so that ``vsmpc sweep`` starts the s
 
 from __future__ import annotations
 
+import contextlib
 import multiprocessing
+import sys
+from collections.abc import Iterator
+from importlib.machinery import ModuleSpec
 from typing import Any
 
 PRELOAD = "vsmpc.sweep.preload"
@@ -33,3 +37,27 @@ def start_worker_server() -> None:
         from multiprocessing import forkserver
 
         forkserver.ensure_running()
+
+
+@contextlib.contextmanager
+def main_not_imported(needed: bool) -> Iterator[None]:
+    """Processes started within do not import the parent's main script again, unless it is ``needed`` (the
+    function they run is defined there).
+
+    A fork-server or spawned child runs the parent's main *script* again before its task (multiprocessing's
+    "bootstrapping phase"), so a script that calls :func:`vsmpc.sweep.run_sweep` at top level, without an
+    ``if __name__ == "__main__":`` guard, starts the sweep again in every worker, and fails (a script read
+    from stdin cannot be run again at all). The workers run vsmpc's own functions, which need nothing of
+    the script: while they start, the main module is given a module spec named ``__main__``, which
+    multiprocessing takes as "nothing to import". A script run with ``python -m`` (a spec with its own
+    name) is left as it is."""
+    main = sys.modules.get("__main__")
+    spec = getattr(main, "__spec__", None)
+    if needed or main is None or getattr(spec, "name", None) is not None:
+        yield
+        return
+    main.__spec__ = ModuleSpec("__main__", None)
+    try:
+        yield
+    finally:
+        main.__spec__ = spec

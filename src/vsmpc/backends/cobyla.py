@@ -17,7 +17,12 @@ The wall-clock cap makes a run depend on the machine's speed and load (not repea
 
 from __future__ import annotations
 
+import contextlib
 import multiprocessing
+import os
+import socket
+import subprocess
+import sys
 import time
 import weakref
 from collections.abc import Callable
@@ -136,36 +141,109 @@ def serve(conn: Connection, scenario: Scenario, horizon: int, settings: CobylaSe
         conn.send(cobyla.run(*request))
 
 
+CHILD_CODE = (
+    "import sys\n"
+    "from multiprocessing.connection import Connection\n"
+    "conn = Connection(int(sys.argv[1]))\n"
+    "sys.path[:] = conn.recv()\n"
+    "from vsmpc.backends.cobyla import child_main\n"
+    "child_main(conn)\n"
+)
+"""What the child interpreter runs: it takes the parent's ``sys.path``, then its target and arguments, over
+the connection; it never imports the parent's ``__main__`` (see :class:`_Child`)."""
+
+
+def child_main(conn: Connection) -> None:
+    """The child's entry point: receive (target, args) and run ``target(conn, *args)``. An error ends the
+    child with one line on stderr, no traceback; before it is ready, the parent raises it."""
+    import sys
+
+    try:
+        target, args = conn.recv()
+        target(conn, *args)
+    except (EOFError, KeyboardInterrupt):
+        pass
+    except Exception as exc:
+        message = f"{type(exc).__name__}: {exc}"
+        with contextlib.suppress(OSError, EOFError, ValueError):
+            conn.send(("error", message))
+        print(f"vsmpc: the COBYLA child process stopped: {message}", file=sys.stderr)
+        sys.exit(1)
+
+
 class _Child:
-    """A child process running :func:`serve`, killed and restarted when a call hangs."""
+    """A child process running :func:`serve`, killed and restarted when a call hangs.
+
+    On POSIX it is a fresh interpreter (:data:`CHILD_CODE`) talking over a socket pair, not a
+    ``multiprocessing`` process: the ``spawn`` and ``forkserver`` start methods re-import the parent's
+    main module in the child, which runs a script's top-level code again (a script calling vsmpc
+    without an ``if __name__ == "__main__":`` guard then starts a process while the child starts, and
+    fails) and cannot be done at all for a script read from stdin (``python - < script.py``); ``fork``
+    is unsafe in a process with threads. Elsewhere (Windows) it is a ``spawn`` process, whose script
+    needs the guard, as :mod:`multiprocessing` documents."""
 
     def __init__(self, scenario: Scenario, horizon: int, settings: CobylaSettings, target: Callable[..., None]) -> None:
         self.args = (scenario, horizon, settings)
         self.target = target
-        self.proc: BaseProcess | None = None
+        self.proc: subprocess.Popen[bytes] | BaseProcess | None = None
         self.conn: Connection | None = None
 
+    def _alive(self) -> bool:
+        if isinstance(self.proc, subprocess.Popen):
+            return self.proc.poll() is None
+        return self.proc is not None and self.proc.is_alive()
+
+    def _launch(self) -> Connection:
+        if os.name != "posix":
+            ctx = multiprocessing.get_context("spawn")
+            parent, child = ctx.Pipe()
+            self.proc = ctx.Process(target=self.target, args=(child, *self.args), daemon=True, name="vsmpc-cobyla")
+            self.proc.start()
+            child.close()
+            return parent
+        ours, theirs = socket.socketpair()
+        try:
+            flags: list[str] = getattr(subprocess, "_args_from_interpreter_flags", list)()
+            self.proc = subprocess.Popen(
+                [sys.executable, *flags, "-c", CHILD_CODE, str(theirs.fileno())],
+                pass_fds=(theirs.fileno(),),
+                stdin=subprocess.DEVNULL,
+            )
+        except BaseException:
+            ours.close()
+            raise
+        finally:
+            theirs.close()
+        parent = Connection(ours.detach())
+        parent.send(list(sys.path))
+        return parent
+
     def _start(self) -> None:
-        ctx = multiprocessing.get_context("spawn")
-        parent, child = ctx.Pipe()
-        self.proc = ctx.Process(target=self.target, args=(child, *self.args), daemon=True, name="vsmpc-cobyla")
-        self.proc.start()
-        child.close()
-        self.conn = parent
-        if not (parent.poll(STARTUP_TIMEOUT) and parent.recv() == "ready"):
+        parent = self.conn = self._launch()
+        answer: object = None
+        try:
+            if isinstance(self.proc, subprocess.Popen):
+                parent.send((self.target, self.args))
+            if parent.poll(STARTUP_TIMEOUT):
+                answer = parent.recv()
+        except (EOFError, OSError):
+            answer = None
+        if answer != "ready":
             self.close(kill=True)
-            raise RuntimeError("the COBYLA child process did not start")
+            why = f": {answer[1]}" if isinstance(answer, tuple) and len(answer) == 2 else ""
+            raise RuntimeError(f"the COBYLA child process did not start{why}")
 
     def call(self, data: StepData, x0: FloatArray, timeout: float) -> tuple[FloatArray, int, int, float] | None:
         """The child's answer, or None if it gave none within ``timeout`` [s] (it is then killed)."""
-        if self.proc is None or not self.proc.is_alive():
+        if not self._alive():
             self._start()  # before the clock of this call starts
         assert self.conn is not None and self.proc is not None
         try:
             self.conn.send((data, x0))
             if self.conn.poll(timeout):
                 answer: tuple[FloatArray, int, int, float] = self.conn.recv()
-                return answer
+                if len(answer) == 4:
+                    return answer
         except (EOFError, OSError):
             pass
         self.close(kill=True)
@@ -174,18 +252,27 @@ class _Child:
     def close(self, kill: bool = False) -> None:
         if self.proc is None:
             return
+        proc = self.proc
         try:
             if not kill and self.conn is not None:
                 self.conn.send(None)
-                self.proc.join(1.0)
+                _wait(proc, 1.0)
         except (OSError, EOFError):
             pass
-        if self.proc.is_alive():
-            self.proc.kill()
-            self.proc.join(1.0)
+        if self._alive():
+            proc.kill()
+            _wait(proc, 1.0)
         if self.conn is not None:
             self.conn.close()
         self.proc, self.conn = None, None
+
+
+def _wait(proc: subprocess.Popen[bytes] | BaseProcess, timeout: float) -> None:
+    if isinstance(proc, subprocess.Popen):
+        with contextlib.suppress(subprocess.TimeoutExpired):
+            proc.wait(timeout)
+    else:
+        proc.join(timeout)
 
 
 class CobylaBackend:

@@ -43,6 +43,15 @@ def choices_help(registry: Any, what: str) -> str:
     return f"{what}: " + "; ".join(f"{n}: {registry.summary(n, load=False)}" for n in registry.names())
 
 
+def add_force_argument(parser: argparse.ArgumentParser, what: str) -> None:
+    """``--force``: replace an existing output, only if vsmpc wrote it (:mod:`vsmpc.outputs`)."""
+    parser.add_argument(
+        "--force",
+        action="store_true",
+        help=f"replace an existing {what} (only one vsmpc wrote: any other file is never replaced)",
+    )
+
+
 def add_scenario_argument(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("scenario", nargs="?", help="scenario TOML file or packaged name (default: the paper's)")
 

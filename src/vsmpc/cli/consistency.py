@@ -1,15 +1,18 @@
 """``vsmpc consistency SWEEP_DIR``: the estimators' NEES over the runs of a sweep (:mod:`vsmpc.consistency`).
 
 The sweep's rows hold metrics, not trajectories, so the command runs each finished run of the
-folder again (same cell, same seed: the same run for the deterministic ``dp`` and ``qp`` solvers)
-and computes its NEES series. It prints a table per cell and target, and writes
+folder again (same cell, same seed: the same run for the deterministic ``dp`` and ``qp`` solvers,
+and for ``cobyla`` with its wall-clock cap off, solver.cobyla_max_time = 0; with the cap, a COBYLA
+re-run is another run of the cell, and the command says so in one warning line) and computes its
+NEES series. It prints a table per cell and target, and writes
 ``SWEEP_DIR/consistency.csv`` and ``SWEEP_DIR/nees.png`` (one panel per cell).
 """
 
 from __future__ import annotations
 
 import argparse
-import json
+import sys
+from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
@@ -37,24 +40,41 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg,
 
 def cmd_consistency(args: argparse.Namespace) -> int:
     from vsmpc import consistency
-    from vsmpc.atomic import write_with
     from vsmpc.errors import InputError
+    from vsmpc.outputs import check_output, write_output
     from vsmpc.progress import progress
     from vsmpc.stats import state_names, write_csv
-    from vsmpc.sweep import SETTINGS_FILE, Sweep, cell_key, load_rows
+    from vsmpc.sweep import Sweep, cell_key, load_rows
     from vsmpc.sweep.engines import run_log
+    from vsmpc.sweep.store import read_settings
 
     folder: Path = args.sweep_dir
     if args.runs is not None and args.runs < 1:
         raise InputError("--runs", args.runs, "must be >= 1")
+    if not folder.is_dir():
+        raise InputError("SWEEP_DIR", str(folder), "not a sweep folder (not a folder)")
     try:
-        settings = json.loads((folder / SETTINGS_FILE).read_text(encoding="utf-8"))
-        sweep = Sweep.from_settings(settings["settings"])
-    except (OSError, ValueError, KeyError, TypeError) as exc:
+        settings = read_settings(folder, "SWEEP_DIR")  # bounded, nesting checked, vsmpc's format
+    except InputError as exc:
         raise InputError(
-            "SWEEP_DIR", str(folder), f"not a sweep folder ({SETTINGS_FILE}: {exc.__class__.__name__})"
+            "SWEEP_DIR", str(folder), f"not a sweep folder (sweep.json: {exc.problem.removeprefix('sweep.json: ')})"
         ) from None
-    done = {(cell_key(r["cell"]), int(r["seed"])) for r in load_rows(folder, repair=False) if r.get("status") == "ok"}
+    try:
+        sweep = Sweep.from_settings(settings["settings"])
+    except InputError as exc:
+        raise InputError("SWEEP_DIR", str(folder), f"not a sweep folder: sweep.json: {exc}") from None
+    except (ValueError, KeyError, TypeError, RecursionError) as exc:
+        raise InputError(
+            "SWEEP_DIR", str(folder), f"not a sweep folder (sweep.json: {exc.__class__.__name__})"
+        ) from None
+    outputs = (folder / "consistency.csv", folder / "nees.png")
+    for path in outputs:  # before the runs: a file there that vsmpc did not write is refused
+        check_output(path, "SWEEP_DIR", force=False, own=True)
+    done = {
+        (cell_key(r["cell"]), int(r["seed"]))
+        for r in load_rows(folder, repair=False, option="SWEEP_DIR")
+        if r.get("status") == "ok"
+    }
     by_cell: dict[str, list[Any]] = {}
     for task in sweep.tasks():
         if (cell_key(task.cell), task.seed) in done:
@@ -63,6 +83,14 @@ def cmd_consistency(args: argparse.Namespace) -> int:
                 group.append(task)
     if not by_cell:
         raise InputError("SWEEP_DIR", str(folder), "has no finished runs")
+    capped = _wall_clock_cells(by_cell.values())
+    if capped:
+        print(
+            f"warning: {capped} cell{'s' if capped > 1 else ''} solved by COBYLA with its wall-clock cap "
+            "(solver.cobyla_max_time > 0): the re-runs are not the recorded runs (they depend on the "
+            "machine's speed and load); sweep with --set solver.cobyla_max_time=0 to re-run them exactly",
+            file=sys.stderr,
+        )
     names = state_names(sweep.scenario.n_robots + 1)  # the NEES is of each estimated state
     results = []
     with progress(sum(len(g) for g in by_cell.values()), "consistency", "run", enabled=not args.quiet) as bar:
@@ -73,12 +101,25 @@ def cmd_consistency(args: argparse.Namespace) -> int:
                 bar.update(1)
             results.append(consistency.of_runs(tasks[0].cell, series))
     table = [row for res in results for row in res.rows(names)]
-    write_csv(table, folder / "consistency.csv")
-    write_with(folder / "nees.png", lambda tmp: _figure(results, names, sweep.scenario.tau, tmp))
+    write_output(outputs[0], lambda tmp: write_csv(table, tmp), "SWEEP_DIR", own=True)
+    write_output(outputs[1], lambda tmp: _figure(results, names, sweep.scenario.tau, tmp), "SWEEP_DIR", own=True)
     if not args.quiet:
         print(_format(table))
         print(f"wrote {folder}/consistency.csv, {folder}/nees.png")
     return 0
+
+
+def _wall_clock_cells(groups: Iterable[list[Any]]) -> int:
+    """How many cells (their tasks) are COBYLA runs stopped by its wall-clock cap: their re-runs are not
+    the recorded runs (:mod:`vsmpc.backends.cobyla`; the cap off, ``cobyla_max_time = 0``, they are)."""
+    return sum(
+        1
+        for tasks in groups
+        if tasks
+        and tasks[0].controller == "mpc"
+        and tasks[0].solver == "cobyla"
+        and tasks[0].scenario.solver.cobyla_max_time > 0
+    )
 
 
 def _figure(results: list[Any], names: list[str], tau: float, path: Path) -> None:

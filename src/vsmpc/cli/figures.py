@@ -1,15 +1,22 @@
-"""Subcommands ``vsmpc plot``, ``vsmpc animate`` and ``vsmpc compare`` on existing run folders."""
+"""Subcommands ``vsmpc plot``, ``vsmpc animate`` and ``vsmpc compare`` on existing run folders.
+
+Their outputs follow the rule of :mod:`vsmpc.outputs`: a file vsmpc did not write is never
+replaced; ``--force`` replaces a file vsmpc wrote; the default outputs in RUN_DIR (``plot``'s
+figures, ``animate``'s ``animation.gif``) are drawn again without it.
+"""
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import sys
 from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
-from vsmpc.atomic import write_with
-from vsmpc.cli.common import DefaultsFormatter
+from vsmpc.cli.common import DefaultsFormatter, add_force_argument
 from vsmpc.errors import InputError
+from vsmpc.outputs import check_output, write_output
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -21,6 +28,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     plot.add_argument("run_dir", type=Path, metavar="RUN_DIR", help="a run folder written by `vsmpc run`")
     plot.add_argument("--out-dir", type=Path, default=None, help="write the PNGs here instead of RUN_DIR")
+    add_force_argument(plot, "figures in --out-dir")
     plot.set_defaults(func=cmd_plot)
 
     anim = sub.add_parser(
@@ -37,6 +45,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     anim.add_argument("--fps", type=float, default=None, help="frames per second (default: real time, 1/(tau S))")
     anim.add_argument("--dpi", type=int, default=80, help="frame resolution (80: 640 x 360 pixels)")
     anim.add_argument("--quiet", action="store_true", help="no progress bar")
+    add_force_argument(anim, "--out file")
     anim.set_defaults(func=cmd_animate)
 
     cmp = sub.add_parser(
@@ -50,31 +59,33 @@ def register(sub: argparse._SubParsersAction) -> None:
     cmp.add_argument(
         "--out", type=Path, default=None, help="output PNG (default: compare-<A>-vs-<B>.png next to RUN_A)"
     )
+    add_force_argument(cmp, "--out file")
     cmp.set_defaults(func=cmd_compare)
-
-
-def _write_atomic(path: Path, write: Callable[[Path], object]) -> Path:
-    """Call ``write(tmp)`` on a temporary file next to ``path``, then rename it into place."""
-    if path.parent and not path.parent.is_dir():
-        raise InputError("--out", str(path), "folder does not exist")
-    return write_with(path, write)
 
 
 def cmd_plot(args: argparse.Namespace) -> int:
     from vsmpc import plotting
+    from vsmpc.vehicle_plots import has_vehicle_states, vehicles_figure
 
     run = plotting.RunView.from_folder(args.run_dir)
     out_dir = args.out_dir or args.run_dir
+    option = "--out-dir" if args.out_dir is not None else "RUN_DIR"
     if not out_dir.is_dir():
-        raise InputError("--out-dir", str(out_dir), "not a folder")
-    paths = [
-        _write_atomic(out_dir / "figure.png", lambda p: plotting.save(plotting.paper_figure(run), p)),
-        _write_atomic(out_dir / "top_view.png", lambda p: plotting.save(plotting.top_view_figure(run), p)),
+        raise InputError(option, str(out_dir), "not a folder")
+    figures = [
+        ("figure.png", lambda: plotting.paper_figure(run)),
+        ("top_view.png", lambda: plotting.top_view_figure(run)),
     ]
-    from vsmpc.vehicle_plots import has_vehicle_states, vehicles_figure
-
     if has_vehicle_states(run):  # the states of the models beyond the paper
-        paths.append(_write_atomic(out_dir / "vehicles.png", lambda p: plotting.save(vehicles_figure(run), p)))
+        figures.append(("vehicles.png", lambda: vehicles_figure(run)))
+    own = args.out_dir is None  # RUN_DIR's own figures are drawn again without --force
+    for name, _ in figures:  # every file checked before any is written
+        check_output(out_dir / name, option, force=args.force, own=own)
+
+    def drawer(make: Callable[[], Any]) -> Callable[[Path], object]:
+        return lambda tmp: plotting.save(make(), tmp)
+
+    paths = [write_output(out_dir / name, drawer(make), option, force=args.force, own=own) for name, make in figures]
     print(f"wrote {', '.join(str(p) for p in paths)}")
     return 0
 
@@ -97,12 +108,16 @@ def cmd_animate(args: argparse.Namespace) -> int:
     run = RunView.from_folder(args.run_dir)
     if args.stride > run.steps:
         raise InputError("--stride", args.stride, f"must be <= the run's {run.steps} steps")
+    option, own = ("--out", False) if args.out is not None else ("RUN_DIR", True)
+    check_output(out, option, force=args.force, own=own)  # before the frames are drawn
+    if not out.parent.is_dir():
+        raise InputError(option, str(out), "its folder does not exist")
     frames = [0]
 
     def write(tmp: Path) -> None:
         frames[0] = animate(run, tmp, stride=args.stride, fps=args.fps, dpi=args.dpi, progress=not args.quiet)
 
-    _write_atomic(out, write)
+    write_output(out, write, option, force=args.force, own=own)
     print(f"wrote {out} ({frames[0]} frames)", file=sys.stdout)
     return 0
 
@@ -113,6 +128,12 @@ def cmd_compare(args: argparse.Namespace) -> int:
     runs = [plotting.RunView.from_folder(args.run_a), plotting.RunView.from_folder(args.run_b)]
     a, b = args.run_a.resolve(), args.run_b.resolve()
     out = args.out or a.parent / f"compare-{a.name}-vs-{b.name}.png"  # next to the runs
-    _write_atomic(out, lambda p: plotting.save(plotting.compare_figure(runs), p))
+    if args.out is None:  # named from the working folder when under it (a message shortens a long path)
+        with contextlib.suppress(ValueError, OSError):
+            out = out.relative_to(Path.cwd().resolve())
+    check_output(out, "--out", force=args.force)
+    if not out.parent.is_dir():
+        raise InputError("--out", str(out), "folder does not exist")
+    write_output(out, lambda p: plotting.save(plotting.compare_figure(runs), p), "--out", force=args.force)
     print(f"wrote {out}")
     return 0

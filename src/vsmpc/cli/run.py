@@ -79,7 +79,12 @@ def register(sub: argparse._SubParsersAction) -> None:
         default=None,
         help="npz of standard normals camera (K,2), robots (K,Nr,2), measurements (K,Nr+1,2)",
     )
-    run.add_argument("--out", type=Path, default=None, help="run folder (default: runs/<name>-N<N>-<solver>-s<seed>)")
+    run.add_argument(
+        "--out",
+        type=Path,
+        default=None,
+        help="run folder (default: runs/<name>-N<N>-<solver>-s<seed>, the name made safe for a folder)",
+    )
     run.add_argument("--force", action="store_true", help="replace an existing --out folder")
     run.add_argument("--quiet", action="store_true", help="print nothing but errors")
     run.add_argument("--no-figures", action="store_true", help="do not draw OUT/figure.png and OUT/top_view.png")
@@ -154,7 +159,9 @@ def cmd_run(args: argparse.Namespace) -> int:
     if steps < 1:
         raise InputError("--steps", steps, "must be >= 1")
     label = args.solver if args.controller == "mpc" else args.controller
-    out = args.out or Path("runs") / f"{s.name}-N{n}-{label}-s{args.seed}"
+    from vsmpc.limits import folder_name
+
+    out = args.out or Path("runs") / f"{folder_name(s.name)}-N{n}-{label}-s{args.seed}"  # never outside runs/
     check_runnable(s, n, steps, args.solver if args.controller == "mpc" else "baseline")
     noise = load_noise(args.noise, steps, s.n_robots) if args.noise else None
     staging = results.Staging(out, args.force)
@@ -250,6 +257,8 @@ def figure_writer(log: Any, figures: bool, animation: bool, quiet: bool) -> Call
 
 
 def print_summary(log: Any, m: dict[str, Any]) -> None:
+    from vsmpc.results import solver_warning
+
     s = log.scenario
     who = f"solver = {log.solver}" if log.controller == "mpc" else f"controller = {log.controller}"
     print(
@@ -282,17 +291,11 @@ def print_summary(log: Any, m: dict[str, Any]) -> None:
             f"  (VIOLATION {counts['VIOLATION']}: steps whose plan cannot reach the selected target's box (21) "
             "within the horizon, so the exact penalty returns the least violation: normal in transit, not an error)"
         )
-    steps = int(log.arrays["t"].size)
-    failed = counts.get("FALLBACK", 0)
-    if failed > FAILURE_WARNING * steps:
-        print(
-            f"warning: the solver failed on {failed} of {steps} steps ({failed / steps:.0%}); those steps flew the "
-            "previous plan (see status flags)",
-            file=sys.stderr,
-        )
+    by = m.get("steps_solved_by", {})
+    if any(n for name, n in by.items() if name != log.solver):
+        print("steps solved by: " + ", ".join(f"{name} {n}" for name, n in by.items()))
+    warning = solver_warning(m, log.solver)
+    if warning is not None:
+        print(f"WARNING: {warning}", file=sys.stderr)
     if m.get("search_phases"):
         print(f"search on a miss: {m['search_phases']} phases, {m['search_steps']} steps")
-
-
-FAILURE_WARNING = 0.10
-"""Share of fallback steps past which ``vsmpc run`` warns that the solver failed."""

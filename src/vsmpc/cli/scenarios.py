@@ -12,7 +12,8 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg,
         "scenarios",
         help="list the packaged scenarios, or copy one out (--copy NAME DEST) to edit it",
         description="List the scenarios that come with vsmpc (any command takes their name in place of a "
-        "file), or copy one out to a new file to edit it. An existing DEST is never overwritten.",
+        "file), or copy one out to a new file to edit it. An existing DEST is replaced only with --force and "
+        "only if it is an unedited copy of a packaged scenario (a file vsmpc wrote); any other is never touched.",
     )
     p.add_argument(
         "--copy",
@@ -21,20 +22,26 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg,
         default=None,
         help="write the packaged scenario NAME to the new file DEST",
     )
+    from vsmpc.cli.common import add_force_argument
+
+    add_force_argument(p, "DEST that is an unedited copy of a packaged scenario")
     p.set_defaults(func=cmd_scenarios)
 
 
 def _summary(path: Path) -> str:
     """The scenario's first comment line, without the ``#``."""
-    for line in path.read_text(encoding="utf-8").splitlines():
+    from vsmpc.reading import SCENARIO_BYTES, read_text
+
+    for line in read_text(path, "scenario", SCENARIO_BYTES).splitlines():
         if line.startswith("#"):
             return line.lstrip("# ").strip()
     return ""
 
 
 def cmd_scenarios(args: argparse.Namespace) -> int:
-    from vsmpc.atomic import write_with
     from vsmpc.errors import InputError
+    from vsmpc.outputs import check_output, write_output
+    from vsmpc.reading import SCENARIO_BYTES, read_bytes
     from vsmpc.scenario_file import PACKAGED, load, packaged_names
 
     names = packaged_names()
@@ -55,11 +62,10 @@ def cmd_scenarios(args: argparse.Namespace) -> int:
     dest = Path(dest_text)
     if dest.is_dir():
         dest = dest / f"{name}.toml"
-    if dest.exists() or dest.is_symlink():
-        raise InputError("--copy", str(dest), "exists: choose a new file (nothing was overwritten)")
+    check_output(dest, "--copy", force=args.force)  # an existing DEST: only an unedited copy, with --force
     if not dest.parent.is_dir():
         raise InputError("--copy", str(dest), "its folder does not exist")
-    data = (PACKAGED / f"{name}.toml").read_bytes()
-    write_with(dest, lambda tmp: tmp.write_bytes(data))
+    data = read_bytes(PACKAGED / f"{name}.toml", "--copy", SCENARIO_BYTES)
+    write_output(dest, lambda tmp: tmp.write_bytes(data), "--copy", force=args.force)
     print(f"wrote {dest}: edit it, then vsmpc run {dest}")
     return 0

@@ -91,7 +91,13 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg,
     p.add_argument("--steps", type=int, default=None, help="steps K per run (default: the scenario's)")
     add_engine_argument(p)
     eng = p.add_mutually_exclusive_group()
-    eng.add_argument("--workers", type=int, default=None, help="local worker processes (default: the number of cores)")
+    eng.add_argument(
+        "--workers",
+        type=int,
+        default=None,
+        help="local worker processes (default: the number of cores; at most 4 per core and what the memory "
+        "holds at about 165 MB each)",
+    )
     eng.add_argument(
         "--scheduler",
         default=None,
@@ -141,8 +147,21 @@ def build_sweep(args: argparse.Namespace) -> Any:
         if any(text.partition("=")[0].strip() == field for text in texts):
             raise InputError(option, value, f"give it once: {option} or --set {field}, not both")
         texts.append(f"{field}={value}")
-    sets = tuple(parse_set(text, s) for text in texts)
     controllers = parse_controllers(args.controller)
+    baselines = [c for c in controllers if c != "mpc"]
+    if baselines:  # the MPC's settings mean nothing to a baseline, as `vsmpc run` says
+        for option, value in (("--selection", args.selection), ("--search", args.search)):
+            if value is not None:
+                raise InputError(option, value, f"applies to the MPC controller, not to --controller {baselines[0]}")
+        for text in texts:
+            field = text.partition("=")[0].strip()
+            if field.startswith("controller."):
+                raise InputError(
+                    f"--set {field}",
+                    text.partition("=")[2],
+                    f"applies to the MPC controller, not to --controller {baselines[0]}",
+                )
+    sets = tuple(parse_set(text, s) for text in texts)
     return Sweep(
         scenario=s,
         seeds=seeds,
@@ -155,13 +174,12 @@ def build_sweep(args: argparse.Namespace) -> Any:
 
 
 def cmd_sweep(args: argparse.Namespace) -> int:
-    from vsmpc.errors import InputError
     from vsmpc.progress import progress as progress_bar
     from vsmpc.stats import format_table
     from vsmpc.sweep import SweepAborted, run_sweep
+    from vsmpc.validation import check_workers
 
-    if args.workers is not None and args.workers < 1:
-        raise InputError("--workers", args.workers, "must be >= 1")
+    check_workers(args.workers)  # 1 … 4 per core, and what the memory holds (about 165 MB each)
     sweep = build_sweep(args)
     bar: Any = None
     errors = 0
@@ -206,6 +224,18 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         print(
             f"{outcome.ran} runs now, {outcome.skipped} already done; wrote {args.out}/summary.csv, "
             f"{args.out}/rates.png"
+        )
+    from vsmpc.results import solver_warning
+
+    failing = [
+        r for r in outcome.rows if r["status"] == "ok" and solver_warning(r.get("metrics", r), str(r.get("solver")))
+    ]
+    if failing:
+        r = failing[0]
+        print(
+            f"WARNING: in {len(failing)} runs the chosen solver kept failing (rows' steps_solved_by); first: seed "
+            f"{r['seed']} {r['cell']}: {solver_warning(r.get('metrics', r), str(r.get('solver')))}",
+            file=sys.stderr,
         )
     if n_err:
         first = next(r for r in outcome.rows if r["status"] == "error")

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass, field
+from types import MappingProxyType
 from typing import Any, Protocol
 
 import numpy as np
@@ -87,6 +88,37 @@ class Observation:
     def layout(self) -> Layout:
         """Who is who along the target axis (the uncertainties, ``seen``) and the state axis (the models)."""
         return Layout(n_robots=int(self.robots_model.shape[0]))
+
+    def read_only(self) -> Observation:
+        """The same observation with read-only views of its arrays, ``known`` a read-only mapping of them.
+
+        The arrays of an observation are the estimator's own (and the desired table's): an in-place edit
+        would change the run. What a user's selection policy or controller is given, and
+        :attr:`vsmpc.ClosedLoop.observation`, is this view: reading costs nothing more, an in-place edit
+        raises ``ValueError: assignment destination is read-only`` (copy an array to edit it). The
+        built-in policies and controllers, which edit nothing, are given the observation itself.
+        """
+        return Observation(
+            self.k,
+            _read_only(self.camera_model),
+            _read_only(self.robots_model),
+            _read_only(self.uncertainty),
+            _read_only(self.uncertainty_predicted),
+            _read_only(self.thresholds),
+            _read_only(self.seen),
+            _read_only(self.desired_window),
+            None if self.uncertainty_growth is None else _read_only(self.uncertainty_growth),
+            MappingProxyType({name: _read_only(v) for name, v in self.known.items()}),
+        )
+
+
+def _read_only(a: Any) -> Any:
+    """A read-only view of the array ``a`` (anything else as it is)."""
+    if not isinstance(a, np.ndarray):
+        return a
+    view = a.view()
+    view.flags.writeable = False
+    return view
 
 
 class SelectionPolicy(Protocol):

@@ -102,10 +102,15 @@ class MPCController:
 
     def prepare(self) -> None:
         """Load (or compile) the backend's compiled code before the first step (a backend's ``prepare()``,
-        where it has one), so that no step's ``solve_time`` includes it."""
+        where it has one), so that no step's ``solve_time`` includes it. A backend that fails here (a damaged
+        install) is not an error yet: each step that fails is retried on the second exact backend, and the
+        run says so (:func:`vsmpc.results.solver_warning`)."""
         prepare = getattr(self.backend, "prepare", None)
         if prepare is not None:
-            prepare()
+            try:
+                prepare()
+            except Exception:  # the steps meet the same fault, and recover from it
+                pass
 
     def reset(self) -> None:
         self.previous = None

@@ -29,6 +29,7 @@ from typing import Any, cast
 import numpy as np
 from numpy.typing import NDArray
 
+from vsmpc.builtin_parts import SUPPORTED, kind
 from vsmpc.engine import state as st
 
 FloatArray = NDArray[np.float64]
@@ -37,31 +38,6 @@ ClosedLoop = Any
 
 ENGINES = ("auto", "compiled", "python")
 """The engines a loop can be asked for: ``auto`` (the compiled one where it supports the loop)."""
-
-
-SUPPORTED: dict[str, tuple[str, ...]] = {
-    "camera model": ("vsmpc.models.camera.single_integrator.SingleIntegrator",),
-    "robot model": ("vsmpc.models.robot.point.PointRobots",),
-    "sensor model": ("vsmpc.models.sensor.square.SquareCamera",),
-    "estimator": ("vsmpc.estimators.paper.PaperEstimator", "vsmpc.estimators.kalman.KalmanEstimator"),
-    "controller": ("vsmpc.controllers.mpc.MPCController", "vsmpc.controllers.full_speed.FullSpeedController"),
-    "solver": ("vsmpc.backends.dp.DPBackend",),
-    "search": ("vsmpc.controllers.search.Search",),
-    "selection policy": (
-        "vsmpc.controllers.selection.PaperSelection",
-        "vsmpc.controllers.selection.RoundRobinSelection",
-        "vsmpc.controllers.selection.GreedySelection",
-        "vsmpc.controllers.lookahead.LookaheadSelection",
-    ),
-}
-"""The components the engine runs, by the exact class (a subclass may change what a step does, so it runs
-the Python loop). Named, not imported: checking a loop imports none of them."""
-
-
-def kind(obj: object) -> str:
-    """The qualified name of ``obj``'s class (what :data:`SUPPORTED` lists)."""
-    t = type(obj)
-    return f"{t.__module__}.{t.__qualname__}"
 
 
 def refusal(loop: ClosedLoop) -> str | None:

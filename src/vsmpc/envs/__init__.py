@@ -6,20 +6,23 @@
 - ``vsmpc/CameraVelocity-v0`` (:class:`CameraVelocityEnv`): the action is the camera velocity
   [m/s], within the bounds (16).
 
-Both take ``scenario=`` (any :class:`~vsmpc.scenario.Scenario`; the paper's by default),
-``horizon=``, ``solver=`` and ``steps=``. Observations, reward and termination are documented on
-:class:`VsmpcEnv`. ``reset(seed=s)`` draws the noise of seed s exactly as ``vsmpc run --seed s``
-(the package's common random numbers); ``reset()`` without a seed draws a new seed from the
-environment's own generator.
+Both take ``scenario=`` (any :class:`~vsmpc.scenario.Scenario`, or the name of a packaged one such
+as ``"crowd"`` or a scenario file; the paper's by default), ``horizon=``, ``solver=`` and ``steps=``.
+An action outside the action space is an :class:`InvalidAction` (Gymnasium's
+``gymnasium.error.InvalidAction``, also a ``ValueError``) naming the action and the space; which
+actions are converted before the check is documented in :mod:`vsmpc.envs.core`. Observations,
+reward and termination are documented on :class:`VsmpcEnv`. ``reset(seed=s)`` draws the noise of
+seed s exactly as ``vsmpc run --seed s`` (the package's common random numbers); ``reset()``
+without a seed draws a new seed from the environment's own generator.
 """
 
 from __future__ import annotations
 
 import gymnasium
 
-from vsmpc.envs.core import CameraVelocityEnv, TargetSelectionEnv, VsmpcEnv
+from vsmpc.envs.core import CameraVelocityEnv, InvalidAction, TargetSelectionEnv, VsmpcEnv
 
-__all__ = ["CameraVelocityEnv", "TargetSelectionEnv", "VsmpcEnv"]
+__all__ = ["CameraVelocityEnv", "InvalidAction", "TargetSelectionEnv", "VsmpcEnv"]
 
 for _id, _entry in (
     ("vsmpc/TargetSelection-v0", "vsmpc.envs.core:TargetSelectionEnv"),

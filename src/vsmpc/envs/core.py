@@ -1,4 +1,16 @@
-"""The environments of :mod:`vsmpc.envs`: the steppable closed loop behind Gymnasium's interface."""
+"""The environments of :mod:`vsmpc.envs`: the steppable closed loop behind Gymnasium's interface.
+
+Every action is checked against the environment's ``action_space`` (``action_space.contains``) before
+the step runs; one outside it is an :class:`InvalidAction` (Gymnasium's ``gymnasium.error.InvalidAction``,
+also a ``ValueError``) naming the action and the space, and the step is not taken. Before the check an
+action is converted only where nothing is lost or guessed:
+
+- ``TargetSelection-v0`` (``Discrete(N_r + 1)``): a Python ``int`` as it is, a NumPy integer scalar or 0-d
+  integer array; a bool (Python's or NumPy's), a float (even 1.0), a string or anything else is refused;
+- ``CameraVelocity-v0`` (``Box``, float64, (2,)): a NumPy array of a real dtype (integers or floats, as
+  float64), or a list or tuple of Python or NumPy real numbers; bools, strings, NaN, other shapes and
+  values outside the bounds (16) are refused.
+"""
 
 from __future__ import annotations
 
@@ -10,11 +22,22 @@ from gymnasium import spaces
 from numpy.typing import NDArray
 
 from vsmpc.backends import default_solver
-from vsmpc.closed_loop import ClosedLoop
+from vsmpc.closed_loop import ClosedLoop, as_scenario
 from vsmpc.controllers import Observation
 from vsmpc.errors import InputError
+from vsmpc.noise import check_seed
 from vsmpc.results import SUCCESS_DISTANCE
 from vsmpc.scenario import MAX_LENGTH, Scenario, paper_scenario
+
+
+class InvalidAction(gymnasium.error.InvalidAction, ValueError):
+    """An action outside the environment's action space: Gymnasium's error (also a ``ValueError``)."""
+
+    def __init__(self, action: Any, space: spaces.Space[Any]) -> None:
+        self.action, self.space = action, space
+        text = " ".join(repr(action).split())  # one line (an array's repr spans several)
+        text = text if len(text) <= 80 else text[:77] + "..."
+        super().__init__(f"action {text} ({type(action).__name__}) is not in the action space {space}")
 
 
 class VsmpcEnv(gymnasium.Env[dict[str, NDArray[Any]], Any]):
@@ -36,12 +59,12 @@ class VsmpcEnv(gymnasium.Env[dict[str, NDArray[Any]], Any]):
 
     def __init__(
         self,
-        scenario: Scenario | None = None,
+        scenario: Scenario | str | None = None,
         horizon: int | None = None,
         solver: str | None = None,
         steps: int | None = None,
     ) -> None:
-        self.scenario = scenario if scenario is not None else paper_scenario()
+        self.scenario = paper_scenario() if scenario is None else as_scenario(scenario)
         solver = default_solver(self.scenario) if solver is None else solver
         self.loop = ClosedLoop(self.scenario, horizon=horizon, solver=solver, steps=steps, seed=0)
         nr, nt = self.scenario.n_robots, self.scenario.n_robots + 1
@@ -68,6 +91,8 @@ class VsmpcEnv(gymnasium.Env[dict[str, NDArray[Any]], Any]):
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[dict[str, NDArray[Any]], dict[str, Any]]:
+        if seed is not None:  # Gymnasium refuses NumPy integers and negative seeds with its own error
+            seed = check_seed(seed)
         super().reset(seed=seed)
         run_seed = seed if seed is not None else int(self.np_random.integers(0, 2**63 - 1))
         self._last = self._observe(self.loop.reset(seed=run_seed))
@@ -107,8 +132,18 @@ class TargetSelectionEnv(VsmpcEnv):
         self.action_space = spaces.Discrete(self.scenario.n_robots + 1)
 
     def step(self, action: Any) -> tuple[dict[str, NDArray[Any]], float, bool, bool, dict[str, Any]]:
-        """One closed-loop step towards target ``action``: (observation, reward, terminated, truncated, info)."""
-        return self._step(int(action), None)
+        """One closed-loop step towards target ``action``: (observation, reward, terminated, truncated, info).
+
+        ``action``: an ``int`` (a NumPy integer or 0-d integer array too) in the action space; anything else
+        is an :class:`InvalidAction`."""
+        x = action
+        if isinstance(x, np.ndarray) and x.shape == () and np.issubdtype(x.dtype, np.integer):
+            x = x[()]
+        if isinstance(x, np.integer):
+            x = int(x)
+        if isinstance(x, bool) or not isinstance(x, int) or not self.action_space.contains(x):
+            raise InvalidAction(action, self.action_space)
+        return self._step(x, None)
 
 
 class CameraVelocityEnv(VsmpcEnv):
@@ -136,5 +171,24 @@ class CameraVelocityEnv(VsmpcEnv):
 
     def step(self, action: Any) -> tuple[dict[str, NDArray[Any]], float, bool, bool, dict[str, Any]]:
         """One closed-loop step at camera velocity ``action`` [m/s]: (observation, reward, terminated,
-        truncated, info)."""
-        return self._step(None, np.asarray(action, dtype=np.float64))
+        truncated, info).
+
+        ``action``: a real array (or list or tuple of real numbers) in the action space, within the bounds
+        (16); anything else is an :class:`InvalidAction`."""
+        x = _real_array(action)
+        if x is None or not self.action_space.contains(x):
+            raise InvalidAction(action, self.action_space)
+        return self._step(None, x)
+
+
+def _real_array(action: Any) -> NDArray[np.float64] | None:
+    """``action`` as a float64 array when it is a real NumPy array or a list or tuple of real numbers (no bool,
+    no string), else None (the conversion of :class:`CameraVelocityEnv`; the same array when it is one)."""
+    if isinstance(action, (list, tuple)):
+        reals = all(isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, bool) for v in action)
+        if not reals:
+            return None
+        action = np.array(action, dtype=np.float64)
+    if not isinstance(action, np.ndarray) or action.dtype.kind not in "iuf":
+        return None
+    return np.asarray(action, dtype=np.float64)

@@ -19,7 +19,8 @@ asks which model it has.
 
 from __future__ import annotations
 
-from collections.abc import Callable
+import dataclasses
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from typing import Any, Literal, Protocol
 
@@ -159,6 +160,8 @@ class LogArray:
             or ``input`` (what the model was commanded over step k).
         panel: how to draw it (from the model's record), or None.
         arrows: an angle per robot, drawn as arrows along the robots' paths in the top view.
+        positive: its values must be > 0 (an altitude): a run folder holding another value is refused
+            (:func:`vsmpc.results.check_run_arrays`; every array must be finite).
     """
 
     name: str
@@ -167,6 +170,7 @@ class LogArray:
     role: Literal["state", "input"]
     panel: Callable[[Any], Panel] | None = None
     arrows: bool = False
+    positive: bool = False
 
     def full_shape(self, steps: int, n_robots: int) -> tuple[int, ...]:
         """(K, …) with ``"nr"`` replaced by N_r."""
@@ -273,6 +277,28 @@ class BaseSpec:
 
     def chain_refusal(self, record: Any) -> str | None:
         return None
+
+
+def refuse_unselected(table: Table, keys: Iterable[str], needs: str) -> None:
+    """Keys of a mode that is not selected mean nothing: the first of ``keys`` the table holds is an
+    InputError naming it (with the table's path) and what it ``needs`` (``altitude_control = true``).
+
+    Keys of *another model* are refused by the scenario reader (``only for model = …``); this is for a
+    model's own keys that a setting of the same table switches off."""
+    for key in keys:
+        if table.has(key):
+            table.used.add(key)
+            raise InputError(f"{table.path}.{key}" if table.path else key, table.data[key], f"needs {needs}")
+
+
+def refuse_unselected_settings(field: str, settings: Any, names: Iterable[str], needs: str) -> None:
+    """The same rule for a record built in code: a settings dataclass's fields ``names`` of a mode that is
+    not selected must keep their defaults, else InputError naming ``field.name`` and what it ``needs``."""
+    defaults = {f.name: f.default for f in dataclasses.fields(settings)}
+    for name in names:
+        value, default = getattr(settings, name), defaults[name]
+        if isinstance(value, bool) != isinstance(default, bool) or value != default:
+            raise InputError(f"{field}.{name}", value, f"needs {needs}")
 
 
 def read_camera(table: Table, model: str, settings: Any = None) -> Camera:

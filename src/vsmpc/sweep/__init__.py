@@ -131,13 +131,18 @@ def run_sweep(
     picklable, i.e. defined at module level). ``progress(done, total, row)`` is called once with
     ``row=None`` before the first run and after each run. ``scheduler`` (an address or a
     ``distributed`` cluster object) selects Dask; otherwise a local pool of ``workers`` processes
-    (default ``os.cpu_count()``), where a run longer than ``timeout`` seconds becomes an error row.
+    (default ``os.cpu_count()``, fewer if the available memory holds fewer; at most 4 per core and what
+    the available memory holds at about 165 MB each, :func:`vsmpc.validation.check_workers`), where a run
+    longer than ``timeout`` seconds becomes an error row.
     ``engine`` is the closed loop's (:mod:`vsmpc.engine`: ``auto``, ``compiled``, ``python``); it is not a
     setting of the sweep (the rows are the same bit for bit), and ``compiled`` is refused before anything
     is written for a cell the compiled loop cannot run.
     """
     out = Path(out)
     if scheduler is None:
+        from vsmpc.validation import check_workers
+
+        check_workers(workers)  # at most 4 per core and what the memory holds, before any process starts
         start_worker_server()
     tasks = sweep.tasks()  # validates every cell before anything is written
     if engine != "auto":

@@ -19,7 +19,7 @@ from typing import TYPE_CHECKING, Any
 
 from vsmpc.errors import InputError
 from vsmpc.sweep.spec import TIMING_KEYS, SweepAborted, Task
-from vsmpc.workers import worker_context
+from vsmpc.workers import main_not_imported, worker_context
 
 if TYPE_CHECKING:
     from vsmpc.closed_loop import ClosedLoop
@@ -165,7 +165,11 @@ class LocalPool:
     RETRIES = 1
 
     def __init__(self, workers: int | None = None, timeout: float | None = None) -> None:
-        self.workers = (os.cpu_count() or 1) if workers is None else workers
+        if workers is None:  # one per core, as many as the available memory holds (vsmpc.validation.max_workers)
+            from vsmpc.validation import max_workers
+
+            workers = min(os.cpu_count() or 1, max_workers()[0])
+        self.workers = workers
         if self.workers < 1:
             raise InputError("--workers", self.workers, "must be >= 1")
         if timeout is not None and not (timeout > 0 and math.isfinite(timeout) and timeout <= MAX_TIMEOUT):
@@ -189,7 +193,8 @@ class LocalPool:
             parent, child = ctx.Pipe()
             # not daemonic, so that a COBYLA run may start its watchdog child; finally below stops workers
             proc = ctx.Process(target=_worker_main, args=(child, fn), daemon=False, name="vsmpc-sweep-worker")
-            proc.start()
+            with main_not_imported(getattr(fn, "__module__", None) == "__main__"):
+                proc.start()
             child.close()
             return _Slot(proc, parent)
 

@@ -37,11 +37,19 @@ def _tokens(option: str, text: str) -> list[str]:
 
 
 def _no_duplicates(option: str, values: Sequence[Any]) -> None:
-    seen: list[Any] = []
+    """Refuse a value given twice (equal as Python compares them: 1, 1.0 and true are one value), in
+    linear time (a set; the rare unhashable value, a TOML table, in a list)."""
+    seen: set[Any] = set()
+    unhashable: list[Any] = []
     for v in values:
-        if v in seen:
+        try:
+            twice = v in seen
+            seen.add(v)
+        except TypeError:
+            twice = v in unhashable
+            unhashable.append(v)
+        if twice:
             raise InputError(option, v, "value given twice")
-        seen.append(v)
 
 
 MAX_SEEDS = 10**6
@@ -119,12 +127,19 @@ def parse_controllers(text: str) -> tuple[str, ...]:
     return _choices("--controller", text, CONTROLLERS.names(), "controller")
 
 
-def _scalar(text: str) -> Any:
-    """A value as TOML reads it (1 → int, 0.05 → float, true → bool, "x" → str), else the bare text."""
+def _scalar(text: str, option: str = "--set") -> Any:
+    """A value as TOML reads it (1 → int, 0.05 → float, true → bool, "x" → str), else the bare text;
+    one nesting arrays or tables more than :data:`vsmpc.reading.MAX_DEPTH` deep is an InputError."""
+    from vsmpc.reading import MAX_DEPTH, check_depth
+
     try:
-        return tomllib.loads(f"v = {text}")["v"]
+        value = tomllib.loads(f"v = {text}")["v"]
     except tomllib.TOMLDecodeError:
         return text
+    except RecursionError:
+        raise InputError(option, text, f"nested more than {MAX_DEPTH} levels deep") from None
+    check_depth(value, option)
+    return value
 
 
 def _locate(data: Any, parts: Sequence[str], field: str) -> tuple[Any, str | int]:
@@ -179,10 +194,10 @@ def parse_set(text: str, scenario: Scenario) -> tuple[str, tuple[Any, ...]]:
         raise InputError("--set", name, "use --horizon to sweep the horizon")
     if name == "name":
         raise InputError("--set", name, "the scenario's name cannot be swept")
-    values = tuple(_scalar(t) for t in _tokens(f"--set {name}", values_text))
+    values = tuple(_scalar(t, f"--set {name}") for t in _tokens(f"--set {name}", values_text))
     _no_duplicates(f"--set {name}", values)
     for v in values:
-        apply_set(scenario, name, v)
+        _applied(scenario, name, v)  # memoised: the sweep's cells reuse these scenarios
     return name, values
 
 
@@ -232,9 +247,12 @@ class Sweep:
         if self.steps is not None and self.steps < 1:
             raise InputError("--steps", self.steps, "must be >= 1")
         names = [name for name, _ in self.sets]
-        for name in names:
-            if names.count(name) > 1:
-                raise InputError("--set", name, "field given twice (give all its values at once: F=V1,V2)")
+        if len(set(names)) < len(names):
+            twice = next(name for i, name in enumerate(names) if name in names[:i])
+            raise InputError("--set", twice, "field given twice (give all its values at once: F=V1,V2)")
+        _no_duplicates("--seeds", self.seeds)
+        for name, values in self.axes:
+            _no_duplicates("--set " + name if name not in ("controller", "horizon", "solver") else f"--{name}", values)
 
     @property
     def axes(self) -> list[tuple[str, tuple[Any, ...]]]:
@@ -273,9 +291,17 @@ class Sweep:
         )
 
     def tasks(self) -> list[Task]:
-        """Every run, cells in order and seeds in order within each (all cells validated first)."""
+        """Every run, cells in order and seeds in order within each (all cells validated first).
+
+        The cells share their validation, so that only what differs between them is checked again: a
+        cell's scenario is the base at the cell's horizon with its ``--set`` values applied one after
+        another (:func:`apply_set`, which validates), each step memoised, so cells that share the first
+        values share those scenarios and a cell costs one scenario check, not one per parameter; the run
+        checks (:func:`~vsmpc.validation.check_cell`) are made once per distinct scenario and solver, and
+        what depends only on the paths (their finiteness, the horizon rule's d_max) once per distinct paths.
+        """
         from vsmpc.horizon import resolve
-        from vsmpc.validation import check_runnable
+        from vsmpc.validation import check_cell
 
         out: list[Task] = []
         cells = self.cells()
@@ -283,17 +309,61 @@ class Sweep:
             raise InputError(
                 "--seeds", f"{len(cells)} cells x {len(self.seeds)} seeds", f"at most {MAX_RUNS} runs in one sweep"
             )
+        fixed = ("horizon", "solver", "controller")
+        scenarios: dict[str, Scenario] = {}  # by the cell's horizon and first set values (JSON)
+        horizons: dict[str, int] = {}  # N of a cell's scenario, by its key
+        checked: set[tuple[str, int, str]] = set()
+        steps = self.steps
         for cell in cells:
-            s = self.scenario
+            key: list[Any] = [cell["horizon"]]
+            s = scenarios.get(_memo_key(key))
+            if s is None:  # the base itself at its own horizon: the scenarios parse_set validated are reused
+                same = cell["horizon"] == self.scenario.horizon and type(cell["horizon"]) is type(self.scenario.horizon)
+                s = self.scenario if same else self.scenario.with_(horizon=cell["horizon"])
+                scenarios[_memo_key(key)] = s
             for name, value in cell.items():
-                if name not in ("horizon", "solver", "controller"):
-                    s = apply_set(s, name, value)
-            s = s.with_(horizon=cell["horizon"])
-            n = resolve(s)
+                if name in fixed:
+                    continue
+                key.append([name, value])
+                memo = _memo_key(key)
+                hit = scenarios.get(memo)
+                s = scenarios[memo] = _applied(s, name, value) if hit is None else hit
+            memo = _memo_key(key)
+            n = horizons.get(memo)
+            if n is None:
+                n = horizons[memo] = resolve(s)
             controller = cell.get("controller", "mpc")
-            check_runnable(s, n, self.steps or s.steps, cell["solver"] if controller == "mpc" else "baseline")
-            out.extend(Task(cell, seed, s, n, cell["solver"], self.steps, controller) for seed in self.seeds)
+            solver = cell["solver"] if controller == "mpc" else "baseline"
+            if (memo, n, solver) not in checked:
+                check_cell(s, n, steps or s.steps, solver)
+                checked.add((memo, n, solver))
+            out.extend(Task(cell, seed, s, n, cell["solver"], steps, controller) for seed in self.seeds)
+        _APPLIED.clear()
         return out
+
+
+_APPLIED: dict[tuple[int, str, str], tuple[Scenario, Scenario]] = {}
+"""Scenarios :func:`apply_set` made, by (id of the scenario, field, value), holding the scenario so its id
+stays its own: :func:`parse_set` validates each value on the base, and :meth:`Sweep.tasks` reuses them."""
+_APPLIED_MAX = 2**15
+
+
+def _applied(scenario: Scenario, field_path: str, value: Any) -> Scenario:
+    """:func:`apply_set`, memoised (see :data:`_APPLIED`)."""
+    key = (id(scenario), field_path, _memo_key([value]))
+    hit = _APPLIED.get(key)
+    if hit is not None and hit[0] is scenario:
+        return hit[1]
+    out = apply_set(scenario, field_path, value)
+    if len(_APPLIED) >= _APPLIED_MAX:
+        _APPLIED.clear()
+    _APPLIED[key] = (scenario, out)
+    return out
+
+
+def _memo_key(parts: list[Any]) -> str:
+    """A cell's horizon and set values so far as a key (JSON: 1, 1.0 and true stay apart)."""
+    return json.dumps(parts, separators=(",", ":"), default=repr)
 
 
 # ----------------------------------------------------------------------------------------

@@ -261,6 +261,14 @@ class _Spec(BaseSpec):
         _positive(f"{field}.speed_max", uni.speed_max, MAX_SPEED)
         _positive(f"{field}.turn_rate_max", uni.turn_rate_max, MAX_ANGULAR)
         check_number(f"{field}.sigma_turn", uni.sigma_turn, positive=True, minimum=MIN_SIGMA, limit=MAX_ANGULAR)
+        lateral = uni.offset * uni.sigma_turn  # the noise of P across the heading, ℓ σ_ω [m/s]
+        if lateral > MAX_SPEED:
+            raise InputError(
+                f"{field}.sigma_turn",
+                uni.sigma_turn,
+                f"gives a noise offset * sigma_turn = {lateral:g} m/s at the reference point, "
+                f"above {MAX_SPEED:g} m/s (the range of every noise level)",
+            )
         if uni.heading is not None:
             check_number(f"{field}.heading", uni.heading, limit=1e6)
 

@@ -15,11 +15,13 @@
   side (k = (size/2)/f; the boxes are given at the start altitude H0), which is linear in (c, h) and
   ties the axes together, and adds w_h Σ_n (h_n − h_min)² to the cost (14). Measurements at h have
   σ_s(h); the estimators reset to σ_s(h)², the thresholds (23) keep σ_s at H0. The log adds
-  ``altitude`` and ``climb_rate``.
+  ``altitude`` and ``climb_rate``. Without ``altitude_control`` these four keys mean nothing and are
+  refused (``needs altitude_control = true``), in a file and in a :class:`Pinhole` built in code.
 """
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
@@ -32,7 +34,17 @@ from vsmpc.limits import MAX_LENGTH, MAX_SPEED, MIN_SIGMA, check_number
 from vsmpc.messages import Measurement
 from vsmpc.models.sensor import in_view
 from vsmpc.models.sensor.square import SquareCamera
-from vsmpc.models.spec import BaseSpec, LogArray, Panel, ScenarioView, Sensor, State, Vec2
+from vsmpc.models.spec import (
+    BaseSpec,
+    LogArray,
+    Panel,
+    ScenarioView,
+    Sensor,
+    State,
+    Vec2,
+    refuse_unselected,
+    refuse_unselected_settings,
+)
 from vsmpc.models.vehicle import DenseQP, PartBase, Plan, ProblemPart
 from vsmpc.tables import Table
 
@@ -230,6 +242,59 @@ def _positive(field: str, value: Any, limit: float) -> float:
     return check_number(field, value, positive=True, limit=limit)
 
 
+ALTITUDE_KEYS = ("altitude_min", "altitude_max", "climb_rate", "altitude_weight")
+"""The keys of an altitude chosen by the MPC: they mean nothing at a fixed altitude, and are refused there."""
+NEEDS_CONTROL = "altitude_control = true (the altitude is fixed without it)"
+
+
+def _check_settings(pin: Pinhole, field: str) -> None:
+    """The pinhole's own settings, and the view and noise they give at every altitude it may fly
+    (InputError naming ``field.key``); what relates them to the rest of the scenario is in ``check``."""
+    alt = _positive(f"{field}.altitude", pin.altitude, MAX_LENGTH)
+    _positive(f"{field}.focal_length", pin.focal_length, 1e9)
+    for axis in (0, 1):
+        _positive(f"{field}.image_size[{axis}]", pin.image_size[axis], 1e9)
+    check_number(f"{field}.pixel_sigma", pin.pixel_sigma, positive=True, limit=1e9)
+    if not isinstance(pin.altitude_control, bool):
+        raise InputError(f"{field}.altitude_control", pin.altitude_control, "expected true or false")
+    lowest = highest = alt
+    if pin.altitude_control:
+        h_min = _positive(f"{field}.altitude_min", pin.altitude_min, MAX_LENGTH)
+        h_max = _positive(f"{field}.altitude_max", pin.altitude_max, MAX_LENGTH)
+        if h_min >= h_max:
+            raise InputError(f"{field}.altitude_min", h_min, f"must be < altitude_max = {h_max}")
+        if not h_min <= alt <= h_max:
+            raise InputError(
+                f"{field}.altitude", alt, f"must be within [altitude_min, altitude_max] = [{h_min}, {h_max}]"
+            )
+        _positive(f"{field}.climb_rate", pin.climb_rate, MAX_SPEED)
+        check_number(f"{field}.altitude_weight", pin.altitude_weight, minimum=0.0, limit=1e6)
+        lowest, highest = h_min, h_max
+    else:
+        refuse_unselected_settings(field, pin, ALTITUDE_KEYS, NEEDS_CONTROL)
+    where = "altitude" if lowest == alt else "altitude_min"
+    if pin.sigma(lowest) < MIN_SIGMA:
+        raise InputError(
+            f"{field}.pixel_sigma",
+            pin.pixel_sigma,
+            f"gives sigma_s = {pin.sigma(lowest):g} m at {where} = {lowest:g} m, below {MIN_SIGMA:g}",
+        )
+    where = "altitude" if highest == alt else "altitude_max"
+    if pin.sigma(highest) > MAX_LENGTH:
+        raise InputError(
+            f"{field}.pixel_sigma",
+            pin.pixel_sigma,
+            f"gives sigma_s = {pin.sigma(highest):g} m at {where} = {highest:g} m, above {MAX_LENGTH:g}",
+        )
+    half = max(pin.half_view_per_metre) * highest
+    if not half <= MAX_LENGTH:
+        raise InputError(
+            f"{field}.focal_length",
+            pin.focal_length,
+            f"gives a field of view of +-{half:g} m at {where} = {highest:g} m, beyond {MAX_LENGTH:g}",
+        )
+
+
 ARRAYS = (
     LogArray(
         ALTITUDE,
@@ -243,6 +308,7 @@ ARRAYS = (
             (r.settings.altitude_min, r.settings.altitude_max),
             secondary=("half view [m]", r.settings.half_view_per_metre[0]),
         ),
+        positive=True,
     ),
     LogArray(CLIMB, (), "altitude chosen by the MPC only: the climb rate applied over step k [m/s]", "input"),
 )
@@ -262,18 +328,25 @@ class _Spec(BaseSpec):
                     "(altitude, focal_length, image_size, pixel_sigma): leave it out",
                 )
         control = table.boolean("altitude_control", False)
-        need: Any = ... if control else 0.0
-        return Pinhole(
+        pin = Pinhole(
             altitude=table.number("altitude", positive=True),
             focal_length=table.number("focal_length", positive=True),
             image_size=table.vec2("image_size"),
             pixel_sigma=table.number("pixel_sigma", positive=True),
-            altitude_control=control,
-            altitude_min=table.number("altitude_min", need),
-            altitude_max=table.number("altitude_max", need),
-            climb_rate=table.number("climb_rate", need),
-            altitude_weight=table.number("altitude_weight", 1.0),
-        ).sensor()
+        )
+        if control:
+            pin = dataclasses.replace(
+                pin,
+                altitude_control=True,
+                altitude_min=table.number("altitude_min"),
+                altitude_max=table.number("altitude_max"),
+                climb_rate=table.number("climb_rate"),
+                altitude_weight=table.number("altitude_weight", 1.0),
+            )
+        else:  # a fixed altitude: the keys of a chosen one mean nothing
+            refuse_unselected(table, ALTITUDE_KEYS, NEEDS_CONTROL)
+        _check_settings(pin, table.path)  # named by the pinhole's keys, before the derived view is checked
+        return pin.sensor()
 
     def write(self, record: Sensor) -> dict[str, Any]:
         pin: Pinhole = record.settings
@@ -283,10 +356,14 @@ class _Spec(BaseSpec):
             "image_size": list(pin.image_size),
             "pixel_sigma": pin.pixel_sigma,
             "altitude_control": pin.altitude_control,
-            "altitude_weight": pin.altitude_weight,
         }
-        if pin.altitude_control:
-            out.update(altitude_min=pin.altitude_min, altitude_max=pin.altitude_max, climb_rate=pin.climb_rate)
+        if pin.altitude_control:  # the keys of a chosen altitude only with it (``read`` refuses them without)
+            out.update(
+                altitude_min=pin.altitude_min,
+                altitude_max=pin.altitude_max,
+                climb_rate=pin.climb_rate,
+                altitude_weight=pin.altitude_weight,
+            )
         return out
 
     def check(self, record: Sensor, field: str, scenario: ScenarioView) -> None:
@@ -297,18 +374,8 @@ class _Spec(BaseSpec):
                 None,
                 "a pinhole sensor needs its settings (altitude, focal_length, image_size, pixel_sigma)",
             )
-        alt = _positive(f"{field}.altitude", pin.altitude, MAX_LENGTH)
-        _positive(f"{field}.focal_length", pin.focal_length, 1e9)
-        for axis in (0, 1):
-            _positive(f"{field}.image_size[{axis}]", pin.image_size[axis], 1e9)
-        check_number(f"{field}.pixel_sigma", pin.pixel_sigma, positive=True, limit=1e9)
-        if pin.sigma(alt) < MIN_SIGMA:
-            raise InputError(
-                f"{field}.pixel_sigma", pin.pixel_sigma, f"gives sigma_s = {pin.sigma(alt):g} m, below {MIN_SIGMA:g}"
-            )
-        if not isinstance(pin.altitude_control, bool):
-            raise InputError(f"{field}.altitude_control", pin.altitude_control, "expected true or false")
-        check_number(f"{field}.altitude_weight", pin.altitude_weight, minimum=0.0, limit=1e6)
+        _check_settings(pin, field)
+        alt = pin.altitude
         lo_fov, hi_fov = pin.fov(alt)
         if (*lo_fov, *hi_fov) != (*record.fov_min, *record.fov_max) or pin.sigma(alt) != record.sigma:
             raise InputError(
@@ -317,15 +384,6 @@ class _Spec(BaseSpec):
                 "must be the pinhole's field of view (derived from altitude, focal_length and image_size)",
             )
         if pin.altitude_control:
-            h_min = _positive(f"{field}.altitude_min", pin.altitude_min, MAX_LENGTH)
-            h_max = _positive(f"{field}.altitude_max", pin.altitude_max, MAX_LENGTH)
-            if h_min >= h_max:
-                raise InputError(f"{field}.altitude_min", h_min, f"must be < altitude_max = {h_max}")
-            if not h_min <= alt <= h_max:
-                raise InputError(
-                    f"{field}.altitude", alt, f"must be within [altitude_min, altitude_max] = [{h_min}, {h_max}]"
-                )
-            _positive(f"{field}.climb_rate", pin.climb_rate, MAX_SPEED)
             from vsmpc.models import CAMERA_MODELS, velocity_cameras
 
             if not CAMERA_MODELS.get(scenario.camera.model).velocity_input:
