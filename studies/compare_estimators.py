@@ -58,8 +58,10 @@ def fmt_rate(k: int, n: int) -> str:
 
 
 def table(folders: list[Path]) -> str:
-    head = ("| scenario | N | estimator | success [95 % CI] | strict [95 % CI] | track. err. median [CI] (m) | "
-            "p95 [CI] (m) | visits/target [CI] | paired p: success / strict / error |")
+    head = (
+        "| scenario | N | estimator | success [95 % CI] | strict [95 % CI] | track. err. median [CI] (m) | "
+        "p95 [CI] (m) | visits/target [CI] | paired p: success / strict / error |"
+    )
     lines = [head, "|" + "---|" * 9]
     for folder in folders:
         name = json.loads((folder / "sweep.json").read_text())["settings"]["scenario"]["name"]
@@ -71,10 +73,13 @@ def table(folders: list[Path]) -> str:
             strict = {e: np.array([m["strict"] for m in per[e]]) for e in ESTIMATORS}
             err = {e: np.array([max(m["tracking_error_nominal"]) for m in per[e]]) for e in ESTIMATORS}
             vis = {e: np.array([np.mean(m["visits"]) for m in per[e]]) for e in ESTIMATORS}
-            p_err = float(wilcoxon(err["paper"], err["kalman"]).pvalue) if np.any(err["paper"] != err["kalman"]) \
-                else 1.0
-            tests = f"{mcnemar(succ['paper'], succ['kalman']):.2g} / {mcnemar(strict['paper'], strict['kalman']):.2g}" \
-                    f" / {p_err:.2g}"
+            p_err = (
+                float(wilcoxon(err["paper"], err["kalman"]).pvalue) if np.any(err["paper"] != err["kalman"]) else 1.0
+            )
+            tests = (
+                f"{mcnemar(succ['paper'], succ['kalman']):.2g} / {mcnemar(strict['paper'], strict['kalman']):.2g}"
+                f" / {p_err:.2g}"
+            )
             for e in ESTIMATORS:
                 k = len(seeds)
                 med, mlo, mhi = quantile_ci(err[e], 0.5)
@@ -83,7 +88,8 @@ def table(folders: list[Path]) -> str:
                 lines.append(
                     f"| {name} | {n} | {e} | {fmt_rate(int(succ[e].sum()), k)} | {fmt_rate(int(strict[e].sum()), k)} "
                     f"| {med:.3f} [{mlo:.3f}, {mhi:.3f}] | {p95:.3f} [{plo:.3f}, {phi:.3f}] "
-                    f"| {v:.1f} [{v - vs:.1f}, {v + vs:.1f}] | {tests if e == 'kalman' else ''} |")
+                    f"| {v:.1f} [{v - vs:.1f}, {v + vs:.1f}] | {tests if e == 'kalman' else ''} |"
+                )
     return "\n".join(lines)
 
 

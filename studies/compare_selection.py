@@ -58,8 +58,11 @@ def _rate(flags: np.ndarray) -> tuple[int, float, float, float]:
 
 
 def table(root: Path, scenarios: list[str]) -> str:
-    lines = ["| scenario | policy | strict [95 % CI] | success [95 % CI] | camera path median [CI] (m) | "
-             "searches/run | paired p vs round-robin: strict / success / path |", "|" + "---|" * 7]
+    lines = [
+        "| scenario | policy | strict [95 % CI] | success [95 % CI] | camera path median [CI] (m) | "
+        "searches/run | paired p vs round-robin: strict / success / path |",
+        "|" + "---|" * 7,
+    ]
     for name in scenarios:
         data = _rows(root / f"{name}-mpc") | _rows(root / f"{name}-rr")
         rr = data["round-robin"]
@@ -76,9 +79,11 @@ def table(root: Path, scenarios: list[str]) -> str:
                 tests = f"{mcnemar(strict, rs):.2g} / {mcnemar(success, ru):.2g} / {wilcoxon(path, rp).pvalue:.2g}"
             _, st, sl, sh = _rate(strict)
             _, su, ul, uh = _rate(success)
-            lines.append(f"| {name} | {label} | {st:.3f} [{sl:.3f}, {sh:.3f}] | "
-                         f"{su:.3f} [{ul:.3f}, {uh:.3f}] | {med:.1f} [{lo:.1f}, {hi:.1f}] | "
-                         f"{_column(runs, seeds, 'search_phases').mean():.2f} | {tests} |")
+            lines.append(
+                f"| {name} | {label} | {st:.3f} [{sl:.3f}, {sh:.3f}] | "
+                f"{su:.3f} [{ul:.3f}, {uh:.3f}] | {med:.1f} [{lo:.1f}, {hi:.1f}] | "
+                f"{_column(runs, seeds, 'search_phases').mean():.2f} | {tests} |"
+            )
     return "\n".join(lines)
 
 
@@ -91,8 +96,11 @@ def _pooled(root: Path, name: str, folders: list[str]) -> dict[int, dict[str, An
 
 
 def pooled(root: Path, scenarios: list[str]) -> str:
-    lines = ["| scenario | estimator | strict [95 % CI] | success [95 % CI] | camera path median (m) vs "
-             "round-robin (Wilcoxon p) | round-robin strict (McNemar p) | searches/run |", "|" + "---|" * 7]
+    lines = [
+        "| scenario | estimator | strict [95 % CI] | success [95 % CI] | camera path median (m) vs "
+        "round-robin (Wilcoxon p) | round-robin strict (McNemar p) | searches/run |",
+        "|" + "---|" * 7,
+    ]
     for estimator, folders in (("paper", ["{}-mpc", "{}-las"]), ("kalman", ["{}-kalman"])):
         for name in scenarios:
             runs = _pooled(root, name, [f.format(name) for f in folders])
@@ -110,7 +118,8 @@ def pooled(root: Path, scenarios: list[str]) -> str:
                 f"{ku}/{n} = {su:.3f} [{ul:.3f}, {uh:.3f}] | "
                 f"{np.median(path):.1f} vs {np.median(rp):.1f} (p = {wilcoxon(path, rp).pvalue:.2g}) | "
                 f"{int(rs.sum())}/{n} (p = {mcnemar(strict, rs):.2g}) | "
-                f"{_column(runs, seeds, 'search_phases').mean():.2f} |")
+                f"{_column(runs, seeds, 'search_phases').mean():.2f} |"
+            )
     return "\n".join(lines)
 
 

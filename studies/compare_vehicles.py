@@ -90,8 +90,10 @@ def fmt_rate(k: int, n: int) -> str:
 
 
 def table(data: dict[str, dict[int, dict[str, Any]]]) -> str:
-    head = ("| configuration | N | runs | success [95 % CI] | strict [95 % CI] | track. err. median [CI] (m) "
-            "| camera path median (m) | visits/target |")
+    head = (
+        "| configuration | N | runs | success [95 % CI] | strict [95 % CI] | track. err. median [CI] (m) "
+        "| camera path median (m) | visits/target |"
+    )
     lines = [head, "|" + "---|" * 8]
     for c in CONFIGS:
         rows = [data[c][s] for s in sorted(data[c])]
@@ -102,15 +104,22 @@ def table(data: dict[str, dict[int, dict[str, Any]]]) -> str:
         path = float(np.median([r["path"] for r in rows]))
         vis = float(np.mean([r["visits"] for r in rows]))
         horizons = sorted({r["horizon"] for r in rows})
-        lines.append(f"| {c} | {','.join(map(str, horizons))} | {k} | {fmt_rate(succ, k)} | {fmt_rate(strict, k)} "
-                     f"| {med:.3f} [{lo:.3f}, {hi:.3f}] | {path:.2f} | {vis:.1f} |")
+        lines.append(
+            f"| {c} | {','.join(map(str, horizons))} | {k} | {fmt_rate(succ, k)} | {fmt_rate(strict, k)} "
+            f"| {med:.3f} [{lo:.3f}, {hi:.3f}] | {path:.2f} | {vis:.1f} |"
+        )
     return "\n".join(lines)
 
 
 def tests(data: dict[str, dict[int, dict[str, Any]]]) -> str:
-    lines = ["", f"Paired tests, {CHOSEN} (altitude chosen by the MPC) against each fixed altitude, same seeds:", "",
-             "| against | pairs | success: chosen / fixed, McNemar p | strict: chosen / fixed, McNemar p "
-             "| track. err. median diff. chosen − fixed (m), Wilcoxon p |", "|" + "---|" * 5]
+    lines = [
+        "",
+        f"Paired tests, {CHOSEN} (altitude chosen by the MPC) against each fixed altitude, same seeds:",
+        "",
+        "| against | pairs | success: chosen / fixed, McNemar p | strict: chosen / fixed, McNemar p "
+        "| track. err. median diff. chosen − fixed (m), Wilcoxon p |",
+        "|" + "---|" * 5,
+    ]
     for f in FIXED:
         seeds = sorted(set(data[CHOSEN]) & set(data[f]))
         a = [data[CHOSEN][s] for s in seeds]
@@ -119,27 +128,39 @@ def tests(data: dict[str, dict[int, dict[str, Any]]]) -> str:
         ta, tb = np.array([r["strict"] for r in a]), np.array([r["strict"] for r in b])
         ea, eb = np.array([r["error"] for r in a]), np.array([r["error"] for r in b])
         p_err = float(wilcoxon(ea, eb).pvalue) if np.any(ea != eb) else 1.0
-        lines.append(f"| {f} | {len(seeds)} | {int(sa.sum())} / {int(sb.sum())}, p = {mcnemar(sa, sb):.3g} "
-                     f"| {int(ta.sum())} / {int(tb.sum())}, p = {mcnemar(ta, tb):.3g} "
-                     f"| {float(np.median(ea - eb)):+.4f}, p = {p_err:.3g} |")
+        lines.append(
+            f"| {f} | {len(seeds)} | {int(sa.sum())} / {int(sb.sum())}, p = {mcnemar(sa, sb):.3g} "
+            f"| {int(ta.sum())} / {int(tb.sum())}, p = {mcnemar(ta, tb):.3g} "
+            f"| {float(np.median(ea - eb)):+.4f}, p = {p_err:.3g} |"
+        )
     rows = list(data[CHOSEN].values())
     h = np.array([r["altitude_mean"] for r in rows])
     up = np.array([r["above"] for r in rows])
-    lines += ["", f"{CHOSEN}, altitude chosen ({len(rows)} runs): mean altitude {h.mean():.4f} m "
-              f"(per run min {h.min():.4f}, median {np.median(h):.4f}, max {h.max():.4f}); share of steps above "
-              f"{ABOVE} m: mean {up.mean():.4f} (per run min {up.min():.4f}, median {np.median(up):.4f}, "
-              f"max {up.max():.4f})"]
+    lines += [
+        "",
+        f"{CHOSEN}, altitude chosen ({len(rows)} runs): mean altitude {h.mean():.4f} m "
+        f"(per run min {h.min():.4f}, median {np.median(h):.4f}, max {h.max():.4f}); share of steps above "
+        f"{ABOVE} m: mean {up.mean():.4f} (per run min {up.min():.4f}, median {np.median(up):.4f}, "
+        f"max {up.max():.4f})",
+    ]
     return "\n".join(lines)
 
 
 def statuses(data: dict[str, dict[int, dict[str, Any]]]) -> str:
     flags = sorted({f for c in CONFIGS for r in data[c].values() for f in r["status"]})
-    lines = ["", "Runs with each solver status flag set on at least one step (total flagged steps in brackets):", "",
-             "| configuration | " + " | ".join(flags) + " |", "|" + "---|" * (len(flags) + 1)]
+    lines = [
+        "",
+        "Runs with each solver status flag set on at least one step (total flagged steps in brackets):",
+        "",
+        "| configuration | " + " | ".join(flags) + " |",
+        "|" + "---|" * (len(flags) + 1),
+    ]
     for c in CONFIGS:
         rows = list(data[c].values())
-        cells = [f"{sum(r['status'].get(f, 0) > 0 for r in rows)} ({sum(r['status'].get(f, 0) for r in rows)})"
-                 for f in flags]
+        cells = [
+            f"{sum(r['status'].get(f, 0) > 0 for r in rows)} ({sum(r['status'].get(f, 0) for r in rows)})"
+            for f in flags
+        ]
         lines.append(f"| {c} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
 

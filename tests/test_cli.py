@@ -19,9 +19,14 @@ def test_run_writes_folder_and_prints_summary(tmp_path, capsys):
     assert main(["run", "--steps", "40", "--out", str(out), "--no-figures"]) == 0
     text = capsys.readouterr().out
     assert "success" in text and "strict" in text and "solve time" in text
+    assert "held (real errors within |delta-| throughout): yes" in text and "max err/|d-|" in text
     summary = json.loads((out / "summary.json").read_text())
     assert summary["horizon"] == 22 and summary["solver"] == "dp" and summary["seed"] == 0
     assert set(summary["metrics"]) >= {"success", "strict", "tracking_error_nominal", "visits", "solve_time_p99"}
+    m = summary["metrics"]
+    assert m["held"] is True and len(m["held_ratio"]) == 3 and max(m["held_ratio"]) <= 1
+    robot2 = next(line for line in text.splitlines() if line.startswith("robot 2"))
+    assert robot2.split()[-1] == f"{m['held_ratio'][2]:.3f}"  # the last column, per target
     assert summary["versions"]["daqp"] != "not installed"
     with np.load(out / "run.npz") as f:
         assert f["camera"].shape == (40, 2)

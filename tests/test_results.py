@@ -54,3 +54,75 @@ def test_summary_counts_faults_by_kind(tmp_path):
     assert np.all(np.abs(log["u_camera"]) <= 2.0)
     out = write_run(log, tmp_path / "f")
     assert json.loads((out / "summary.json").read_text())["metrics"]["status_counts"]["FALLBACK"] == 30
+
+
+# ----------------------------------------------------------------------------------------
+# held: the truth-based verdict (docs/interpretation.md §9)
+
+
+@pytest.fixture(scope="module")
+def short_log():
+    return simulate(paper_scenario(), steps=30)
+
+
+def _zeroed(log):
+    """``log`` with every real state and model at 0 (every error 0), arrays copied."""
+    import dataclasses
+
+    arrays = dict(log.arrays)
+    for name in ("camera", "camera_model", "robots", "robots_model"):
+        arrays[name] = np.zeros_like(log.arrays[name])
+    return dataclasses.replace(log, arrays=arrays)
+
+
+def test_held_fails_exactly_at_the_robot_whose_error_passes_delta_minus(short_log):
+    from vsmpc.results import held_ratio, relative_errors
+
+    d = abs(short_log.scenario.tolerance.delta_minus)
+    log = _zeroed(short_log)
+    assert metrics(log)["held"] and metrics(log)["held_ratio"] == [0.0, 0.0, 0.0]
+    log.arrays["robots"][7, 1, 1] = 1.25 * d  # robot 2, y axis, one step
+    m = metrics(log)
+    assert m["held"] is False
+    assert m["held_ratio"][:2] == [0.0, 0.0] and m["held_ratio"][2] == pytest.approx(1.25, rel=1e-12)
+    assert m["held"] == all(r <= 1 for r in m["held_ratio"])
+    # within |δ⁻| per axis is held, though the Euclidean norm passes it: the ∞-norm
+    log.arrays["robots"][7, 1] = (0.9 * d, 0.9 * d)
+    assert metrics(log)["held"] and metrics(log)["held_ratio"][2] == pytest.approx(0.9, rel=1e-12)
+    # the robot's error is relative: a camera moved with the robot leaves it 0, and is the camera's error,
+    # seen by the landmark and by the other robot
+    log = _zeroed(short_log)
+    log.arrays["robots"][3, 0] = (0.0, 1.5 * d)
+    log.arrays["camera"][3] = (0.0, 1.5 * d)
+    assert list(held_ratio(log)) == pytest.approx([1.5, 0.0, 1.5], rel=1e-12)
+    assert not metrics(log)["held"]
+    # a real run with one robot model moved by 1.1 |δ⁻| at one step: robot 1 alone fails
+    import dataclasses
+
+    before = metrics(short_log)["held_ratio"]
+    arrays = {**short_log.arrays, "robots_model": short_log.arrays["robots_model"].copy()}
+    e = relative_errors(short_log.arrays)[12, 1, 0]  # robot 1's x error at step 12
+    arrays["robots_model"][12, 0, 0] -= 1.1 * d * (1.0 if e >= 0 else -1.0)  # |e| grows by 1.1 |δ⁻|
+    m = metrics(dataclasses.replace(short_log, arrays=arrays))
+    assert before[1] < 1 and m["held_ratio"][1] > 1.1 and not m["held"]
+    assert m["held_ratio"][0] == before[0] and m["held_ratio"][2] == before[2]
+
+
+def test_held_of_a_paper_run_agrees_with_its_arrays():
+    from vsmpc.scenario import EstimatorSettings
+
+    for kind in ("paper", "kalman"):
+        s = paper_scenario().with_(estimator=EstimatorSettings(kind=kind))
+        log = simulate(s, seed=3)
+        a, d = log.arrays, abs(s.tolerance.delta_minus)
+        worst = [0.0] * (s.n_robots + 1)
+        for k in range(a["t"].size):
+            c, cm = a["camera"][k], a["camera_model"][k]
+            worst[0] = max(worst[0], *(abs(c[x] - cm[x]) for x in (0, 1)))
+            for i in range(s.n_robots):
+                e = [(a["robots"][k, i, x] - c[x]) - (a["robots_model"][k, i, x] - cm[x]) for x in (0, 1)]
+                worst[i + 1] = max(worst[i + 1], abs(e[0]), abs(e[1]))
+        m = metrics(log)
+        assert m["held_ratio"] == pytest.approx([w / d for w in worst], rel=1e-12, abs=1e-15)
+        assert m["held"] == all(w <= d for w in worst)
+        assert 0.05 < min(m["held_ratio"]) and max(m["held_ratio"]) < 1  # errors of real size, within |δ⁻|

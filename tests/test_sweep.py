@@ -439,6 +439,11 @@ def test_cli_sweep_resume_and_refuse_other_settings(tmp_path: Path, capsys: pyte
         "strict_rate",
         "strict_lo",
         "strict_hi",
+        "held",
+        "held_rate",
+        "held_lo",
+        "held_hi",
+        "held_runs",
         "track_median_m",
         "track_p95_m",
         "track_max_m",
@@ -451,6 +456,7 @@ def test_cli_sweep_resume_and_refuse_other_settings(tmp_path: Path, capsys: pyte
     ):
         assert col in header
     assert len((out / "summary.csv").read_text().splitlines()) == 1 + 4
+    assert "held [95% CI]" in printed
     before = (out / RESULTS_FILE).read_bytes()
     # the engine is not a setting: the same sweep on two workers resumes (nothing left to run)
     assert main([*base, "--workers", "2"]) == 0
@@ -503,6 +509,51 @@ def test_summary_parquet_when_pyarrow_is_installed(reference: dict[str, Any], tm
     got = pq.read_table(tmp_path / "s.parquet")
     assert got.num_rows == 2 and got.column("horizon").to_pylist() == ["auto", "5"]
     assert got.column("success_rate").to_pylist() == [r["success_rate"] for r in table]
+
+
+def test_rows_of_an_earlier_vsmpc_without_held_still_summarise(reference: dict[str, Any], tmp_path: Path) -> None:
+    """A sweep resumed over rows written before ``held`` existed: those rows are left out of held's
+    count (not taken as False), the other columns count them all."""
+    import csv
+    import shutil
+
+    from vsmpc.stats import format_table
+    from vsmpc.sweep import summary_table, write_summary
+    from vsmpc.sweep.store import check_row
+
+    out = tmp_path / "old"
+    out.mkdir()
+    shutil.copy(reference["out"] / "sweep.json", out / "sweep.json")
+    rows = file_rows(reference["out"])
+    assert all(isinstance(r["metrics"]["held"], bool) and len(r["metrics"]["held_ratio"]) == 3 for r in rows)
+    for r in rows:
+        if r["seed"] != 2:  # seeds 0 and 1 written by an earlier vsmpc
+            del r["metrics"]["held"], r["metrics"]["held_ratio"]
+    (out / RESULTS_FILE).write_text("".join(json.dumps(r) + "\n" for r in rows))
+    sweep = small_sweep()
+    table = write_summary(sweep, out, load_rows(out))
+    full = summary_table(sweep, file_rows(reference["out"]))
+    for row, ref in zip(table, full, strict=True):
+        assert row["ok"] == 3 and row["held_runs"] == 1
+        assert (row["success"], row["strict"]) == (ref["success"], ref["strict"])  # all rows count there
+        seed2 = next(r for r in rows if r["seed"] == 2 and r["cell"]["horizon"] == row["horizon"])
+        assert row["held"] == int(seed2["metrics"]["held"]) and row["held_rate"] == row["held"]
+    with (out / "summary.csv").open() as f:
+        assert [r["held_runs"] for r in csv.DictReader(f)] == ["1", "1"]
+    assert " of 1" in format_table(table, ["horizon"], 3)
+    assert (out / "rates.png").read_bytes()[:4] == b"\x89PNG"
+    # no row with held: an empty rate, "-" in the printed table, and the figure is still drawn
+    for r in rows:
+        r["metrics"].pop("held", None)
+    (out / RESULTS_FILE).write_text("".join(json.dumps(r) + "\n" for r in rows))
+    table = write_summary(sweep, out, load_rows(out))
+    assert all(r["held_runs"] == 0 and math.isnan(r["held_rate"]) for r in table)
+    with (out / "summary.csv").open() as f:
+        assert {r["held_rate"] for r in csv.DictReader(f)} == {""}
+    assert format_table(table, ["horizon"], 3).splitlines()[1].split().count("-") == 1
+    bad = {**rows[0], "metrics": {**rows[0]["metrics"], "held": None}}
+    with pytest.raises(ValueError, match="held"):
+        check_row(bad)
 
 
 def test_controller_axis(tmp_path, capsys):

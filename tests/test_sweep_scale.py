@@ -504,6 +504,7 @@ print("done", len(out.rows), sorted(r["status"] for r in out.rows))
 """
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("how", ["file", "stdin"])
 def test_a_script_without_a_main_guard_runs_a_local_sweep(how: str, tmp_path: Path) -> None:
     """The workers do not run the script again (vsmpc.workers.main_not_imported): before, each worker

@@ -14,7 +14,8 @@ We compute the same two legs numerically for any trajectories and any number of 
   d_r = max_{i<j} max_{p on i, q on j} |p − q| (the longest robot-to-robot leg; 0 for one robot);
 - each leg departs from where the camera may be while it dwells on a target: within the box (21)
   of the selected target, a square of half-width w = max(|s_min − δ⁻|, |s_max + δ⁻|) per axis,
-  so each leg is widened by √2 w (w = 0 for the paper's δ⁻ = −s_max);
+  so each leg is widened by √2 w (w = 0 for the paper's δ⁻ = −s_max); when the MPC chooses the
+  altitude, w is the widest over the altitude range (the box at h is s_min(h) − δ⁻ … s_max(h) + δ⁻);
 - d_max = (d_m + √2 w) + (d_r + √2 w).
 
 For the paper's circles this equals (31)–(33), 1.7403 m, N = 22, up to the sampling error
@@ -83,6 +84,8 @@ class HorizonReport:
         span: the largest distance on one axis between two targets' positions [m]; above
             s_max + δ⁺ the δ⁺ boxes (21) of the non-selected targets cannot all hold while the
             camera looks at the selected one.
+        widening: √2 w, how much each leg of d_max is widened by the box (21) [m], over the whole
+            altitude range when the MPC chooses the altitude (:func:`widening`).
     """
 
     d_max: float
@@ -100,6 +103,7 @@ class HorizonReport:
     printed_check: bool
     corrected_check: bool
     span: float = 0.0
+    widening: float = 0.0
 
 
 def d_max_circles(s: Scenario) -> float | None:
@@ -138,11 +142,46 @@ def _farthest(a: FloatArray, b: FloatArray) -> float:
     return float(math.sqrt(max(float(d2.max()), 0.0)))
 
 
-def widening(s: Scenario) -> float:
-    """√2 w, w the half-width of the selected target's box (21) (0 when δ⁻ = −s_max)."""
+def view_states(s: Scenario) -> list[dict[str, float]]:
+    """The sensor's states at the ends of their ranges: ``[{}]`` for a fixed field of view; for a camera
+    whose altitude the MPC chooses, the altitudes h_min, h(t0) and h_max (a state ``x`` of the sensor
+    model ranges over its ``x_min`` … ``x_max``)."""
+    from vsmpc.models import sensor_model
+
+    sensor = sensor_model(s)
+    start = sensor.start_state()
+    out = [dict(start)]
+    for name in start:
+        for end in ("min", "max"):
+            value = getattr(sensor, f"{name}_{end}", None)
+            if value is not None:
+                out.append({**start, name: float(value)})
+    return out
+
+
+def views(s: Scenario) -> tuple[tuple[tuple[float, float], tuple[float, float]], ...]:
+    """(s_min, s_max) [m] at each of :func:`view_states` (the scenario's own for a fixed view)."""
+    from vsmpc.models import sensor_model
+
+    sensor = sensor_model(s)
+    out = []
+    for state in view_states(s):
+        lo, hi = sensor.fov(state) if state else (s.sensor.fov_min, s.sensor.fov_max)
+        out.append(((float(lo[0]), float(lo[1])), (float(hi[0]), float(hi[1]))))
+    return tuple(out)
+
+
+def box_half_width(s: Scenario) -> float:
+    """w, the half-width of the selected target's box (21) per axis, the widest over the sensor's states
+    (:func:`view_states`): the box at altitude h is s_min(h) − δ⁻ … s_max(h) + δ⁻ (0 when δ⁻ = −s_max)."""
     dm = s.tolerance.delta_minus
-    w = max(max(abs(lo - dm), abs(hi + dm)) for lo, hi in zip(s.sensor.fov_min, s.sensor.fov_max, strict=True))
-    return math.sqrt(2.0) * w
+    return max(max(abs(a - dm), abs(b + dm)) for lo, hi in views(s) for a, b in zip(lo, hi, strict=True))
+
+
+def widening(s: Scenario) -> float:
+    """√2 w, w the half-width of the selected target's box (21) (:func:`box_half_width`), over the whole
+    altitude range when the MPC chooses the altitude."""
+    return math.sqrt(2.0) * box_half_width(s)
 
 
 _D_MAX: dict[tuple[object, ...], tuple[float, Leg, Leg | None]] = {}
@@ -158,8 +197,7 @@ def d_max_numeric(s: Scenario, horizon: int) -> tuple[float, Leg, Leg | None]:
         s.tau,
         horizon,
         s.landmark,
-        s.sensor.fov_min,
-        s.sensor.fov_max,
+        views(s),
         s.tolerance.delta_minus,
     )
     hit = _D_MAX.get(key)
@@ -240,6 +278,7 @@ def report(s: Scenario) -> HorizonReport:
         printed_check=horizon >= smallest,
         corrected_check=horizon <= smallest,
         span=span,
+        widening=widening(s),
     )
 
 

@@ -8,6 +8,9 @@ Definitions (docs/interpretation.md §9):
 - a run **succeeds** when every robot stays within 0.1 m of its nominal loop and
   max_t p_j/p_max_j < 3 for every target j; it is **strict** when moreover p_j ≤ p_max_j
   throughout. p_j is the logged uncertainty, after the step's correction.
+- a run **held** when the real relative error of every target stayed within |δ⁻| on each axis at
+  every step (:func:`held_ratio`): the one verdict computed from the real states, the same for every
+  estimator and controller (strict compares each estimator's own variance with its own threshold);
 - corrections of target j: the number of steps it was seen, and of separate visits (maximal runs
   of consecutive steps seen).
 
@@ -68,10 +71,50 @@ def _check_log(log: Any) -> None:
         raise InputError("log", got, "a run log needs at least one step (run the loop first)")
 
 
+def relative_errors(arrays: dict[str, NDArray[Any]]) -> NDArray[np.float64]:
+    """The real relative error of every target at every logged step, (K, N_t, 2) [m].
+
+    Target 0 (the landmark) has the camera's error c − c_m (the landmark is known, so the error of
+    its relative position m − c is the camera model's); robot i has
+    e_i = (r_i − c) − (r_im − c_m), the real robot seen from the real camera minus its model seen
+    from the camera model: what decides whether robot i is in view when the camera flies to its
+    model. The states are the logged ones, after each step's correction (:data:`vsmpc.runlog.SCHEMA`).
+    """
+    cam = np.asarray(arrays["camera"], dtype=float) - np.asarray(arrays["camera_model"], dtype=float)
+    robots = np.asarray(arrays["robots"], dtype=float) - np.asarray(arrays["robots_model"], dtype=float)
+    return np.concatenate([cam[:, None, :], robots - cam[:, None, :]], axis=1)
+
+
+def held_ratio(log: RunLog) -> NDArray[np.float64]:
+    """Per target (the landmark, then each robot), the largest real relative error over the run in
+    units of |δ⁻|: max_k ‖e_j(t_k)‖_∞ / |δ⁻| (:func:`relative_errors`); the run **held** when every
+    entry is ≤ 1.
+
+    The ∞-norm (the largest axis), because δ⁻ bounds each axis: the field of view [s_min, s_max] and
+    the selected target's box (21), s_min − δ⁻ ≤ s_jm ≤ s_max + δ⁻, are boxes per axis, and
+    (25)–(26) size Nmin_j so that the drift *of one axis* reaches |δ⁻| at 3σ. An error within |δ⁻|
+    on both axes is the premise of the boxes (21): with the model of the target in the selected box,
+    the real target is in the field of view (for the paper's δ⁻ = −s_max the box is the image
+    centre, and an error of at most s_max per axis keeps the target in view). This is a criterion on
+    the real states, so it is the same for every estimator and controller.
+
+    The log holds each step after its correction, so the error of a target at the step it is seen is
+    its corrected one: the largest error of a gap between sightings, just before the correction that
+    ends it, is one step of drift beyond the last logged value before it and is not in the log.
+    With δ⁻ = 0 a target's ratio is infinite unless its error stayed exactly 0.
+    """
+    err = np.abs(relative_errors(log.arrays)).max(axis=(0, 2))
+    d = abs(float(log.scenario.tolerance.delta_minus))
+    if d == 0.0:
+        return np.where(err > 0.0, np.inf, 0.0)
+    return np.asarray(err / d, dtype=np.float64)
+
+
 def metrics(log: RunLog) -> dict[str, Any]:
     """The metrics of ``summary.json`` for one run (of at least one step)."""
     _check_log(log)
     a = log.arrays
+    held = held_ratio(log)
     err_nominal = np.linalg.norm(a["robots"] - a["robots_nominal"], axis=-1).max(axis=0)
     err_desired = np.linalg.norm(a["robots"] - a["robots_desired"], axis=-1).max(axis=0)
     ratio = (a["uncertainty"] / a["threshold"]).max(axis=0)
@@ -84,6 +127,8 @@ def metrics(log: RunLog) -> dict[str, Any]:
     return {
         "success": success,
         "strict": strict,
+        "held": bool(np.all(held <= 1.0)),
+        "held_ratio": [float(v) for v in held],
         "tracking_error_nominal": [float(v) for v in err_nominal],
         "tracking_error_desired": [float(v) for v in err_desired],
         "steps_seen": [int(v) for v in a["seen"].sum(axis=0)],

@@ -10,6 +10,11 @@ Columns of ``summary.csv`` (one row per cell, cells in sweep order):
 - the cell's parameters (``horizon``, ``solver``, then each ``--set`` field);
 - ``runs`` (rows recorded), ``errors`` (runs that raised), ``ok`` = runs − errors;
 - ``success``, ``success_rate``, ``success_lo``, ``success_hi``; the same for ``strict``;
+- ``held``, ``held_rate``, ``held_lo``, ``held_hi``, ``held_runs``: the same for ``held`` (the real
+  relative errors within |δ⁻| throughout, :func:`vsmpc.results.held_ratio`), counted over the
+  ``held_runs`` finished runs whose row records it. A row written by a vsmpc before ``held`` existed
+  (a resumed sweep) has no ``held``: it is left out of this count, not taken as False, so
+  ``held_runs`` < ``ok`` in such a sweep and the rate is empty when no row has it;
 - ``track_median_m``, ``track_p95_m``, ``track_max_m``: over runs, of the run's largest distance
   of any robot from its nominal closed loop [m];
 - ``ratio_median``, ``ratio_max``: over runs, of the run's largest p_j/p_max_j;
@@ -79,10 +84,12 @@ def summarise_cell(cell: dict[str, Any], rows: Sequence[dict[str, Any]], n_targe
     n = len(ok)
     out: dict[str, Any] = dict(cell)
     out["runs"], out["errors"], out["ok"] = len(rows), len(rows) - n, n
-    for name in ("success", "strict"):
-        k = sum(1 for r in ok if r["metrics"][name])
-        lo, hi = wilson(k, n)
-        out[name], out[f"{name}_rate"], out[f"{name}_lo"], out[f"{name}_hi"] = k, (k / n if n else math.nan), lo, hi
+    for name in ("success", "strict", "held"):
+        recorded = [r for r in ok if name in r["metrics"]]  # held: rows of an earlier vsmpc have none
+        k, m = sum(1 for r in recorded if r["metrics"][name]), len(recorded)
+        lo, hi = wilson(k, m)
+        out[name], out[f"{name}_rate"], out[f"{name}_lo"], out[f"{name}_hi"] = k, (k / m if m else math.nan), lo, hi
+    out["held_runs"] = sum(1 for r in ok if "held" in r["metrics"])
     track = [max(r["metrics"]["tracking_error_nominal"]) for r in ok]
     out["track_median_m"], out["track_p95_m"] = _pct(track, 50), _pct(track, 95)
     out["track_max_m"] = max(track) if track else math.nan
@@ -155,6 +162,7 @@ def format_table(table: Sequence[dict[str, Any]], params: Sequence[str], n_targe
         "err",
         "success [95% CI]",
         "strict [95% CI]",
+        "held [95% CI]",
         "track med/p95/max [mm]",
         "max p/pmax med",
         "visits " + "/".join(names),
@@ -164,9 +172,11 @@ def format_table(table: Sequence[dict[str, Any]], params: Sequence[str], n_targe
     for r in table:
 
         def rate(name: str, r: dict[str, Any] = r) -> str:
-            if not r["ok"]:
+            if not r["ok"] or math.isnan(r[f"{name}_rate"]):
                 return "-"
-            return f"{r[f'{name}_rate']:.3f} [{r[f'{name}_lo']:.3f}, {r[f'{name}_hi']:.3f}]"
+            text = f"{r[f'{name}_rate']:.3f} [{r[f'{name}_lo']:.3f}, {r[f'{name}_hi']:.3f}]"
+            runs = r.get(f"{name}_runs", r["ok"])  # held: fewer when rows of an earlier vsmpc lack it
+            return text if runs == r["ok"] else f"{text} of {runs}"
 
         track = (
             f"{r['track_median_m'] * 1e3:.1f}/{r['track_p95_m'] * 1e3:.1f}/{r['track_max_m'] * 1e3:.1f}"
@@ -183,6 +193,7 @@ def format_table(table: Sequence[dict[str, Any]], params: Sequence[str], n_targe
                 str(r["errors"]),
                 rate("success"),
                 rate("strict"),
+                rate("held"),
                 track,
                 ratio,
                 visits,
@@ -200,8 +211,10 @@ def _numeric(values: Sequence[Any]) -> bool:
 
 
 def rates_figure(table: Sequence[dict[str, Any]], axes: Sequence[tuple[str, Sequence[Any]]], title: str) -> Any:
-    """Success and strict rate against the swept parameter, with 95 % Wilson interval bars.
+    """Success, strict and held rate against the swept parameter, with 95 % Wilson interval bars.
 
+    Held (the real relative errors within |δ⁻|, :func:`vsmpc.results.held_ratio`) is drawn beside
+    strict because it is the same criterion for every estimator, where strict is each estimator's own.
     The x axis is the first parameter with more than one value (``horizon`` if none has); each
     combination of the other swept parameters is one series.
     """
@@ -212,16 +225,20 @@ def rates_figure(table: Sequence[dict[str, Any]], axes: Sequence[tuple[str, Sequ
     x_values = list(dict(axes)[x_name])
     group_names = [name for name in swept if name != x_name]
     numeric = _numeric(x_values)
-    fig = Figure(figsize=(10, 4.2), layout="constrained")
-    panels = fig.subplots(1, 2, sharey=True)
+    fig = Figure(figsize=(14, 4.2), layout="constrained")
+    panels = fig.subplots(1, 3, sharey=True)
     groups: dict[tuple[Any, ...], list[dict[str, Any]]] = {}
     for row in table:
         groups.setdefault(tuple(row[g] for g in group_names), []).append(row)
     n_groups = len(groups)
     for ax, name, label in zip(
         panels,
-        ("success", "strict"),
-        ("success (tracking ≤ 0.1 m, p/p_max < 3)", "strict (moreover p_j ≤ p_max_j)"),
+        ("success", "strict", "held"),
+        (
+            "success (tracking ≤ 0.1 m, p/p_max < 3)",
+            "strict (moreover p_j ≤ p_max_j, the estimator's own)",
+            "held (real relative errors ≤ |δ⁻| throughout)",
+        ),
         strict=True,
     ):
         for gi, (gkey, rows) in enumerate(groups.items()):

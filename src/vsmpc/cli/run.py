@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import itertools
 import sys
 from collections.abc import Callable
 from pathlib import Path
@@ -93,8 +94,10 @@ def register(sub: argparse._SubParsersAction) -> None:
 
     hor = sub.add_parser(
         "horizon",
-        help="print Nmin_j, p_max_j, d_max, N from (27) and the check (28)",
-        description="Thresholds (23)-(26), d_max (31)-(33), N from (27) and both readings of (28).",
+        help="print Nmin_j, p_max_j, d_max, N from (27), the check (28) and the schedulability test",
+        description="Thresholds (23)-(26) and the estimator's, d_max (31)-(33), N from (27), both readings of "
+        "(28), and the schedulability test: a necessary and a sufficient condition for a strict run "
+        "(docs/interpretation.md §17).",
     )
     add_scenario_argument(hor)
     hor.add_argument("--horizon", type=horizon_arg, default=None, help="check this N instead of the scenario's")
@@ -102,13 +105,29 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def cmd_horizon(args: argparse.Namespace) -> int:
+    from vsmpc.horizon import box_half_width, view_states
+    from vsmpc.schedulability import check
+
     s = load_scenario(args.scenario, args.horizon)
     rep = report(s)
+    sched = check(s)
     names = Layout(s.n_robots).labels()
     print(f"scenario {s.name}: tau = {s.tau} s, delta- = {s.tolerance.delta_minus} m")
-    print(f"{'target':<18}{'Nmin_j (25)-(26)':>18}{'p_max_j (23)':>16}")
-    for name, nm, pm in zip(names, rep.n_min, rep.p_max, strict=True):
-        print(f"{name:<18}{nm:>18.3f}{pm:>16.6g}")
+    own = any(abs(a - b) > 1e-12 * b for a, b in zip(sched.thresholds, rep.p_max, strict=True))
+    extra = f"{f'p_max_j ({sched.estimator})':>20}" if own else ""
+    print(f"{'target':<18}{'Nmin_j (25)-(26)':>18}{'p_max_j (23)':>16}{extra}")
+    for name, nm, pm, th in zip(names, rep.n_min, rep.p_max, sched.thresholds, strict=True):
+        print(f"{name:<18}{nm:>18.3f}{pm:>16.6g}" + (f"{th:>20.6g}" if own else ""))
+    which = "its own, in the last column" if own else "those of (23)"
+    print(f"estimator {sched.estimator}: strict compares its p_j with its thresholds, {which}")
+    states = view_states(s)
+    if rep.widening > 0 or len(states) > 1:
+        over = ""
+        for key in states[0]:
+            ends = sorted({st[key] for st in states})
+            over = f", the widest over {key} {ends[0]:g} ... {ends[-1]:g}"
+        w = box_half_width(s)
+        print(f"box (21) half-width w = {w:.4f} m{over}: each leg of d_max widened by sqrt2 w = {rep.widening:.4f} m")
     legs = f"d_m: {rep.leg_m.describe()}" + (f"; d_r: {rep.leg_r.describe()}" if rep.leg_r else "; d_r: one robot")
     print(f"d_max (31) = d_m (33) + d_r (32) = {rep.d_m:.4f} + {rep.d_r:.4f} = {rep.d_max:.4f} m  ({legs})")
     if rep.d_max_closed_form is not None:
@@ -123,7 +142,74 @@ def cmd_horizon(args: argparse.Namespace) -> int:
         f"(28) corrected,   N <= min Nmin_j = {n_min:.3f}: {'holds' if rep.corrected_check else 'FAILS'}"
         "  (the reading we check, see README errata)"
     )
+    for line in schedulability_lines(sched, names, s.steps):
+        print(line)
     return 0
+
+
+def schedulability_lines(r: Any, names: list[str], total: int) -> list[str]:
+    """The schedulability section of ``vsmpc horizon`` (:func:`vsmpc.schedulability.check`) for a run of
+    ``total`` steps (of which ``r.steps`` are analysed)."""
+    n, k = len(names), r.steps
+    least = [min(r.leg_min[i][j] for i in range(n) if i != j) for j in range(n)]
+    run = f"a run of K = {k} steps" if k == total else f"the first K = {k} steps of a run of {total}"
+    out = [
+        f"schedulability (docs/interpretation.md §17), {run}, estimator {r.estimator}:",
+        f"{'target':<18}{'g_j [m^2]':>12}{'p after sighting':>22}{'D_j upper':>11}{'D_j lower':>11}"
+        f"{'least leg in':>14}{'longest leg in':>16}",
+    ]
+    for j, name in enumerate(names):
+        after = f"{r.after_sighting[0][j]:.3g} .. {r.after_sighting[1][j]:.3g}"
+        longest = max(r.leg_max[i][j] for i in range(n) if i != j)
+        out.append(
+            f"{name:<18}{r.growth[j]:>12.4g}{after:>22}{r.deadline[j]:>11.0f}{r.deadline_low[j]:>11.0f}"
+            f"{least[j]:>14.1f}{longest:>16d}"
+        )
+    out.append("  D_j: the most steps between two sightings in a strict run, floor((p_max_j - p_after)/g_j) + 1")
+    out.append("  legs [steps]: least from the speeds (16) and the widest view, longest from the camera model + settle")
+    out.append(
+        f"necessary (if it fails, no policy is strict): {'holds' if r.necessary_holds else 'FAILS'}"
+        + ("" if r.long_run_holds or not r.necessary_holds else " in these K steps, not in a long run")
+    )
+    pairs = [(r.leg_min[i][j] + r.leg_min[j][i], i, j) for i in range(n) for j in range(i + 1, n)]
+    trip, i, j = max(pairs, key=lambda p: p[0] / min(r.deadline[p[1]], r.deadline[p[2]]))
+    bound = min(r.deadline[i], r.deadline[j])
+    out.append(
+        f"  (a) pairwise, L(i,j) + L(j,i) <= min(D_i, D_j): tightest {names[i]} <-> {names[j]}: "
+        f"{r.leg_min[i][j]:.1f} + {r.leg_min[j][i]:.1f} = {trip:.1f} {'<=' if trip <= bound else '>'} {bound:.0f}"
+    )
+    out.append(
+        f"  (b) utilisation, sum_j m_j/D_j = {r.utilisation:.3f} <= {r.utilisation_limit:.3f} in K steps "
+        f"(1 in a long run): {'holds' if r.utilisation <= r.utilisation_limit else 'FAILS'}"
+    )
+    if r.violated:
+        out.append(f"  violated: {r.violated}")
+    held = dict(r.sensor_state)
+    at = "".join(f", {key} held at {value:g}" for key, value in held.items())
+    out.append(
+        f"sufficient (if every sighting happens on arrival and the camera flies the legs' upper bounds{at}): "
+        + ("holds" if r.sufficient_holds else "not shown schedulable (not a proof of infeasibility)")
+    )
+    if r.periodic:
+        gaps = ", ".join(f"{g}/{d:.0f}" for g, d in zip(r.gaps, r.deadline_low, strict=True))
+        out.append(
+            f"  a cycle for ever: {' -> '.join(names[v] for v in r.cycle)}, period {r.period} steps, after "
+            f"{r.lead_in} visits from the start (longest gap / D_j lower: {gaps})"
+        )
+    elif r.sufficient_holds:
+        times = [[0] + [t for v, t in r.schedule if v == j] + [k] for j in range(n)]  # K - last <= D too
+        gaps = ", ".join(
+            f"{max(b - a for a, b in itertools.pairwise(m))}/{d:.0f}"
+            for m, d in zip(times, r.deadline_low, strict=True)
+        )
+        shown = " -> ".join(names[v] for v, _ in r.schedule[: n + 2])
+        out.append(
+            f"  a schedule of the K steps with the legs of each departure (no cycle with the legs' bounds over "
+            f"the run): {len(r.schedule)} visits, {shown} -> ... (longest gap / D_j lower: {gaps})"
+        )
+    else:
+        out.append(f"  {r.reason}")
+    return out
 
 
 def cmd_run(args: argparse.Namespace) -> int:
@@ -179,7 +265,7 @@ def _run(args: argparse.Namespace, s: Any, n: int, steps: int, noise: Any, label
     for path in staging.stale:
         print(f"removed {path}: the temporary folder of a run that was killed", file=sys.stderr)
     if not args.quiet:
-        for line in scenario_warnings(s, n):
+        for line in scenario_warnings(s, n, steps):
             print(f"warning: {line}", file=sys.stderr)
 
     from vsmpc.progress import progress
@@ -209,8 +295,11 @@ def _run(args: argparse.Namespace, s: Any, n: int, steps: int, noise: Any, label
     return 0
 
 
-def scenario_warnings(s: Any, n: int) -> list[str]:
-    """What a user should know before a run: the horizon rule (27)-(28) and conflicting δ⁺ boxes."""
+def scenario_warnings(s: Any, n: int, steps: int | None = None) -> list[str]:
+    """What a user should know before a run of ``steps`` (the scenario's by default): the horizon rule
+    (27)-(28), conflicting δ⁺ boxes, and the schedulability test's necessary condition."""
+    from vsmpc.schedulability import warning
+
     rep = report(s)
     out = []
     n_min = min(rep.n_min)
@@ -231,6 +320,9 @@ def scenario_warnings(s: Any, n: int) -> list[str]:
             f"targets are up to {rep.span:.2f} m apart on an axis, more than s_max + delta+ = {reach:.2f} m: "
             "the delta+ boxes (21) of the other targets conflict with the selected one; raise delta+"
         )
+    line = warning(s, steps)
+    if line is not None:
+        out.append(line)
     return out
 
 
@@ -266,11 +358,12 @@ def print_summary(log: Any, m: dict[str, Any]) -> None:
     )
     print(
         f"success: {'yes' if m['success'] else 'no'}   strict (p_j <= p_max_j throughout): "
-        f"{'yes' if m['strict'] else 'no'}"
+        f"{'yes' if m['strict'] else 'no'}   held (real errors within |delta-| throughout): "
+        f"{'yes' if m['held'] else 'no'}"
     )
     print(
         f"{'target':<18}{'err nominal [m]':>16}{'err desired [m]':>16}{'steps seen':>12}{'visits':>8}"
-        f"{'max p/p_max':>13}"
+        f"{'max p/p_max':>13}{'max err/|d-|':>14}"
     )
     names = Layout(s.n_robots).labels()
     for j, name in enumerate(names):
@@ -278,7 +371,7 @@ def print_summary(log: Any, m: dict[str, Any]) -> None:
         ed = f"{m['tracking_error_desired'][j - 1]:.4f}" if j else "-"
         print(
             f"{name:<18}{en:>16}{ed:>16}{m['steps_seen'][j]:>12}{m['visits'][j]:>8}"
-            f"{m['max_uncertainty_ratio'][j]:>13.3f}"
+            f"{m['max_uncertainty_ratio'][j]:>13.3f}{m['held_ratio'][j]:>14.3f}"
         )
     counts = m["status_counts"]
     faults = ", ".join(f"{k} {v}" for k, v in counts.items() if v) or "none"

@@ -173,6 +173,37 @@ def build_sweep(args: argparse.Namespace) -> Any:
     )
 
 
+_CHECKED_CELLS = 100
+"""At most this many cells' scenarios are given the schedulability test before a sweep."""
+
+
+def schedulability_warning(sweep: Any) -> str | None:
+    """One line when the necessary condition of the schedulability test fails for some cell's scenario
+    (the horizon, solver and controller do not enter it; the first :data:`_CHECKED_CELLS` cells), else None."""
+    import itertools
+
+    from vsmpc.schedulability import warning
+    from vsmpc.sweep.spec import apply_set
+
+    names = [name for name, _ in sweep.sets]
+    combos = list(itertools.islice(itertools.product(*(values for _, values in sweep.sets)), _CHECKED_CELLS))
+    failing = []
+    for combo in combos:
+        s = sweep.scenario
+        for name, value in zip(names, combo, strict=True):
+            s = apply_set(s, name, value)
+        line = warning(s, sweep.steps)
+        if line is not None:
+            failing.append((combo, line))
+    if not failing:
+        return None
+    combo, line = failing[0]
+    if not names:
+        return line
+    first = ", ".join(f"{name}={value}" for name, value in zip(names, combo, strict=True))
+    return f"in {len(failing)} of {len(combos)} cells ({first} first): {line}"
+
+
 def cmd_sweep(args: argparse.Namespace) -> int:
     from vsmpc.progress import progress as progress_bar
     from vsmpc.stats import format_table
@@ -181,6 +212,10 @@ def cmd_sweep(args: argparse.Namespace) -> int:
 
     check_workers(args.workers)  # 1 … 4 per core, and what the memory holds (about 165 MB each)
     sweep = build_sweep(args)
+    if not args.quiet:
+        line = schedulability_warning(sweep)
+        if line is not None:
+            print(f"warning: {line}", file=sys.stderr)
     bar: Any = None
     errors = 0
 

@@ -123,6 +123,9 @@ class MPCController:
         self.selection.reset()
 
     def select(self, obs: Observation) -> int:
+        attach = getattr(self.selection, "attach_search", None)
+        if self.search is not None and attach is not None:  # the search's steps in the policy's budget
+            attach(self.search)
         return self.selection.select(obs)
 
     def plan(self, obs: Observation, target: int) -> Solution:

@@ -1,5 +1,9 @@
 """Routes of the selection policies: the look-ahead's leg times and visiting orders, the search's square of cells.
 
+The leg times are the camera model's (:meth:`vsmpc.models.vehicle.CameraModel.leg_steps`): :func:`legs`
+for the paper's camera (distance over the slowest speed), :func:`accel_legs` for the double integrator
+(the time-optimal flight under its acceleration bounds, from its current velocity).
+
 The numeric cores of :class:`~vsmpc.controllers.lookahead.LookaheadSelection` and
 :class:`~vsmpc.controllers.search.Search`, here (importing nothing of the package but
 :mod:`vsmpc.compiled`) so that the compiled loop (:mod:`vsmpc.engine.policies`) calls the same
@@ -41,6 +45,69 @@ def legs(
 
 
 @jit
+def stop_time(distance: float, velocity: float, speed: float, accel: float) -> float:
+    """The least time [s] for a double integrator to cover ``distance`` ≥ 0 [m] along an axis and stop
+    there, from ``velocity`` [m/s] (> 0 towards the goal), with |a| ≤ ``accel`` and |v| ≤ ``speed``:
+    the bang-bang profile (brake first if moving away or too fast to stop in time; then accelerate,
+    cruise at ``speed`` if the distance allows, and brake)."""
+    t = 0.0
+    d, u = distance, velocity
+    if u < 0.0:  # moving away: stop first, further from the goal
+        t += -u / accel
+        d += u * u / (2.0 * accel)
+        u = 0.0
+    stop = u * u / (2.0 * accel)
+    if stop > d:  # too fast to stop on the goal: stop beyond it, then come back from rest
+        t += u / accel
+        d = stop - d
+        u = 0.0
+    peak2 = accel * d + 0.5 * u * u  # the peak velocity² of accelerate-then-brake
+    if peak2 <= speed * speed:
+        peak = max(np.sqrt(peak2), u)  # (≥ u exactly here: the rounding of a tiny u aside)
+        return t + (peak - u) / accel + peak / accel
+    ramps = (2.0 * speed * speed - u * u) / (2.0 * accel)  # the distance of both ramps
+    return t + (speed - u) / accel + speed / accel + (d - ramps) / speed
+
+
+@jit
+def accel_legs(
+    here: FloatArray,
+    velocity: FloatArray,
+    places: FloatArray,
+    half_view: FloatArray,
+    speed: FloatArray,
+    accel: FloatArray,
+    tau: float,
+    settle: float,
+) -> tuple[FloatArray, FloatArray]:
+    """:func:`legs` for a camera whose acceleration is bounded (the double integrator): per axis the least
+    time to bring the target within half the field of view and stop there (:func:`stop_time`), from the
+    camera's ``velocity`` for the first leg and from rest between targets, over τ, the slower axis, plus
+    ``settle``. ``speed`` and ``accel`` are per axis (the smaller magnitude of each pair of bounds)."""
+    n = places.shape[0]
+    first = np.empty(n)
+    between = np.empty((n, n))
+    for a in range(n + 1):
+        for b in range(n):
+            worst = 0.0
+            for ax in range(2):
+                start = here[ax] if a == n else places[a, ax]
+                gap = places[b, ax] - start
+                d = abs(gap) - half_view[ax]
+                if d <= 0.0:
+                    continue
+                u = 0.0
+                if a == n:
+                    u = velocity[ax] if gap > 0.0 else -velocity[ax]
+                worst = max(worst, stop_time(d, u, speed[ax], accel[ax]) / tau)
+            if a == n:
+                first[b] = worst + settle
+            else:
+                between[a, b] = worst + settle
+    return first, between
+
+
+@jit
 def evaluate_orders(
     deadline: FloatArray, first: FloatArray, between: FloatArray, orders: NDArray[np.int64]
 ) -> tuple[float, int, bool]:
@@ -62,6 +129,91 @@ def evaluate_orders(
         if (feasible and not best_feasible) or (feasible == best_feasible and value < best_value):
             best, best_feasible, best_value = o, feasible, value
     return best_stay, best, best_feasible
+
+
+def permutation_table(urgent: int) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+    """Every permutation of range(h) for h = 0 … ``urgent`` in itertools' order, padded: (urgent+1, P, urgent),
+    and how many there are for each h."""
+    import itertools
+
+    tables = [
+        np.array(list(itertools.permutations(range(h))), dtype=np.int64).reshape(-1, h)
+        if h
+        else np.zeros((1, 0), dtype=np.int64)
+        for h in range(urgent + 1)
+    ]
+    size = max(t.shape[0] for t in tables)
+    out = np.zeros((urgent + 1, size, max(urgent, 1)), dtype=np.int64)
+    for h, table in enumerate(tables):
+        out[h, : table.shape[0], :h] = table
+    return out, np.array([t.shape[0] for t in tables], dtype=np.int64)
+
+
+@jit
+def deadline_orders(
+    deadline: FloatArray, exclude: int, perms: NDArray[np.int64], counts: NDArray[np.int64], urgent: int
+) -> NDArray[np.int64]:
+    """The look-ahead's visiting orders of the targets but ``exclude`` (−1: none): every permutation of the
+    ``urgent`` most urgent, the others after them by deadline (:func:`permutation_table`)."""
+    by = np.argsort(deadline, kind="mergesort")
+    if exclude >= 0:
+        keep = np.empty(by.size - 1, dtype=np.int64)
+        q = 0
+        for b in by:
+            if b != exclude:
+                keep[q] = b
+                q += 1
+        by = keep
+    h = min(urgent, by.size)
+    count = counts[h]
+    orders = np.empty((count, by.size), dtype=np.int64)
+    for o in range(count):
+        for q in range(h):
+            orders[o, q] = by[perms[h, o, q]]
+        for q in range(h, by.size):
+            orders[o, q] = by[q]
+    return orders
+
+
+@jit
+def search_budget(
+    current: int,
+    left: float,
+    deadline: FloatArray,
+    first: FloatArray,
+    between: FloatArray,
+    perms: NDArray[np.int64],
+    counts: NDArray[np.int64],
+    urgent: int,
+) -> int:
+    """The target to fly while a search for ``current`` may take ``left`` more steps: the search's steps in
+    the look-ahead's deadline budget (``deadline`` at the thresholds themselves, [steps]).
+
+    Go on searching (``current``) when some order of the other targets, started from ``current``'s
+    viewpoint once the search has ended, meets every deadline; otherwise leave the search for the first
+    target of the order of least total time that meets every deadline from here with ``current``
+    among them at the cost of a whole search again (its legs lengthened by ``left``: it was not where
+    its model says); when no order does, search on."""
+    n = deadline.size
+    if n < 2:
+        return current
+    others = deadline_orders(deadline, current, perms, counts, urgent)
+    after = np.empty(n)
+    for j in range(n):
+        after[j] = left + between[current, j]
+    _, _, feasible = evaluate_orders(deadline, after, between, others)
+    if feasible:
+        return current
+    first_again = first.copy()
+    between_again = between.copy()
+    first_again[current] += left
+    for i in range(n):
+        between_again[i, current] += left
+    orders = deadline_orders(deadline, -1, perms, counts, urgent)
+    _, best, feasible = evaluate_orders(deadline, first_again, between_again, orders)
+    if not feasible:
+        return current
+    return int(orders[best, 0])
 
 
 def square_rings(rings: int) -> FloatArray:

@@ -22,7 +22,6 @@ whole run again from its start, with its retry on the second exact backend.
 
 from __future__ import annotations
 
-import itertools
 import time
 from typing import Any, cast
 
@@ -122,16 +121,21 @@ class CompiledLoop:
         )
         views = np.zeros((3, 2))
         half_view, step_length = np.zeros(2), np.zeros(2)
-        settle = alpha = margin = 0.0
+        settle = alpha = margin = cell_steps = 0.0
         urgent = 0
         if selection == st.LOOKAHEAD:
+            if search is not None:  # the search's steps in the look-ahead's budget
+                sel.attach_search(search)
+                cell_steps = float(sel.cell_steps)
             views[0], views[1] = sel.views.landmark, sel.views.centre
             half_view, step_length = sel.views.half_view, sel.step_length
             settle, alpha, margin, urgent = float(sel.settle), float(sel.alpha), float(sel.margin), int(sel.urgent)
         elif search is not None:
             views[0], views[1], half_view = search.views.landmark, search.views.centre, search.half_view
         views[2] = np.array(s.landmark, dtype=float)
-        perms, counts = _permutations(urgent)
+        from vsmpc.controllers.routes import permutation_table  # (numba: loaded with the engine's kernels)
+
+        perms, counts = permutation_table(urgent)
         cell = np.zeros(2) if search is None else np.asarray(search.cell, dtype=float)
         self.sel_const = (
             views,
@@ -147,6 +151,7 @@ class CompiledLoop:
             0 if search is None else int(search.after),
             0.0 if search is None else float(search.reach),
             bool(search is not None and search.learn),
+            cell_steps,
         )
         self.mpc = _mpc_const(ctrl, n, nr) if mpc else _mpc_const(None, n, nr)
         self.plan = np.zeros((n, 2))
@@ -274,21 +279,6 @@ class CompiledLoop:
 
     def last_robot_inputs(self) -> FloatArray:
         return self.s_float[4:].reshape(-1, 2).copy()
-
-
-def _permutations(urgent: int) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
-    """Every permutation of range(h) for h = 0 … ``urgent`` in itertools' order, padded: (urgent+1, P, urgent)."""
-    tables = [
-        np.array(list(itertools.permutations(range(h))), dtype=np.int64).reshape(-1, h)
-        if h
-        else np.zeros((1, 0), dtype=np.int64)
-        for h in range(urgent + 1)
-    ]
-    size = max(t.shape[0] for t in tables)
-    out = np.zeros((urgent + 1, size, max(urgent, 1)), dtype=np.int64)
-    for h, table in enumerate(tables):
-        out[h, : table.shape[0], :h] = table
-    return out, np.array([t.shape[0] for t in tables], dtype=np.int64)
 
 
 def _mpc_const(ctrl: Any, n: int, nr: int) -> tuple[Any, ...]:

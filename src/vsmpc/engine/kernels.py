@@ -151,7 +151,22 @@ def run(
         search,
         p_max,
     ) = step_const
-    (views, half_view, step_length, settle, alpha, margin, urgent, perms, counts, cell, after, reach, learn) = sel_const
+    (
+        views,
+        half_view,
+        step_length,
+        settle,
+        alpha,
+        margin,
+        urgent,
+        perms,
+        counts,
+        cell,
+        after,
+        reach,
+        learn,
+        cell_steps,
+    ) = sel_const
     (vec, num, ws, work, pred, operator, ops, powers, groups) = mpc
     (l_time, l_status, l_iter, l_obj, l_viol, l_pred, l_sel, l_u, l_search) = step_log
     landmark = views[2]
@@ -196,6 +211,8 @@ def run(
                     perms,
                     counts,
                     places,
+                    search,
+                    cell_steps,
                 )
             start = monotonic_ns()
             if controller == FULL_SPEED:

@@ -11,8 +11,10 @@ import numba
 import numpy as np
 
 from vsmpc.compiled import jit
+from vsmpc.controllers.routes import deadline_orders as _deadline_orders
 from vsmpc.controllers.routes import evaluate_orders as _evaluate
 from vsmpc.controllers.routes import legs as _legs
+from vsmpc.controllers.routes import search_budget as _search_budget
 from vsmpc.controllers.routes import square_rings as _square_rings
 from vsmpc.engine.state import (
     I_LA,
@@ -85,23 +87,7 @@ def lookahead_choose(
 ) -> tuple[int, bool]:
     """:meth:`vsmpc.controllers.lookahead.LookaheadSelection._choose` (``current`` −1 for none)."""
     deadline = (alpha * p_max - p) / growth
-    by = np.argsort(deadline, kind="mergesort")
-    if current >= 0:
-        keep = np.empty(by.size - 1, dtype=np.int64)
-        q = 0
-        for b in by:
-            if b != current:
-                keep[q] = b
-                q += 1
-        by = keep
-    h = min(urgent, by.size)
-    count = counts[h]
-    orders = np.empty((count, by.size), dtype=np.int64)
-    for o in range(count):
-        for q in range(h):
-            orders[o, q] = by[perms[h, o, q]]
-        for q in range(h, by.size):
-            orders[o, q] = by[q]
+    orders = _deadline_orders(deadline, current, perms, counts, urgent)
     best_stay, best, feasible = _evaluate(deadline, first, between, orders)
     if current >= 0 and best_stay >= margin:
         return current, True
@@ -127,11 +113,20 @@ def lookahead(
     perms: IntArray,
     counts: IntArray,
     places: FloatArray,
+    search: bool,
+    cell_steps: float,
 ) -> int:
     """:meth:`vsmpc.controllers.lookahead.LookaheadSelection.select` (its target in ``istate[I_LA]``)."""
     current = istate[I_LA]
     if current >= 0 and not seen[current]:
-        return current
+        if not (search and istate[I_S_NCELLS] >= 0 and istate[I_S_TARGET] == current):
+            return current
+        viewpoints(views, rm, places)  # a search for it: its steps in the budget
+        first, between = _legs(cm, places, half_view, step_length, settle)
+        left = (istate[I_S_NCELLS] - istate[I_S_INDEX]) * cell_steps
+        choice = _search_budget(current, left, (1.0 * p_max - p) / growth, first, between, perms, counts, urgent)
+        istate[I_LA] = choice
+        return choice
     viewpoints(views, rm, places)
     first, between = _legs(cm, places, half_view, step_length, settle)
     choice, feasible = lookahead_choose(current, alpha, p, p_max, growth, first, between, perms, counts, urgent, margin)

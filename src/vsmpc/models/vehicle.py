@@ -178,6 +178,8 @@ class CameraModel(Protocol):
         input_array: the log array of its command, or None when the command is the velocity (logged as
             ``u_camera``).
         qp_states: its variable blocks per axis in the dense QP; ``"c"`` the positions c_1 … c_N.
+        settle_steps: steps the MPC takes beyond a leg's flight to centre the target (the look-ahead's
+            default ``settle``).
     """
 
     name: str
@@ -192,6 +194,7 @@ class CameraModel(Protocol):
     velocity_input: bool
     input_array: str | None
     qp_states: tuple[str, ...]
+    settle_steps: float
 
     def start_state(self) -> dict[str, Any]:
         """Its extra states at t_0 (none for the paper's camera)."""
@@ -221,6 +224,14 @@ class CameraModel(Protocol):
 
     def command_towards(self, velocity: FloatArray, state: State) -> FloatArray:
         """The command that flies towards ``velocity`` (1, 2) at once (the full-speed baselines)."""
+        ...
+
+    def leg_steps(
+        self, here: FloatArray, places: FloatArray, half_view: FloatArray, settle: float, state: State
+    ) -> tuple[FloatArray, FloatArray]:
+        """Leg times [steps] of a flight that brings a place within ``half_view`` (2,) of the camera: from
+        ``here`` (2,) in ``state`` to each of ``places`` (n, 2), (n,), and between places, from rest, (n, n);
+        each plus ``settle``. What the look-ahead and the schedulability test ask of the vehicle."""
         ...
 
     def problem_part(self, horizon: int) -> ProblemPart | None:

@@ -141,7 +141,9 @@ def _number(v: Any) -> bool:
 def check_row(row: Any) -> dict[str, Any]:
     """``row`` if it is a row of ``results.jsonl`` as the sweep writes it, else ValueError: a dict
     with ``cell`` (a dict), ``seed`` (an integer >= 0) and ``status`` (``ok`` or ``error``); an
-    ``ok`` row has ``metrics`` with ``success``, ``strict`` and the per-target lists the summary reads."""
+    ``ok`` row has ``metrics`` with ``success``, ``strict`` and the per-target lists the summary reads,
+    and ``held``, when it has one, a bool (rows written before ``held`` existed have none; the summary
+    leaves them out of its count)."""
     if not isinstance(row, dict):
         raise ValueError("not an object")
     if not isinstance(row.get("cell"), dict):
@@ -156,6 +158,8 @@ def check_row(row: Any) -> dict[str, Any]:
         m = row.get("metrics")
         if not isinstance(m, dict) or not all(isinstance(m.get(k), bool) for k in ("success", "strict")):
             raise ValueError("no metrics")
+        if "held" in m and not isinstance(m["held"], bool):
+            raise ValueError("metrics.held")
         for k in _METRIC_LISTS:
             v = m.get(k)
             if not (isinstance(v, list) and v and all(_number(x) for x in v)):

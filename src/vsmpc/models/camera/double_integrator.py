@@ -49,6 +49,8 @@ from vsmpc.tables import Table
 FloatArray = NDArray[np.float64]
 MAX_ACCELERATION = 1e4
 """Largest magnitude of an acceleration bound [m/s²]."""
+SETTLE_STEPS = 5.0
+"""The look-ahead's ``settle`` for this camera [steps] (tuned: see :attr:`DoubleIntegratorCamera.settle_steps`)."""
 VELOCITY, ACCELERATION = "camera_velocity", "camera_acceleration"
 """Its log arrays: the velocity state v(t_k) and the applied acceleration."""
 
@@ -100,6 +102,9 @@ class DoubleIntegratorCamera:
     start_velocity: FloatArray
     sigma: float
     name: str = "double-integrator"
+    settle_steps = SETTLE_STEPS
+    """Steps the MPC takes beyond a leg's time-optimal flight to centre the target (the look-ahead's
+    ``settle``; tuned on seeds 0–119 of ``agile-uav``: docs/interpretation.md §12)."""
     chain = False
     velocity_input = False
     input_array = ACCELERATION
@@ -143,6 +148,19 @@ class DoubleIntegratorCamera:
     def command_towards(self, velocity: FloatArray, state: State) -> FloatArray:
         """The acceleration towards ``velocity``, a = clip((u − v)/τ, a⁻, a⁺)."""
         return np.clip((velocity - self._velocity(state)) / self.tau, self.command_min, self.command_max)
+
+    def leg_steps(
+        self, here: FloatArray, places: FloatArray, half_view: FloatArray, settle: float, state: State
+    ) -> tuple[FloatArray, FloatArray]:
+        """The time-optimal flight under the acceleration and velocity bounds, per axis, to stop with the
+        place in view: from the current velocity v for the first leg, from rest between places
+        (:func:`vsmpc.controllers.routes.accel_legs`; docs/interpretation.md §12)."""
+        from vsmpc.controllers.routes import accel_legs
+
+        speed = np.minimum(-self.velocity_min, self.velocity_max)
+        accel = np.minimum(-self.command_min, self.command_max)
+        v = np.asarray(self._velocity(state), dtype=float)
+        return accel_legs(here, v, places, half_view, speed, accel, self.tau, settle)
 
     def problem_part(self, horizon: int) -> ProblemPart:
         return _VelocityBounds(self)

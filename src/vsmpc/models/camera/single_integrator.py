@@ -33,6 +33,9 @@ class SingleIntegrator:
     start: FloatArray
     sigma: float
     name: str = "single-integrator"
+    settle_steps = 1.0
+    """Steps the MPC takes beyond a leg's flight to centre the target (the look-ahead's ``settle``; tuned on
+    seeds 0–99 of the four packaged scenarios of this camera, :mod:`vsmpc.controllers.lookahead`)."""
     chain = True
     velocity_input = True
     input_array = None
@@ -69,6 +72,16 @@ class SingleIntegrator:
 
     def command_towards(self, velocity: FloatArray, state: State) -> FloatArray:
         return velocity
+
+    def leg_steps(
+        self, here: FloatArray, places: FloatArray, half_view: FloatArray, settle: float, state: State
+    ) -> tuple[FloatArray, FloatArray]:
+        """Per axis the distance beyond half the view over τ times the slower speed bound, the slower axis
+        (:func:`vsmpc.controllers.routes.legs`)."""
+        from vsmpc.controllers.routes import legs
+
+        step = self.tau * np.minimum(-self.velocity_min, self.velocity_max)
+        return legs(here, places, half_view, step, settle)
 
     def problem_part(self, horizon: int) -> ProblemPart | None:
         return None
