@@ -46,8 +46,9 @@ BAD = Status.FAILED | Status.FALLBACK | Status.RETRIED
 
 
 @numba.njit(cache=False)
-def _replay(cms, rms, windows, targets, gains, tau, operator, ops, powers, groups, pred, vec, num, ws, work, plans,
-            times):  # pragma: no cover - compiled
+def _replay(
+    cms, rms, windows, targets, gains, tau, operator, ops, powers, groups, pred, vec, num, ws, work, plans, times
+):  # pragma: no cover - compiled
     """Every state's compiled step ``times.shape[0]`` times; per-sample ns into ``times``; plans kept."""
     n_bad = 0
     plan = np.empty((plans.shape[1], 2))
@@ -102,8 +103,16 @@ def _case(n: int, n_robots: int, quick: bool) -> dict[str, Any]:
             continue
         break
     python = common.Stats.of(py_samples)
-    return {"n": n, "n_robots": n_robots, "states": len(states), "compiled": compiled, "python": python,
-            "bad": bad, "python_bad": py_bad, "max_plan_delta": delta}
+    return {
+        "n": n,
+        "n_robots": n_robots,
+        "states": len(states),
+        "compiled": compiled,
+        "python": python,
+        "bad": bad,
+        "python_bad": py_bad,
+        "max_plan_delta": delta,
+    }
 
 
 def run(quick: bool = False) -> dict[str, Any]:
@@ -118,15 +127,25 @@ def report(res: dict[str, Any]) -> str:
     for r in res["rows"]:
         limit = TARGETS.get((r["n"], r["n_robots"]))
         verdict = "-" if limit is None else ("ok" if r["compiled"].median <= limit and r["bad"] == 0 else "MISSED")
-        rows.append([
-            f"N={r['n']} Nr={r['n_robots']}", r["states"], common.fmt_time(r["compiled"].median),
-            common.fmt_time(r["compiled"].p99), common.fmt_time(r["python"].median),
-            f"{r['python'].median / r['compiled'].median:.1f}x", r["bad"] + r["python_bad"],
-            f"{r['max_plan_delta']:.1e}", "-" if limit is None else common.fmt_time(limit), verdict,
-        ])
+        rows.append(
+            [
+                f"N={r['n']} Nr={r['n_robots']}",
+                r["states"],
+                common.fmt_time(r["compiled"].median),
+                common.fmt_time(r["compiled"].p99),
+                common.fmt_time(r["python"].median),
+                f"{r['python'].median / r['compiled'].median:.1f}x",
+                r["bad"] + r["python_bad"],
+                f"{r['max_plan_delta']:.1e}",
+                "-" if limit is None else common.fmt_time(limit),
+                verdict,
+            ]
+        )
     out = common.table(
-        ["case", "states", "compiled", "p99", "python", "python/compiled", "bad", "Δplan", "target", ""], rows,
-        "Whole MPC step (prediction + update + DP + evaluation), medians")
+        ["case", "states", "compiled", "p99", "python", "python/compiled", "bad", "Δplan", "target", ""],
+        rows,
+        "Whole MPC step (prediction + update + DP + evaluation), medians",
+    )
     g = res["growth_exponent"]
     verdict = "ok" if g <= GROWTH_MAX else "MISSED"
     return out + f"\ngrowth exponent in N (N_r = 2, N = 200 … 1600): {g:.2f} (target ≤ {GROWTH_MAX}) {verdict}"

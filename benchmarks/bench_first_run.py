@@ -38,19 +38,29 @@ TARGET_FIRST_STEP, TARGET_GAP, TARGET_HELP = 10e-3, 2.0, 0.5
 def _install(tmp: Path, name: str, build_kernels: bool) -> Path:
     dist, venv = tmp / f"dist-{name}", tmp / f"venv-{name}"
     env = dict(os.environ, VSMPC_BUILD_KERNELS="1" if build_kernels else "0")
-    subprocess.run([sys.executable, "-m", "build", "--wheel", "-o", str(dist), str(ROOT)], check=True, env=env,
-                   capture_output=True, timeout=1800)
+    subprocess.run(
+        [sys.executable, "-m", "build", "--wheel", "-o", str(dist), str(ROOT)],
+        check=True,
+        env=env,
+        capture_output=True,
+        timeout=1800,
+    )
     (wheel,) = dist.glob("vsmpc-*.whl")
     subprocess.run([sys.executable, "-m", "venv", str(venv)], check=True, timeout=300)
-    subprocess.run([str(venv / "bin" / "python"), "-m", "pip", "install", "--quiet", str(wheel)], check=True,
-                   capture_output=True, timeout=1800)
+    subprocess.run(
+        [str(venv / "bin" / "python"), "-m", "pip", "install", "--quiet", str(wheel)],
+        check=True,
+        capture_output=True,
+        timeout=1800,
+    )
     return venv
 
 
 def _timed(cmd: list[str], cwd: Path, env: dict[str, str]) -> float:
     t0 = time.perf_counter()
-    subprocess.run(cmd, check=True, cwd=cwd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                   timeout=1800)
+    subprocess.run(
+        cmd, check=True, cwd=cwd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, timeout=1800
+    )
     return time.perf_counter() - t0
 
 
@@ -68,8 +78,12 @@ def _first_runs(venv: Path, tmp: Path, name: str) -> dict[str, Any]:
         wall = _timed([exe, "run", "paper", "--out", run], work, env)
         compiled = len(list(user_cache.glob("*.nbc"))) - before if user_cache.exists() else 0
         with np.load(work / run / "run.npz") as z:
-            out[run] = {"wall_s": wall, "compiled_entries": compiled, "first_step_s": float(z["solve_time"][0]),
-                        "max_step_s": float(np.max(z["solve_time"]))}
+            out[run] = {
+                "wall_s": wall,
+                "compiled_entries": compiled,
+                "first_step_s": float(z["solve_time"][0]),
+                "max_step_s": float(np.max(z["solve_time"])),
+            }
     out["help_s"] = statistics.median(_timed([exe, "--help"], work, env) for _ in range(3))
     return out
 
@@ -87,17 +101,42 @@ def report(res: dict[str, Any]) -> str:
     for name, label in (("shipped", "wheel with its kernels"), ("bare", "wheel without kernels")):
         r = res[name]
         first, warm = r["first"], r["warm"]
-        rows.append([label, f"{first['wall_s']:.2f} s", f"{warm['wall_s']:.2f} s",
-                     f"{first['wall_s'] - warm['wall_s']:+.2f} s", common.fmt_time(first["first_step_s"]),
-                     common.fmt_time(first["max_step_s"]), first["compiled_entries"], f"{r['help_s']:.2f} s"])
+        rows.append(
+            [
+                label,
+                f"{first['wall_s']:.2f} s",
+                f"{warm['wall_s']:.2f} s",
+                f"{first['wall_s'] - warm['wall_s']:+.2f} s",
+                common.fmt_time(first["first_step_s"]),
+                common.fmt_time(first["max_step_s"]),
+                first["compiled_entries"],
+                f"{r['help_s']:.2f} s",
+            ]
+        )
     s = res["shipped"]
-    ok = (s["first"]["first_step_s"] < TARGET_FIRST_STEP and s["first"]["wall_s"] - s["warm"]["wall_s"] <= TARGET_GAP
-          and s["help_s"] <= TARGET_HELP)
-    out = common.table(["installation", "first run", "warm run", "first − warm", "first step", "max step",
-                        "kernels compiled", "--help"], rows,
-                       "A fresh installation's first `vsmpc run paper` (whole command, new process)")
-    return out + (f"\ntargets (first step < 10 ms, first − warm ≤ 2 s, --help ≤ 0.5 s, with the shipped kernels): "
-                  f"{'ok' if ok else 'MISSED'}")
+    ok = (
+        s["first"]["first_step_s"] < TARGET_FIRST_STEP
+        and s["first"]["wall_s"] - s["warm"]["wall_s"] <= TARGET_GAP
+        and s["help_s"] <= TARGET_HELP
+    )
+    out = common.table(
+        [
+            "installation",
+            "first run",
+            "warm run",
+            "first − warm",
+            "first step",
+            "max step",
+            "kernels compiled",
+            "--help",
+        ],
+        rows,
+        "A fresh installation's first `vsmpc run paper` (whole command, new process)",
+    )
+    return out + (
+        f"\ntargets (first step < 10 ms, first − warm ≤ 2 s, --help ≤ 0.5 s, with the shipped kernels): "
+        f"{'ok' if ok else 'MISSED'}"
+    )
 
 
 if __name__ == "__main__":

@@ -41,8 +41,16 @@ def run(quick: bool = False) -> dict[str, Any]:
             o = states[i].obs
             da = qp.problem.update(o.k, o.camera_model, o.robots_model, states[i].target, o.desired_window)
             ea, eb, ec = (qp.problem.evaluate(da, x.u) for x in (a, b, c))
-            res[row] = (ea.objective, eb.objective, ea.violation, eb.violation, a.bound_violation, b.bound_violation,
-                        ec.objective, ec.violation)
+            res[row] = (
+                ea.objective,
+                eb.objective,
+                ea.violation,
+                eb.violation,
+                a.bound_violation,
+                b.bound_violation,
+                ec.objective,
+                ec.violation,
+            )
         jq, jc, vq, vc, bq, bc, jd, vd = res.T
         fq, fc = vq <= VIOLATION_TOL, vc <= VIOLATION_TOL
         both, neither = fq & fc, ~fq & ~fc
@@ -72,8 +80,9 @@ def run(quick: bool = False) -> dict[str, Any]:
                 "cobyla_violation_total": float(vc.sum()),
                 "qp_bound_violation_max": float(bq.max()),
                 "cobyla_bound_violation_max": float(bc.max()),
-                "dp_qp_max_relative_objective_difference": float(np.max(np.abs(jd - jq) / np.maximum(np.abs(jq),
-                                                                                                   1e-300))),
+                "dp_qp_max_relative_objective_difference": float(
+                    np.max(np.abs(jd - jq) / np.maximum(np.abs(jq), 1e-300))
+                ),
                 "dp_qp_max_violation_difference": float(np.max(np.abs(vd - vq))),
             }
         )
@@ -86,30 +95,68 @@ def report(res: dict[str, Any]) -> str:
 
     body1, body2 = [], []
     for r in res["rows"]:
-        body1.append([
-            r["horizon"], r["states"], r["both_feasible"], r["qp_only_feasible"], r["cobyla_only_feasible"],
-            r["neither_feasible"], frac(r["qp_le_cobyla_objective"], r["both_feasible"]),
-            f"{r['max_objective_gap']:.3g}", f"{r['max_relative_objective_gap']:.3g}",
-            frac(r["qp_le_cobyla_violation"], r["neither_feasible"]),
-            frac(r["qp_lt_cobyla_violation"], r["neither_feasible"]), f"{r['max_violation_gap']:.3g}",
-        ])
-        body2.append([
-            r["horizon"], f"{r['qp_violation_median']:.3g}", f"{r['qp_violation_max']:.3g}",
-            f"{r['qp_violation_total']:.4g}", f"{r['cobyla_violation_median']:.3g}",
-            f"{r['cobyla_violation_max']:.3g}", f"{r['cobyla_violation_total']:.4g}",
-            f"{r['cobyla_bound_violation_max']:.1g}", f"{r['dp_qp_max_relative_objective_difference']:.1e}",
-            f"{r['dp_qp_max_violation_difference']:.1e}",
-        ])
+        body1.append(
+            [
+                r["horizon"],
+                r["states"],
+                r["both_feasible"],
+                r["qp_only_feasible"],
+                r["cobyla_only_feasible"],
+                r["neither_feasible"],
+                frac(r["qp_le_cobyla_objective"], r["both_feasible"]),
+                f"{r['max_objective_gap']:.3g}",
+                f"{r['max_relative_objective_gap']:.3g}",
+                frac(r["qp_le_cobyla_violation"], r["neither_feasible"]),
+                frac(r["qp_lt_cobyla_violation"], r["neither_feasible"]),
+                f"{r['max_violation_gap']:.3g}",
+            ]
+        )
+        body2.append(
+            [
+                r["horizon"],
+                f"{r['qp_violation_median']:.3g}",
+                f"{r['qp_violation_max']:.3g}",
+                f"{r['qp_violation_total']:.4g}",
+                f"{r['cobyla_violation_median']:.3g}",
+                f"{r['cobyla_violation_max']:.3g}",
+                f"{r['cobyla_violation_total']:.4g}",
+                f"{r['cobyla_bound_violation_max']:.1g}",
+                f"{r['dp_qp_max_relative_objective_difference']:.1e}",
+                f"{r['dp_qp_max_violation_difference']:.1e}",
+            ]
+        )
     t1 = common.table(
-        ["N", "states", "both feas.", "qp only", "cob. only", "neither", "J_qp<=J_cob", "max J gap",
-         "max rel. gap", "v_qp<=v_cob", "v_qp<v_cob", "max v gap"],
+        [
+            "N",
+            "states",
+            "both feas.",
+            "qp only",
+            "cob. only",
+            "neither",
+            "J_qp<=J_cob",
+            "max J gap",
+            "max rel. gap",
+            "v_qp<=v_cob",
+            "v_qp<v_cob",
+            "max v gap",
+        ],
         body1,
         "Objective gap QP - COBYLA on recorded states (J [m^2] where both feasible; L1 violation v [m] where "
         f"neither; rel. tol {res['relative_tolerance']:g})",
     )
     t2 = common.table(
-        ["N", "qp v median", "qp v max", "qp v sum", "cob. v median", "cob. v max", "cob. v sum",
-         "cob. (16) viol.", "dp-qp max rel. J", "dp-qp max v"],
+        [
+            "N",
+            "qp v median",
+            "qp v max",
+            "qp v sum",
+            "cob. v median",
+            "cob. v max",
+            "cob. v sum",
+            "cob. (16) viol.",
+            "dp-qp max rel. J",
+            "dp-qp max v",
+        ],
         body2,
         "L1 violation of the boxes (21) [m], per state; dp against qp",
     )

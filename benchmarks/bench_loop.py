@@ -46,8 +46,18 @@ def run(quick: bool = False) -> dict[str, Any]:
     rows = []
     for solver, n in cases:
         c, lp = common.Stats.of(call[(solver, n)]), common.Stats.of(loop[(solver, n)])
-        rows.append({"solver": solver, "horizon": n, "steps": s.steps, "reps": reps, "call": c, "loop": lp,
-                     "per_step_median_s": lp.median / s.steps, "realtime_factor": real / c.median})
+        rows.append(
+            {
+                "solver": solver,
+                "horizon": n,
+                "steps": s.steps,
+                "reps": reps,
+                "call": c,
+                "loop": lp,
+                "per_step_median_s": lp.median / s.steps,
+                "realtime_factor": real / c.median,
+            }
+        )
     for r in rows:
         qp = next(x for x in rows if x["solver"] == "qp" and x["horizon"] == r["horizon"])
         r["qp_over_this"] = qp["loop"].median / r["loop"].median
@@ -64,18 +74,34 @@ def run(quick: bool = False) -> dict[str, Any]:
 
 def report(res: dict[str, Any]) -> str:
     f = common.fmt_time
-    body = [[r["solver"], r["horizon"], r["reps"], f(r["call"].median), f(r["call"].p99), f(r["loop"].median),
-             f(r["per_step_median_s"]), f"{r['realtime_factor']:.0f}x", f"{r['qp_over_this']:.1f}x"]
-            for r in res["rows"]]
+    body = [
+        [
+            r["solver"],
+            r["horizon"],
+            r["reps"],
+            f(r["call"].median),
+            f(r["call"].p99),
+            f(r["loop"].median),
+            f(r["per_step_median_s"]),
+            f"{r['realtime_factor']:.0f}x",
+            f"{r['qp_over_this']:.1f}x",
+        ]
+        for r in res["rows"]
+    ]
     t1 = common.table(
         ["solver", "N", "reps", "call med", "call p99", "loop med", "per step", "faster than real time", "qp/this"],
         body,
         f"375-step closed loop, paper scenario, seed {common.SEED} (real time {res['real_time_s']:g} s)",
     )
-    body = [[e["horizon"], e["seeds"], f"{e['max_abs_du']:.1e}", f"{e['same_selected_runs']}/{e['seeds']}"]
-            for e in res["equality"]]
-    t2 = common.table(["N", "seeds", "max |u_dp - u_qp| [m/s]", "same selected"], body,
-                      "dp and qp closed loops, paper scenario, seeds 0-9")
+    body = [
+        [e["horizon"], e["seeds"], f"{e['max_abs_du']:.1e}", f"{e['same_selected_runs']}/{e['seeds']}"]
+        for e in res["equality"]
+    ]
+    t2 = common.table(
+        ["N", "seeds", "max |u_dp - u_qp| [m/s]", "same selected"],
+        body,
+        "dp and qp closed loops, paper scenario, seeds 0-9",
+    )
     return t1 + "\n\n" + t2
 
 

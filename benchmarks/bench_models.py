@@ -25,8 +25,14 @@ from vsmpc.horizon import resolve
 from vsmpc.scenario_file import load
 from vsmpc.simulation import simulate
 
-CASES = (("paper", "qp"), ("paper", "dp"), ("agile-uav", "qp"), ("altitude", "qp"), ("unicycles", "qp"),
-         ("unicycles", "dp"))
+CASES = (
+    ("paper", "qp"),
+    ("paper", "dp"),
+    ("agile-uav", "qp"),
+    ("altitude", "qp"),
+    ("unicycles", "qp"),
+    ("unicycles", "dp"),
+)
 REPS, QUICK_REPS = 7, 2
 
 
@@ -47,10 +53,18 @@ def run(quick: bool = False) -> dict[str, Any]:
     rows = []
     for name, solver in CASES:
         s = scenarios[name]
-        rows.append({"scenario": name, "solver": solver, "horizon": resolve(s), "reps": reps,
-                     "solve": common.Stats.of(solve[(name, solver)]), "loop": common.Stats.of(loop[(name, solver)]),
-                     "iterations_median": float(np.median(iters[(name, solver)])),
-                     "realtime_factor": s.steps * s.tau / float(np.median(loop[(name, solver)]))})
+        rows.append(
+            {
+                "scenario": name,
+                "solver": solver,
+                "horizon": resolve(s),
+                "reps": reps,
+                "solve": common.Stats.of(solve[(name, solver)]),
+                "loop": common.Stats.of(loop[(name, solver)]),
+                "iterations_median": float(np.median(iters[(name, solver)])),
+                "realtime_factor": s.steps * s.tau / float(np.median(loop[(name, solver)])),
+            }
+        )
     ref = next(r for r in rows if r["scenario"] == "paper" and r["solver"] == "qp")["loop"].median
     for r in rows:
         r["loop_over_paper_qp"] = r["loop"].median / ref
@@ -59,12 +73,37 @@ def run(quick: bool = False) -> dict[str, Any]:
 
 def report(res: dict[str, Any]) -> str:
     f = common.fmt_time
-    body = [[r["scenario"], r["solver"], r["horizon"], r["reps"], f(r["solve"].median), f(r["solve"].p99),
-             f"{r['iterations_median']:.0f}", f(r["loop"].median), f"{r['realtime_factor']:.0f}x",
-             f"{r['loop_over_paper_qp']:.2f}"] for r in res["rows"]]
-    return common.table(["scenario", "solver", "N", "reps", "solve med", "solve p99", "iter med", "loop med",
-                         "faster than real time", "loop/paper-qp"], body,
-                        f"375-step closed loops of the vehicle models, seed {common.SEED} (real time 15 s)")
+    body = [
+        [
+            r["scenario"],
+            r["solver"],
+            r["horizon"],
+            r["reps"],
+            f(r["solve"].median),
+            f(r["solve"].p99),
+            f"{r['iterations_median']:.0f}",
+            f(r["loop"].median),
+            f"{r['realtime_factor']:.0f}x",
+            f"{r['loop_over_paper_qp']:.2f}",
+        ]
+        for r in res["rows"]
+    ]
+    return common.table(
+        [
+            "scenario",
+            "solver",
+            "N",
+            "reps",
+            "solve med",
+            "solve p99",
+            "iter med",
+            "loop med",
+            "faster than real time",
+            "loop/paper-qp",
+        ],
+        body,
+        f"375-step closed loops of the vehicle models, seed {common.SEED} (real time 15 s)",
+    )
 
 
 def main() -> None:

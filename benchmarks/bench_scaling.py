@@ -28,13 +28,13 @@ from vsmpc.solution import Status
 ROBOTS = (1, 2, 5, 10, 20, 50, 100)
 HORIZONS = (10, 22, 50, 100, 200, 400)
 PASSES, RECORD_BUDGET, DP_BUDGET, QP_BUDGET = 5, 2.0, 2.0, 2.0
-QUICK = {"robots": (1, 2, 50), "horizons": (22, 200), "passes": 1, "record": 0.3, "dp": 0.3, "qp": 0.3,
-         "steps": 60}
+QUICK = {"robots": (1, 2, 50), "horizons": (22, 200), "passes": 1, "record": 0.3, "dp": 0.3, "qp": 0.3, "steps": 60}
 BAD = Status.FAILED | Status.FALLBACK | Status.RETRIED
 
 
-def _replay(ctrl: MPCController, states: list[common.State], budget: float, start: float,
-            samples: dict[str, list[float]]) -> int:
+def _replay(
+    ctrl: MPCController, states: list[common.State], budget: float, start: float, samples: dict[str, list[float]]
+) -> int:
     """Plan the states in order until ``budget`` seconds after ``start`` (at least one); bad steps."""
     bad = 0
     for i in range(len(states)):
@@ -47,8 +47,9 @@ def _replay(ctrl: MPCController, states: list[common.State], budget: float, star
     return bad
 
 
-def measure(n_robots: int, horizon: int, passes: int, record: float, dp_budget: float, qp_budget: float,
-            steps: int | None) -> dict[str, Any]:
+def measure(
+    n_robots: int, horizon: int, passes: int, record: float, dp_budget: float, qp_budget: float, steps: int | None
+) -> dict[str, Any]:
     s = common.spread_scenario(n_robots)
     states = common.record(s, horizon, steps=steps, budget=record)
     dp: dict[str, list[float]] = {"step": [], "iterations": []}
@@ -80,15 +81,24 @@ def run(quick: bool = False) -> dict[str, Any]:
     robots = q["robots"] if q else ROBOTS
     horizons = q["horizons"] if q else HORIZONS
     cells = [
-        measure(nr, n, q["passes"] if q else PASSES, q["record"] if q else RECORD_BUDGET,
-                q["dp"] if q else DP_BUDGET, q["qp"] if q else QP_BUDGET, q["steps"] if q else None)
+        measure(
+            nr,
+            n,
+            q["passes"] if q else PASSES,
+            q["record"] if q else RECORD_BUDGET,
+            q["dp"] if q else DP_BUDGET,
+            q["qp"] if q else QP_BUDGET,
+            q["steps"] if q else None,
+        )
         for nr in robots
         for n in horizons
     ]
     get = {(c["n_robots"], c["horizon"]): c for c in cells}
     exp_horizon = {
-        nr: {key: common.fit_exponent(horizons, [get[(nr, n)][key].median for n in horizons])
-             for key in ("dp_step", "qp_step")}
+        nr: {
+            key: common.fit_exponent(horizons, [get[(nr, n)][key].median for n in horizons])
+            for key in ("dp_step", "qp_step")
+        }
         for nr in robots
     }
     return {"cells": cells, "robots": list(robots), "horizons": list(horizons), "exponent_in_horizon": exp_horizon}
@@ -99,17 +109,52 @@ def report(res: dict[str, Any]) -> str:
     robots, horizons = res["robots"], res["horizons"]
     get = {(c["n_robots"], c["horizon"]): c for c in res["cells"]}
     out = []
-    body = [[c["n_robots"], c["horizon"], c["states"], f(c["dp_step"].median), f(c["dp_step"].p99),
-             f"{c['dp_bad']}/{c['dp_samples']}", f(c["qp_step"].median), f"{c['qp_failed']}/{c['qp_samples']}",
-             f"{c['qp_iterations_median']:.0f}", f"{c['qp_over_dp']:.0f}x"] for c in res["cells"]]
-    out.append(common.table(
-        ["N_r", "N", "states", "dp step med", "dp step p99", "dp bad", "qp step med", "qp failed", "DAQP it. med",
-         "qp/dp"], body, "Per-step time, dp and qp, copies of the paper's circles (states of a dp loop, seed 0)"))
-    body = [[nr] + [f(get[(nr, n)]["dp_step"].median) for n in horizons]
-            + [f"{res['exponent_in_horizon'][nr]['dp_step']:.2f}", f"{res['exponent_in_horizon'][nr]['qp_step']:.2f}"]
-            for nr in robots]
-    out.append(common.table(["N_r \\ N"] + [str(n) for n in horizons] + ["dp exp. in N", "qp exp. in N"], body,
-                            "Median dp step time, and growth exponents in N (slope on log-log)"))
+    body = [
+        [
+            c["n_robots"],
+            c["horizon"],
+            c["states"],
+            f(c["dp_step"].median),
+            f(c["dp_step"].p99),
+            f"{c['dp_bad']}/{c['dp_samples']}",
+            f(c["qp_step"].median),
+            f"{c['qp_failed']}/{c['qp_samples']}",
+            f"{c['qp_iterations_median']:.0f}",
+            f"{c['qp_over_dp']:.0f}x",
+        ]
+        for c in res["cells"]
+    ]
+    out.append(
+        common.table(
+            [
+                "N_r",
+                "N",
+                "states",
+                "dp step med",
+                "dp step p99",
+                "dp bad",
+                "qp step med",
+                "qp failed",
+                "DAQP it. med",
+                "qp/dp",
+            ],
+            body,
+            "Per-step time, dp and qp, copies of the paper's circles (states of a dp loop, seed 0)",
+        )
+    )
+    body = [
+        [nr]
+        + [f(get[(nr, n)]["dp_step"].median) for n in horizons]
+        + [f"{res['exponent_in_horizon'][nr]['dp_step']:.2f}", f"{res['exponent_in_horizon'][nr]['qp_step']:.2f}"]
+        for nr in robots
+    ]
+    out.append(
+        common.table(
+            ["N_r \\ N"] + [str(n) for n in horizons] + ["dp exp. in N", "qp exp. in N"],
+            body,
+            "Median dp step time, and growth exponents in N (slope on log-log)",
+        )
+    )
     return "\n\n".join(out)
 
 

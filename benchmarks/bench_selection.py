@@ -46,22 +46,63 @@ def run(quick: bool = False) -> dict[str, Any]:
                 t, _ = common.timed(common.plan_state, ctrl, states, i)
                 step.append(t)
         a, b, c, d = common.Stats.of(sel), common.Stats.of(step), common.Stats.of(paper), common.Stats.of(search)
-        rows.append({"scenario": name, "robots": s.n_robots, "horizon": n, "states": len(states), "passes": passes,
-                     "select": a, "step": b, "paper": c, "search": d, "select_over_step": a.median / b.median,
-                     "search_over_step": d.median / b.median})
+        rows.append(
+            {
+                "scenario": name,
+                "robots": s.n_robots,
+                "horizon": n,
+                "states": len(states),
+                "passes": passes,
+                "select": a,
+                "step": b,
+                "paper": c,
+                "search": d,
+                "select_over_step": a.median / b.median,
+                "search_over_step": d.median / b.median,
+            }
+        )
     return {"rows": rows}
 
 
 def report(res: dict[str, Any]) -> str:
     f = common.fmt_time
-    body = [[r["scenario"], r["robots"], r["horizon"], r["states"], f(r["select"].median), f(r["select"].p99),
-             f(r["search"].median), f(r["search"].p99), f(r["paper"].median), f(r["step"].median),
-             f"{r['select_over_step']:.2f}", f"{r['search_over_step']:.2f}"] for r in res["rows"]]
-    return common.table(["scenario", "N_r", "N", "states", "lookahead med", "lookahead p99", "search med",
-                         "search p99", "rule (20) med", "MPC step med", "lookahead/step", "search/step"], body,
-                        f"Selection and search cost per step, states of a lookahead + search loop "
-                        f"(seed {common.SEED}), "
-                        f"{res['rows'][0]['passes']} passes")
+    body = [
+        [
+            r["scenario"],
+            r["robots"],
+            r["horizon"],
+            r["states"],
+            f(r["select"].median),
+            f(r["select"].p99),
+            f(r["search"].median),
+            f(r["search"].p99),
+            f(r["paper"].median),
+            f(r["step"].median),
+            f"{r['select_over_step']:.2f}",
+            f"{r['search_over_step']:.2f}",
+        ]
+        for r in res["rows"]
+    ]
+    return common.table(
+        [
+            "scenario",
+            "N_r",
+            "N",
+            "states",
+            "lookahead med",
+            "lookahead p99",
+            "search med",
+            "search p99",
+            "rule (20) med",
+            "MPC step med",
+            "lookahead/step",
+            "search/step",
+        ],
+        body,
+        f"Selection and search cost per step, states of a lookahead + search loop "
+        f"(seed {common.SEED}), "
+        f"{res['rows'][0]['passes']} passes",
+    )
 
 
 def main() -> None:

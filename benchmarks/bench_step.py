@@ -53,8 +53,13 @@ def run(quick: bool = False) -> dict[str, Any]:
                     t, sol = common.timed(common.plan_state, ctrls["cobyla"], states, i)
                     cob_step.append(t)
                     cob_solve.append(sol.solve_time)
-        row: dict[str, Any] = {"horizon": n, "states": len(states), "passes": passes, "cobyla_states": len(idx),
-                               "cobyla_passes": cob_passes}
+        row: dict[str, Any] = {
+            "horizon": n,
+            "states": len(states),
+            "passes": passes,
+            "cobyla_states": len(idx),
+            "cobyla_passes": cob_passes,
+        }
         for name in EXACT:
             row[f"{name}_step"] = common.Stats.of(step[name].ravel())
             row[f"{name}_solve"] = common.Stats.of(solve[name].ravel())
@@ -73,19 +78,42 @@ def report(res: dict[str, Any]) -> str:
     body = []
     for r in res["rows"]:
         d, q, c = r["dp_step"], r["qp_step"], r["cobyla_step"]
-        body.append([
-            r["horizon"], f(d.median), f(d.p99), f(r["dp_solve"].median), f(q.median), f(q.p99),
-            f(r["qp_solve"].median), f"{r['qp_over_dp']:.1f}x", f(c.median), f(c.p99),
-            f"{r['cobyla_over_dp']:.0f}x", f"{r['cobyla_over_qp']:.0f}x",
-        ])
+        body.append(
+            [
+                r["horizon"],
+                f(d.median),
+                f(d.p99),
+                f(r["dp_solve"].median),
+                f(q.median),
+                f(q.p99),
+                f(r["qp_solve"].median),
+                f"{r['qp_over_dp']:.1f}x",
+                f(c.median),
+                f(c.p99),
+                f"{r['cobyla_over_dp']:.0f}x",
+                f"{r['cobyla_over_qp']:.0f}x",
+            ]
+        )
     r0 = res["rows"][0]
     title = (
         f"MPC step time, paper scenario, states of a dp closed loop (seed {common.SEED}); "
         f"dp, qp: {r0['states']} states x {r0['passes']} passes, cobyla: {r0['cobyla_states']} states x "
         f"{r0['cobyla_passes']} passes"
     )
-    headers = ["N", "dp step med", "dp step p99", "dp solve med", "qp step med", "qp step p99", "qp solve med",
-               "qp/dp", "cobyla med", "cobyla p99", "cobyla/dp", "cobyla/qp"]
+    headers = [
+        "N",
+        "dp step med",
+        "dp step p99",
+        "dp solve med",
+        "qp step med",
+        "qp step p99",
+        "qp solve med",
+        "qp/dp",
+        "cobyla med",
+        "cobyla p99",
+        "cobyla/dp",
+        "cobyla/qp",
+    ]
     return common.table(headers, body, title)
 
 

@@ -63,28 +63,71 @@ def run(quick: bool = False) -> dict[str, Any]:
         for i, engine in enumerate(("compiled", "python", "compiled", "python", "compiled")):
             out = Path(tmp) / f"{engine}-{i}"
             flag = ["--engine", "python"] if engine == "python" else []
-            walls[engine].append(_wall([*_vsmpc(), "sweep", "--seeds", f"0:{runs}", "--horizon", "22", "--workers",
-                                        "2", "--quiet", *flag, "--out", str(out)]))
+            walls[engine].append(
+                _wall(
+                    [
+                        *_vsmpc(),
+                        "sweep",
+                        "--seeds",
+                        f"0:{runs}",
+                        "--horizon",
+                        "22",
+                        "--workers",
+                        "2",
+                        "--quiet",
+                        *flag,
+                        "--out",
+                        str(out),
+                    ]
+                )
+            )
             folders.setdefault(engine, out)
         same = _metrics(folders["compiled"]) == _metrics(folders["python"])
     compiled, python = statistics.median(walls["compiled"]), statistics.median(walls["python"])
-    return {"runs": runs, "compiled_wall_s": walls["compiled"], "python_wall_s": walls["python"],
-            "compiled_median_s": compiled, "python_median_s": python, "python_over_compiled": python / compiled,
-            "runs_per_s": runs / compiled, "rows_equal": same}
+    return {
+        "runs": runs,
+        "compiled_wall_s": walls["compiled"],
+        "python_wall_s": walls["python"],
+        "compiled_median_s": compiled,
+        "python_median_s": python,
+        "python_over_compiled": python / compiled,
+        "runs_per_s": runs / compiled,
+        "rows_equal": same,
+    }
 
 
 def report(res: dict[str, Any]) -> str:
     ratio, wall = res["python_over_compiled"], res["compiled_median_s"]
     full = res["runs"] == RUNS  # the targets are for 1000 runs (a quick run is mostly the processes' start)
     verdict = ("ok" if ratio >= TARGET_RATIO and wall <= TARGET_WALL else "MISSED") if full else "(quick)"
-    body = [[res["runs"], " / ".join(f"{w:.2f}" for w in res["compiled_wall_s"]) + " s",
-             " / ".join(f"{w:.2f}" for w in res["python_wall_s"]) + " s", f"{wall:.2f} s",
-             f"{res['python_median_s']:.2f} s", f"{ratio:.1f}x", f"{res['runs_per_s']:.0f}",
-             "yes" if res["rows_equal"] else "NO", verdict]]
-    return common.table(["runs", "compiled walls", "python walls", "compiled median", "python median",
-                         "python/compiled", "runs/s",
-                         "rows equal", f"≥{TARGET_RATIO:g}x, ≤{TARGET_WALL:g} s"], body,
-                        "vsmpc sweep, paper scenario, N = 22, dp, 2 workers (whole command)")
+    body = [
+        [
+            res["runs"],
+            " / ".join(f"{w:.2f}" for w in res["compiled_wall_s"]) + " s",
+            " / ".join(f"{w:.2f}" for w in res["python_wall_s"]) + " s",
+            f"{wall:.2f} s",
+            f"{res['python_median_s']:.2f} s",
+            f"{ratio:.1f}x",
+            f"{res['runs_per_s']:.0f}",
+            "yes" if res["rows_equal"] else "NO",
+            verdict,
+        ]
+    ]
+    return common.table(
+        [
+            "runs",
+            "compiled walls",
+            "python walls",
+            "compiled median",
+            "python median",
+            "python/compiled",
+            "runs/s",
+            "rows equal",
+            f"≥{TARGET_RATIO:g}x, ≤{TARGET_WALL:g} s",
+        ],
+        body,
+        "vsmpc sweep, paper scenario, N = 22, dp, 2 workers (whole command)",
+    )
 
 
 def main() -> None:

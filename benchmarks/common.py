@@ -59,9 +59,16 @@ class RecordingController(MPCController):
 
     def plan(self, obs: Observation, target: int) -> Solution:
         sol = super().plan(obs, target)
-        copy = Observation(obs.k, np.array(obs.camera_model), np.array(obs.robots_model), np.array(obs.uncertainty),
-                           np.array(obs.uncertainty_predicted), np.array(obs.thresholds), np.array(obs.seen),
-                           np.array(obs.desired_window))
+        copy = Observation(
+            obs.k,
+            np.array(obs.camera_model),
+            np.array(obs.robots_model),
+            np.array(obs.uncertainty),
+            np.array(obs.uncertainty_predicted),
+            np.array(obs.thresholds),
+            np.array(obs.seen),
+            np.array(obs.desired_window),
+        )
         self.states.append(State(copy, int(target), np.array(sol.u)))
         return sol
 
@@ -142,8 +149,9 @@ def spread_scenario(n_robots: int, spacing: float = 0.6) -> Scenario:
             direction=traj.direction,
             phase=traj.phase,
         )
-        robots.append(type(r)(position=(r.position[0] + dx, r.position[1] + dy), sigma=r.sigma, gain=r.gain,
-                              trajectory=circle))
+        robots.append(
+            type(r)(position=(r.position[0] + dx, r.position[1] + dy), sigma=r.sigma, gain=r.gain, trajectory=circle)
+        )
     return base.with_(name=f"paper-x{n_robots}", robots=tuple(robots))
 
 

@@ -20,9 +20,17 @@ import bench_step
 import bench_sweep
 import common
 
-BENCHES = {"bench_step": bench_step, "bench_engine": bench_engine, "bench_gap": bench_gap, "bench_loop": bench_loop,
-           "bench_scaling": bench_scaling, "bench_selection": bench_selection, "bench_models": bench_models,
-           "bench_sweep": bench_sweep, "bench_first_run": bench_first_run}
+BENCHES = {
+    "bench_step": bench_step,
+    "bench_engine": bench_engine,
+    "bench_gap": bench_gap,
+    "bench_loop": bench_loop,
+    "bench_scaling": bench_scaling,
+    "bench_selection": bench_selection,
+    "bench_models": bench_models,
+    "bench_sweep": bench_sweep,
+    "bench_first_run": bench_first_run,
+}
 
 
 def main() -> None:

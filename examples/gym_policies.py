@@ -13,30 +13,30 @@ import gymnasium
 import numpy as np
 
 import vsmpc.envs  # noqa: F401  (registers the environments)
-from vsmpc.controllers import PaperSelection
+from vsmpc.uncertainty import select
 
 
 def episode(env: gymnasium.Env, seed: int, policy: str) -> tuple[float, bool, bool]:
-    """(return, strict, a robot lost) of one episode."""
-    env.reset(seed=seed)
+    """(return, strict, a robot lost) of one episode (the last step's ``info["is_success"]`` and ``["lost"]``)."""
+    obs, _ = env.reset(seed=seed)
     env.action_space.seed(seed)
-    rule = PaperSelection()
-    total, strict = 0.0, True
-    while True:
-        action = env.action_space.sample() if policy == "random" else rule.select(env.unwrapped.loop.observation)
-        _, reward, terminated, truncated, _ = env.step(action)
+    total = 0.0
+    while True:  # rule (20) is a function of the observation: p_j(t_{k+N}) (19) against p_max_j (23)
+        rule = select(obs["uncertainty_predicted"], obs["thresholds"])
+        obs, reward, terminated, truncated, info = env.step(env.action_space.sample() if policy == "random" else rule)
         total += reward
-        strict = strict and reward == 0.0
         if terminated or truncated:
-            return total, strict, terminated
+            return total, info["is_success"], info["lost"]
 
 
 def main(episodes: int = 5) -> None:
     env = gymnasium.make("vsmpc/TargetSelection-v0")
     for policy in ("random", "paper"):
         runs = [episode(env, seed, policy) for seed in range(episodes)]
-        print(f"{policy:>6}: mean return {np.mean([r[0] for r in runs]):9.3f}, "
-              f"strict {sum(r[1] for r in runs)}/{episodes}, robots lost {sum(r[2] for r in runs)}/{episodes}")
+        print(
+            f"{policy:>6}: mean return {np.mean([r[0] for r in runs]):9.3f}, "
+            f"strict {sum(r[1] for r in runs)}/{episodes}, robots lost {sum(r[2] for r in runs)}/{episodes}"
+        )
 
 
 if __name__ == "__main__":

@@ -82,8 +82,9 @@ def main() -> None:
         node.on_measurement(*message)
     rig.join()
     log = vsmpc.simulate(scenario, seed=SEED, steps=STEPS)
-    same = (np.array_equal([c.target for c in node.sent], log["selected"])
-            and np.array_equal([c.velocity for c in node.sent], log["u_camera"]))
+    same = np.array_equal([c.target for c in node.sent], log["selected"]) and np.array_equal(
+        [c.velocity for c in node.sent], log["u_camera"]
+    )
     print(f"{len(node.sent)} steps driven by the rig's clock; commands equal to the simulated run's: {same}")
 
 

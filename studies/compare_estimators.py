@@ -1,4 +1,4 @@
-"""The ``paper`` and ``kalman`` estimators side by side on paired runs (same seeds): the README's table.
+"""The ``paper`` and ``kalman`` estimators side by side on paired runs (same seeds): docs/results/estimators.md.
 
 Usage: first the sweeps (one folder per scenario; 500 seeds, N ∈ {1, 15, 22}, both estimators)::
 
@@ -10,7 +10,9 @@ the tracking error (per run, the largest over robots of max_k |r_i − r_i,nomin
 with distribution-free 95 % intervals (order statistics of the binomial); the mean number of
 visits per target with a normal 95 % interval. Paired tests between the estimators on the same
 seeds: McNemar's exact test on success and on strict (binomial test on the discordant pairs), and
-the Wilcoxon signed-rank test on the tracking error.
+the Wilcoxon signed-rank test on the tracking error, both from :mod:`vsmpc.paired`; for one pair of
+cells, ``vsmpc stats DIR/SCENARIO --pair horizon=22,estimator=paper horizon=22,estimator=kalman`` prints the
+same tests.
 """
 
 from __future__ import annotations
@@ -21,8 +23,9 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from scipy.stats import binom, binomtest, wilcoxon
+from scipy.stats import binom
 
+from vsmpc import paired
 from vsmpc.stats import wilson
 from vsmpc.sweep import load_rows
 
@@ -39,9 +42,8 @@ def quantile_ci(values: np.ndarray, q: float, level: float = 0.95) -> tuple[floa
 
 
 def mcnemar(a: np.ndarray, b: np.ndarray) -> float:
-    """Exact McNemar p-value for paired booleans."""
-    n01, n10 = int(np.sum(~a & b)), int(np.sum(a & ~b))
-    return 1.0 if n01 + n10 == 0 else float(binomtest(n01, n01 + n10, 0.5).pvalue)
+    """Exact McNemar p-value for paired booleans (:func:`vsmpc.paired.mcnemar`, as ``vsmpc stats``)."""
+    return paired.mcnemar(a, b).pvalue
 
 
 def cells(folder: Path) -> dict[tuple[int, str], dict[int, dict[str, Any]]]:
@@ -73,9 +75,7 @@ def table(folders: list[Path]) -> str:
             strict = {e: np.array([m["strict"] for m in per[e]]) for e in ESTIMATORS}
             err = {e: np.array([max(m["tracking_error_nominal"]) for m in per[e]]) for e in ESTIMATORS}
             vis = {e: np.array([np.mean(m["visits"]) for m in per[e]]) for e in ESTIMATORS}
-            p_err = (
-                float(wilcoxon(err["paper"], err["kalman"]).pvalue) if np.any(err["paper"] != err["kalman"]) else 1.0
-            )
+            p_err = paired.signed_rank(err["paper"], err["kalman"]).pvalue
             tests = (
                 f"{mcnemar(succ['paper'], succ['kalman']):.2g} / {mcnemar(strict['paper'], strict['kalman']):.2g}"
                 f" / {p_err:.2g}"

@@ -1,6 +1,6 @@
-"""Selection policies and the search on a miss against round-robin, on paired runs: the README's table.
+"""Selection policies and the search on a miss against round-robin, on paired runs: docs/results/scheduling.md.
 
-Usage: first, per scenario, two sweeps on the same seeds (the README's tables: 500–699 and 300–499;
+Usage: first, per scenario, two sweeps on the same seeds (the tables of earlier versions: 500–699 and 300–499;
 seeds 0–299 tuned the policy and the search)::
 
     vsmpc sweep SCENARIO --seeds 500:700 --selection paper,lookahead --search off,on --out DIR/SCENARIO-mpc
@@ -14,8 +14,8 @@ the same seeds: McNemar's exact test on strict and on success, Wilcoxon's signed
 ``python studies/compare_selection.py --pooled DIR paper three-robots patrol crowd`` pools, per
 scenario, every look-ahead + search run of ``DIR/SCENARIO-mpc`` and ``DIR/SCENARIO-las`` (more
 seeds, the paper's estimator) and, apart, of ``DIR/SCENARIO-kalman`` (``--estimator kalman``), each
-paired against the round-robin runs of ``DIR/SCENARIO-rr`` on the same seeds (the README's 1000-seed
-table).
+paired against the round-robin runs of ``DIR/SCENARIO-rr`` on the same seeds (the 1000-seed table of
+docs/results/scheduling.md).
 """
 
 from __future__ import annotations

@@ -46,7 +46,10 @@ ABOVE = 1.001
 def _fixed_altitude(s: Scenario, h: float) -> Scenario:
     pin = s.sensor.settings
     assert pin is not None
-    return s.with_(sensor=dataclasses.replace(pin, altitude=h, altitude_control=False).sensor())
+    fixed = dataclasses.replace(  # without altitude_control its limits, climb rate and weight mean nothing
+        pin, altitude=h, altitude_control=False, altitude_min=0.0, altitude_max=0.0, climb_rate=0.0, altitude_weight=1.0
+    )
+    return s.with_(sensor=fixed.sensor())
 
 
 @cache

@@ -153,3 +153,37 @@ def test_horizon_rule_warnings(tmp_path, capsys):
     assert json.loads((tmp_path / "b" / "summary.json").read_text())["horizon"] == 88  # auto picks (27) anyway
     assert main(["horizon", str(slow)]) == 0
     assert "FAILS" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("argv", [["scenarios"], ["horizon", "crowd"]])
+def test_a_closed_pipe_ends_the_command_quietly(argv):
+    """`vsmpc scenarios | head`: the reader has gone; no BrokenPipeError traceback, exit 0."""
+    import os
+    import subprocess
+    import sys
+
+    read, write = os.pipe()
+    os.close(read)  # the reader is gone before the first line
+    code = "import sys; from vsmpc.cli import main; sys.exit(main(sys.argv[1:]))"
+    done = subprocess.run([sys.executable, "-c", code, *argv], stdout=write, stderr=subprocess.PIPE, text=True)
+    os.close(write)
+    assert done.returncode == 0, done.stderr
+    assert "Traceback" not in done.stderr and "BrokenPipe" not in done.stderr, done.stderr
+
+
+def test_scenario_descriptions_are_cut_at_a_word_to_the_terminal_width(capsys, monkeypatch):
+    from vsmpc.scenario_file import PACKAGED
+
+    monkeypatch.setenv("COLUMNS", "90")
+    assert main(["scenarios"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert len(lines) == len(list(PACKAGED.glob("*.toml")))
+    for line in lines:
+        assert len(line) <= 90, line
+        text = line.split("  ")[-1]
+        if text.endswith("…"):
+            assert text[-2] == " "  # cut between words
+    monkeypatch.setenv("COLUMNS", "400")
+    main(["scenarios"])
+    wide = capsys.readouterr().out
+    assert "a double integrator" in wide  # the opening comment's second line joins the first

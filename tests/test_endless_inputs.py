@@ -30,7 +30,10 @@ import pytest
 
 from vsmpc import reading
 
-pytestmark = pytest.mark.skipif(sys.platform != "linux", reason="FIFOs, /dev/zero, /proc and RLIMIT_AS as on Linux")
+pytestmark = [
+    pytest.mark.skipif(sys.platform != "linux", reason="FIFOs, /dev/zero, /proc and RLIMIT_AS as on Linux"),
+    pytest.mark.slow,  # one subprocess, 289 cases under a memory cap, about 10 s: make test-slow, in CI
+]
 
 DEEP = 10_000
 """Far beyond Python's recursion limit: a recursive reader ends in RecursionError."""

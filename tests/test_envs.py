@@ -42,7 +42,8 @@ def test_registered_ids_and_a_random_policy_episode():
 
     env = gymnasium.make("vsmpc/CameraVelocity-v0", steps=60)
     obs, info = env.reset(seed=0)
-    assert set(obs) == {"camera_model", "robots_model", "uncertainty_ratio", "seen"} and info["seed"] == 0
+    fields = {"camera_model", "robots_model", "uncertainty", "uncertainty_predicted", "thresholds"}
+    assert set(obs) == fields | {"uncertainty_growth", "uncertainty_ratio", "seen"} and info["seed"] == 0
     total, steps = 0.0, 0
     while True:
         obs, reward, terminated, truncated, _ = env.step(env.action_space.sample())
@@ -168,3 +169,278 @@ def test_reset_takes_a_numpy_integer_seed_as_vsmpc_run_does():
     a, info = env.reset(seed=np.int64(3))
     b, _ = env.reset(seed=3)
     assert info["seed"] == 3 and all(np.array_equal(a[k], b[k]) for k in a)
+
+
+# ---------------------------------------------------------------------- a Gymnasium citizen (issue 25)
+def _episode(env, act, seed):
+    """Steps of one episode: (observations before each step, the last info)."""
+    obs, _ = env.reset(seed=seed)
+    seen = []
+    while True:
+        seen.append(obs)
+        obs, _, terminated, truncated, info = env.step(act(obs))
+        if terminated or truncated:
+            return seen, info
+
+
+@pytest.mark.parametrize("env_id", ["vsmpc/TargetSelection-v0", "vsmpc/CameraVelocity-v0"])
+def test_make_with_render_mode_rgb_array_returns_frames_of_the_top_view(env_id):
+    import gymnasium
+
+    env = gymnasium.make(env_id, render_mode="rgb_array", steps=12)
+    assert env.spec.max_episode_steps == 375 and env.metadata["render_fps"] == 25
+    assert env.metadata["render_modes"] == ["human", "rgb_array"]
+    env.reset(seed=0)
+    first = env.render()
+    assert first.shape == (650, 800, 3) and first.dtype == np.uint8 and first.min() < 128 < first.max()
+    for _ in range(10):
+        env.step(env.action_space.sample())
+    later = env.render()
+    assert later.shape == first.shape and not np.array_equal(first, later)  # the paths so far are drawn
+    assert env.unwrapped.view().steps == 11 and env.unwrapped._figure is not None
+    env.close()
+    assert env.unwrapped._figure is None
+
+
+def test_the_frame_is_the_top_view_figure_of_the_run_so_far():
+    """After the last step the frame is top_view_figure of the run's log (the same drawing code), drawn again."""
+    from vsmpc import plotting
+
+    env = TargetSelectionEnv(steps=8, render_mode="rgb_array")
+    _episode(env, lambda obs: 0, 2)
+    frame = env.render()
+    view = env.view()
+    log = env.loop.log().arrays
+    for name in ("camera", "camera_model", "robots", "robots_model", "seen", "robots_desired"):
+        assert np.array_equal(view.arrays[name], log[name]), name
+    fig = plotting.top_view_figure(view)
+    fig.canvas.draw()
+    assert np.array_equal(frame, np.asarray(fig.canvas.buffer_rgba())[..., :3])
+
+
+def test_human_render_mode_draws_a_pyplot_figure_and_close_frees_it():
+    import matplotlib
+    import matplotlib.pyplot as plt
+
+    assert matplotlib.get_backend().lower() == "agg"  # conftest: no window in the tests
+    env = TargetSelectionEnv(steps=3, render_mode="human")
+    env.reset(seed=0)
+    fig = env._figure
+    assert fig is not None and plt.fignum_exists(fig.number) and env.render() is None
+    env.step(1)
+    env.close()
+    assert env._figure is None and not plt.fignum_exists(fig.number)
+
+
+def test_render_without_a_mode_warns_and_a_wrong_mode_is_refused():
+    env = TargetSelectionEnv(steps=3)
+    env.reset(seed=0)
+    with pytest.warns(UserWarning, match="render_mode"):
+        assert env.render() is None
+    with pytest.raises(vsmpc.InputError, match=r"^render_mode: "):
+        TargetSelectionEnv(steps=3, render_mode="ansi")
+
+
+SB3_LIKE = {"dtype": np.float32, "flatten": True}
+
+
+@pytest.mark.parametrize("env_class", [TargetSelectionEnv, CameraVelocityEnv])
+@pytest.mark.parametrize("options", [{}, SB3_LIKE, {"dtype": np.float32}], ids=["default", "sb3", "float32"])
+def test_the_gymnasium_checker_with_rendering_warns_about_nothing(env_class, options):
+    import warnings
+
+    import gymnasium
+
+    velocity = env_class is CameraVelocityEnv
+    if velocity and options:
+        options = {**options, "normalize_actions": True}
+    env_id = "vsmpc/CameraVelocity-v0" if velocity else "vsmpc/TargetSelection-v0"
+    env = gymnasium.make(env_id, steps=20, render_mode="rgb_array", **options).unwrapped  # a spec: every mode checked
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        check_env(env)
+    messages = [str(w.message) for w in caught]
+    if velocity and not options:  # the bounds (16) in m/s: Gymnasium recommends the normalised option
+        assert len(messages) == 1 and "symmetric and normalized space" in messages[0]
+    else:
+        assert messages == []
+
+
+@pytest.mark.parametrize("scenario", ["crowd", "agile-uav", "altitude", "unicycles"])
+def test_the_gymnasium_checker_on_other_scenarios_in_the_sb3_configuration(scenario):
+    import warnings
+
+    import gymnasium
+
+    made = gymnasium.make("vsmpc/TargetSelection-v0", scenario=scenario, steps=20, render_mode="rgb_array", **SB3_LIKE)
+    env = made.unwrapped
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        check_env(env)
+    assert [str(w.message) for w in caught] == []
+    obs, _ = env.reset(seed=0)
+    assert all(np.ndim(v) == 1 for v in obs.values())
+
+
+def test_crowd_by_name_through_make():
+    import gymnasium
+
+    env = gymnasium.make("vsmpc/TargetSelection-v0", scenario="crowd", steps=5)
+    obs, _ = env.reset(seed=0)
+    assert env.action_space.n == 11 and obs["uncertainty"].shape == (11,) and obs["robots_model"].shape == (10, 2)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2, 5])
+def test_rule_20_from_the_observation_alone_is_the_envs_own_choice(seed):
+    """select(p_j(t_{k+N}), p_max_j) of the observation's fields equals PaperSelection on the loop's own observation
+    at every step, and the episode it plays is `vsmpc run --seed s` bit for bit."""
+    from vsmpc.uncertainty import select
+
+    env = TargetSelectionEnv()
+    own = PaperSelection()
+
+    def act(obs):
+        j = select(obs["uncertainty_predicted"], obs["thresholds"])
+        assert j == own.select(env.loop.observation)
+        loop_obs = env.loop.observation
+        assert np.array_equal(obs["uncertainty"], loop_obs.uncertainty)
+        assert np.array_equal(obs["uncertainty_growth"], loop_obs.uncertainty_growth)
+        return j
+
+    _, info = _episode(env, act, seed)
+    ref = vsmpc.simulate(env.scenario, seed=seed)
+    assert np.array_equal(env.loop.log()["selected"], ref.arrays["selected"])
+    assert np.array_equal(env.loop.log()["uncertainty"], ref.arrays["uncertainty"])
+    summary = vsmpc.results.metrics(ref)
+    assert info["is_success"] == summary["strict"] and info["lost"] is False
+
+
+def test_the_observation_fields_against_the_estimator():
+    """Thresholds p_max_j (23), growth τ²σ_j² (18), and (19): p_j(t_{k+N}) = σ_s² if seen, else p_j(t_k) + N·growth."""
+    env = TargetSelectionEnv(steps=30)
+    obs, _ = env.reset(seed=0)
+    est, s = env.loop.estimator, env.scenario
+    assert np.array_equal(obs["thresholds"], est.thresholds)
+    sig = np.array([s.camera.sigma, *(r.sigma for r in s.robots)])
+    assert np.allclose(obs["uncertainty_growth"], s.tau**2 * sig**2, rtol=1e-12, atol=0)
+    for _ in range(5):
+        obs, *_ = env.step(1)
+    n = env.loop.horizon
+    seen = obs["seen"].astype(bool)
+    assert seen.any() and not seen.all()
+    sigma_s2 = env.scenario.sensor.sigma**2
+    predicted = np.where(seen, sigma_s2, obs["uncertainty"] + n * obs["uncertainty_growth"])  # (19)
+    assert np.allclose(obs["uncertainty_predicted"], predicted, rtol=1e-12, atol=0)
+    assert np.allclose(obs["uncertainty_ratio"], obs["uncertainty"] / obs["thresholds"])
+    assert env.observation_space.contains(obs)
+
+
+@pytest.mark.parametrize("seed", [0, 4])
+def test_the_lookahead_as_a_function_of_the_observation(seed):
+    """LookaheadSelection on as_observation(obs) chooses at every step what it chooses on the loop's observation."""
+    from vsmpc.controllers.lookahead import LookaheadSelection
+    from vsmpc.envs import as_observation
+
+    env = TargetSelectionEnv(steps=200)
+    mine, theirs = LookaheadSelection(env.scenario), LookaheadSelection(env.scenario)
+
+    def act(obs):
+        j = mine.select(as_observation(obs))
+        assert j == theirs.select(env.loop.observation)
+        return j
+
+    seen, _ = _episode(env, act, seed)
+    assert len({int(np.argmax(o["seen"])) for o in seen if o["seen"].any()}) == 3  # every target was visited
+
+
+@pytest.mark.parametrize("scenario", ["agile-uav", "altitude"])
+def test_as_observation_carries_the_on_board_states(scenario):
+    from vsmpc.envs import as_observation
+
+    env = TargetSelectionEnv(scenario=scenario, steps=5, **SB3_LIKE)
+    obs, _ = env.reset(seed=0)
+    back, loop_obs = as_observation(obs), env.loop.observation
+    assert set(back.known) == set(loop_obs.known)
+    assert back.robots_model.shape == loop_obs.robots_model.shape
+    for name, v in loop_obs.known.items():
+        assert np.allclose(back.known[name], v, rtol=1e-6) and np.shape(back.known[name]) == np.shape(v)
+
+
+def test_is_success_and_lost_in_the_last_info_only():
+    env = TargetSelectionEnv(steps=60)
+    env.reset(seed=0)
+    for _ in range(59):
+        *_, info = env.step(1)
+        assert "is_success" not in info and "lost" not in info
+    *_, terminated, truncated, info = env.step(1)
+    assert truncated and not terminated and info["lost"] is False
+    assert info["is_success"] is False  # the landmark was never corrected: p_0 over p_max_0
+    assert info["is_success"] == vsmpc.results.metrics(env.loop.log())["strict"]
+
+
+def test_a_lost_robot_ends_the_episode_with_lost_and_no_success():
+    env = CameraVelocityEnv(normalize_actions=True)
+    env.reset(seed=0)
+    steps = 0
+    while True:
+        *_, terminated, truncated, info = env.step(np.array([-1.0, -1.0]))  # fly away, never correct a robot
+        steps += 1
+        if terminated or truncated:
+            break
+    assert terminated and info["lost"] is True and info["is_success"] is False and steps < 375
+
+
+def test_normalised_actions_map_onto_the_bounds_16():
+    env = CameraVelocityEnv(steps=5, dtype=np.float32, normalize_actions=True)
+    assert env.action_space == gymnasium_box(-1.0, 1.0, np.float32)
+    obs, _ = env.reset(seed=0)
+    assert all(v.dtype == (np.int8 if k == "seen" else np.float32) for k, v in obs.items())
+    cam = env.scenario.camera
+    lo, hi = np.array(cam.velocity_min), np.array(cam.velocity_max)
+    middle = [(lo[0] + hi[0]) / 2, lo[1] + 0.75 * (hi[1] - lo[1])]
+    for a, u in (([-1.0, -1.0], lo), ([1.0, 1.0], hi), ([0.0, 0.5], middle)):
+        *_, info = env.step(np.array(a, dtype=np.float32))
+        assert np.allclose(info["u_camera"], u, rtol=0, atol=1e-12)
+    from vsmpc.envs import InvalidAction
+
+    with pytest.raises(InvalidAction, match=r"is not in the action space Box\(-1.0, 1.0, \(2,\), float32\)$"):
+        env.step(np.array([1.5, 0.0]))
+
+
+def gymnasium_box(lo, hi, dtype):
+    from gymnasium import spaces
+
+    return spaces.Box(lo, hi, (2,), dtype)
+
+
+def test_flattened_and_float32_observations_are_the_defaults_cast():
+    a = TargetSelectionEnv(steps=10, scenario="crowd")
+    b = TargetSelectionEnv(steps=10, scenario="crowd", **SB3_LIKE)
+    oa, _ = a.reset(seed=7)
+    ob, _ = b.reset(seed=7)
+    for _ in range(5):
+        oa, *_ = a.step(2)
+        ob, *_ = b.step(2)
+    assert set(oa) == set(ob) and ob["robots_model"].shape == (20,)
+    for k in oa:
+        assert np.array_equal(ob[k], oa[k].reshape(ob[k].shape).astype(ob[k].dtype)), k
+    with pytest.raises(vsmpc.InputError, match=r"^dtype: "):
+        TargetSelectionEnv(steps=3, dtype=np.int32)
+    with pytest.raises(vsmpc.InputError, match=r"^normalize_actions: "):
+        CameraVelocityEnv(steps=3, normalize_actions="yes")
+
+
+def test_the_ppo_example_evaluates_its_rules_without_stable_baselines3():
+    """examples/train_ppo.py needs SB3 and torch (not dependencies) only for PPO: its rule-(20) and look-ahead
+    evaluation is run here on two short episodes of the seeds it keeps out of training."""
+    import runpy
+    from pathlib import Path
+
+    import gymnasium
+
+    example = runpy.run_path(str(Path(__file__).parents[1] / "examples" / "train_ppo.py"), run_name="train_ppo")
+    env = gymnasium.make(example["ENV_ID"], steps=40)
+    first = example["EVAL_SEED"]
+    runs = [example["episode"](env, seed, example["rule_20"]) for seed in (first, first + 1)]
+    assert all(r == (0.0, True, False) for r in runs)
+    assert example["TRAIN_SEED"] > example["EVAL_SEED"] + 1000  # training never resets to an evaluation seed first

@@ -208,6 +208,7 @@ def test_a_full_disk_is_one_line_and_exit_1_on_the_command_line(tmp_path, monkey
     _one_line(capsys.readouterr().err)
 
 
+@pytest.mark.slow  # (12 s and 9 s here: make test-slow, in CI)
 def test_two_sweeps_started_together_never_mix(tmp_path):
     """Four trials of two sweeps with different settings started at the same instant into one
     folder: one writes, the other is refused; the folder holds one sweep's settings and its rows."""

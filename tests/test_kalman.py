@@ -101,6 +101,7 @@ def test_filter_equals_an_independent_dense_recursion():
         dense.propagate(u)
 
 
+@pytest.mark.slow  # (7 s here: make test-slow, in CI)
 def test_covariance_is_the_covariance_of_the_errors_over_2000_runs():
     """2000 runs of 30 steps, both axes pooled (4000 samples per entry): every entry of the
     empirical error covariance within 0.1·sqrt(P_ii P_jj) of P (about 4.5 standard errors)."""

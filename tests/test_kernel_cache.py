@@ -77,6 +77,7 @@ def test_the_engine_s_stamp_covers_the_dp_and_the_policies() -> None:
     assert {"engine/kernels.py", "backends/chain.py", "backends/dp.py", "controllers/routes.py"} <= names
 
 
+@pytest.mark.slow  # (subprocesses, 4 s: make test-slow, in CI)
 def test_a_later_process_loads_and_an_edited_callee_recompiles_the_caller(pkg: Path, tmp_path: Path) -> None:
     cache = tmp_path / "cache"
     assert run(pkg, cache)[:3] == (4.0, 0, 1)  # compiled, saved
@@ -86,6 +87,7 @@ def test_a_later_process_loads_and_an_edited_callee_recompiles_the_caller(pkg: P
     assert run(pkg, cache)[:3] == (6.0, 0, 1)  # numba's own cache would have run the old inlined callee: 4.0
 
 
+@pytest.mark.slow  # (subprocesses, 4 s: make test-slow, in CI)
 def test_a_damaged_entry_is_compiled_again_and_replaced(pkg: Path, tmp_path: Path) -> None:
     cache = tmp_path / "cache"
     run(pkg, cache)
@@ -95,6 +97,7 @@ def test_a_damaged_entry_is_compiled_again_and_replaced(pkg: Path, tmp_path: Pat
     assert run(pkg, cache)[:3] == (4.0, 1, 0)
 
 
+@pytest.mark.slow  # (subprocesses, 4 s: make test-slow, in CI)
 def test_an_entry_swapped_with_another_kernel_s_is_compiled_again_and_replaced(pkg: Path, tmp_path: Path) -> None:
     """A cache file holding another kernel of the same signature (swapped, or copied over): the loader sees
     the other function's name in it, discards it and compiles the right one (before: a wrong kernel ran,
@@ -115,3 +118,16 @@ def test_no_writable_folder_compiles_in_the_process_and_says_so(pkg: Path, tmp_p
     assert value == 4.0
     assert "no writable folder for the compiled kernels" in err
     assert len(err.strip().splitlines()) == 1
+
+
+def test_a_compile_is_announced_once_and_a_load_is_not(
+    pkg: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The first run's long first step is explained: one line before the first kernel compiles, none when
+    every kernel loads from the cache."""
+    monkeypatch.delenv("VSMPC_QUIET_COMPILE", raising=False)
+    cache = tmp_path / "cache"
+    first = run(pkg, cache)
+    assert first[2] == 1 and first[3].count("vsmpc: compiling the solver's kernels") == 1, first[3]
+    second = run(pkg, cache)
+    assert second[1] == 1 and "compiling" not in second[3], second[3]

@@ -571,6 +571,8 @@ def test_a_full_disk_names_the_file_the_user_asked_for(command, made, here, monk
 
 CHILD = """
 import resource, sys
+import vsmpc
+vsmpc.simulate(vsmpc.paper_scenario(), steps=2)  # the kernels compiled and cached before the limit
 resource.setrlimit(resource.RLIMIT_FSIZE, (1000, 1000))  # paper.toml is 2 KB, run.npz 6 KB
 from vsmpc.cli import main
 sys.exit(main(sys.argv[1:]))
@@ -634,3 +636,23 @@ def test_formerly_refused_names_run_into_a_folder_under_runs(path, here, capsys)
     (folder,) = (here / "runs").iterdir()
     assert folder.is_dir() and not folder.is_symlink() and (folder / "run.npz").is_file()
     assert folder.resolve().parent == (here / "runs").resolve()
+
+
+def test_a_scenario_file_vsmpc_saved_is_recognised_by_its_first_line(tmp_path: Path) -> None:
+    from vsmpc.marks import toml_is_marked, toml_mark
+    from vsmpc.scenario import paper_scenario
+
+    saved = paper_scenario().save(tmp_path / "saved.toml")
+    assert saved.read_text().splitlines()[0] == toml_mark() and toml_mark().startswith("# written by vsmpc ")
+    assert written_by_vsmpc(saved)
+    older = tmp_path / "older.toml"
+    older.write_text("# written by vsmpc 0.1.0\r\nname = 'x'\n")  # another version, CRLF: still vsmpc's
+    assert written_by_vsmpc(older)
+    for text in ("name = 'x'\n# written by vsmpc 0.2.0\n", "# written by vsmpcx\n", " # written by vsmpc 1\n"):
+        other = tmp_path / "other.toml"
+        other.write_text(text)  # the mark on another line, or another word: the user's
+        assert not written_by_vsmpc(other), text
+    assert not toml_is_marked(b"") and toml_is_marked(b"# written by vsmpc")
+    (tmp_path / "saved.csv").write_bytes(saved.read_bytes())  # the mark counts for TOML files only
+    assert not written_by_vsmpc(tmp_path / "saved.csv")
+    assert main(["scenarios", "--copy", "paper", str(saved), "--force"]) == 0  # vsmpc's: --force replaces

@@ -138,3 +138,16 @@ def test_the_wheel_build_asks_for_runtime_dependencies_at_their_declared_minimum
     assert kernel_requires <= set(project["project"]["dependencies"])
     assert {r.split(">=")[0] for r in kernel_requires} == {"numpy", "scipy", "numba", "daqp"}
     assert project["build-system"]["requires"] == ["setuptools>=77"]  # editable installs need no numba
+
+
+def test_the_distribution_says_who_what_and_under_which_licence():
+    """`pip show vsmpc` has an author, a licence, keywords and classifiers (read from pyproject.toml, the
+    one source the installed metadata is built from)."""
+    import tomllib
+    from pathlib import Path
+
+    project = tomllib.loads((Path(__file__).parents[1] / "pyproject.toml").read_text(encoding="utf-8"))["project"]
+    assert project["authors"] and project["license"] == "MIT" and len(project["keywords"]) >= 3
+    assert any(c.startswith("Programming Language :: Python :: 3.11") for c in project["classifiers"])
+    ignored = (Path(__file__).parents[1] / ".gitignore").read_text(encoding="utf-8").split()
+    assert ".venv-lowest/" in ignored

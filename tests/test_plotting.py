@@ -54,6 +54,7 @@ def pixels(path: Path) -> np.ndarray:
         return np.asarray(im.convert("RGB"))
 
 
+@pytest.mark.slow  # (4 s here: make test-slow, in CI)
 def test_write_figures_pngs_have_expected_size_and_content(run, tmp_path):
     paths = write_figures(run, tmp_path)
     assert [p.name for p in paths] == ["figure.png", "top_view.png"]

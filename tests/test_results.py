@@ -126,3 +126,40 @@ def test_held_of_a_paper_run_agrees_with_its_arrays():
         assert m["held_ratio"] == pytest.approx([w / d for w in worst], rel=1e-12, abs=1e-15)
         assert m["held"] == all(w <= d for w in worst)
         assert 0.05 < min(m["held_ratio"]) and max(m["held_ratio"]) < 1  # errors of real size, within |δ⁻|
+
+
+# ---------------------------------------------------------------- read_run: a run folder back as a RunLog
+def test_read_run_gives_back_the_runlog_that_was_written(tmp_path):
+    from vsmpc.runlog import RunLog
+
+    log = simulate(paper_scenario(), steps=12, seed=3)
+    out = write_run(log, tmp_path / "run", extra={"command": "test"})
+    back = read_run(out)
+    assert isinstance(back, RunLog)
+    assert (back.scenario, back.horizon, back.solver, back.seed, back.controller) == (
+        log.scenario,
+        log.horizon,
+        log.solver,
+        3,
+        log.controller,
+    )
+    assert back.wall_time == log.wall_time
+    assert back.meta["command"] == "test"
+    assert set(back.arrays) == set(log.arrays)
+    assert all(np.array_equal(back[k], log[k], equal_nan=True) for k in log.arrays)
+    assert "t" in back and "nothing" not in back
+    assert metrics(back) == metrics(log)  # a folder's run is a log like any other
+
+
+def test_read_run_of_no_run_folder_is_an_input_error(tmp_path):
+    from vsmpc.errors import InputError
+
+    with pytest.raises(InputError, match=r"RUN_DIR.*not a folder"):
+        read_run(tmp_path / "absent")
+    out = write_run(simulate(paper_scenario(), steps=5), tmp_path / "run")
+    (out / "summary.json").write_text('{"scenario": {}, "horizon": 1}')
+    with pytest.raises(InputError, match="simulation: missing required field"):  # the scenario's field, named
+        read_run(out)
+    (out / "summary.json").write_text("[]")
+    with pytest.raises(InputError, match=r"RUN_DIR.*cannot read summary\.json: TypeError"):
+        read_run(out)

@@ -169,3 +169,143 @@ def test_sigma_and_gain_are_accepted_iff_finite_and_in_range(sigma, gain):
         assert not valid and exc.field in ("robots[0].sigma", "robots[0].gain")
     else:
         assert valid and s.robots[0].sigma == sigma
+
+
+# ---------------------------------------------------------------- Scenario.save: a scenario built in code as a file
+import dataclasses  # noqa: E402
+import tempfile  # noqa: E402
+import tomllib  # noqa: E402
+
+from vsmpc.marks import toml_mark  # noqa: E402
+from vsmpc.outputs import written_by_vsmpc  # noqa: E402
+from vsmpc.plugins import ESTIMATORS, SELECTIONS  # noqa: E402
+from vsmpc.scenario import ControllerSettings, EstimatorSettings, Scenario, Tolerance  # noqa: E402
+from vsmpc.scenario_file import dumps, packaged_names  # noqa: E402
+from vsmpc.trajectories import Circle, Line, Lissajous, Static, Waypoints  # noqa: E402
+
+_coord = st.floats(-3.0, 3.0, allow_nan=False, allow_subnormal=False)
+_pair = st.tuples(_coord, _coord)
+_trajectory = st.one_of(
+    st.builds(Line, start=_pair, velocity=st.tuples(st.floats(-0.3, 0.3), st.floats(-0.3, 0.3))),
+    st.builds(Static, position=_pair),
+    st.builds(
+        Circle,
+        centre=_pair,
+        radius=st.floats(0.01, 1.0),
+        angular_speed=st.floats(0.01, 3.0),
+        direction=st.sampled_from(["ccw", "cw"]),
+        phase=st.floats(-7.0, 7.0),
+    ),
+    st.builds(
+        Lissajous,
+        centre=_pair,
+        amplitude=_pair,
+        frequency=st.tuples(st.floats(0.0, 2.0), st.floats(0.0, 2.0)),
+        phase=_pair,
+    ),
+    st.builds(
+        Waypoints,
+        points=st.lists(_pair, min_size=2, max_size=5, unique=True).map(tuple),
+        speed=st.floats(0.01, 1.0),
+        closed=st.booleans(),
+        end=st.sampled_from(["stop", "reverse"]),
+    ),
+)
+
+
+@st.composite
+def _changed_scenarios(draw: st.DrawFn) -> Scenario:
+    """A packaged scenario with some fields changed at random (``Scenario.with_``), valid."""
+    s = load(draw(st.sampled_from(packaged_names())))
+    changes: dict[str, object] = {}
+    if draw(st.booleans()):
+        changes["name"] = draw(st.text(st.characters(codec="utf-8", categories=["L", "N", "P", "Zs"]), min_size=1))
+    if draw(st.booleans()):
+        changes["steps"] = draw(st.integers(1, 5000))
+    if draw(st.booleans()):
+        changes["tau"] = draw(st.floats(0.001, 0.2))
+    if draw(st.booleans()):
+        changes["horizon"] = draw(st.one_of(st.just("auto"), st.integers(1, 60)))
+    if draw(st.booleans()):
+        changes["landmark"] = draw(_pair)
+    if draw(st.booleans()):
+        minus = draw(st.floats(-0.05, 0.5))
+        changes["tolerance"] = Tolerance(delta_plus=minus + draw(st.floats(0.01, 3.0)), delta_minus=minus)
+    if draw(st.booleans()):
+        changes["controller"] = ControllerSettings(
+            selection=draw(st.sampled_from(SELECTIONS.names())),
+            search=draw(st.booleans()),
+            search_after=draw(st.integers(1, 50)),
+            search_spacing=draw(st.floats(0.05, 1.0)),
+        )
+    if draw(st.booleans()):
+        changes["estimator"] = EstimatorSettings(kind=draw(st.sampled_from(ESTIMATORS.names())))
+    if draw(st.booleans()):
+        i = draw(st.integers(0, s.n_robots - 1))
+        robot = dataclasses.replace(s.robots[i], trajectory=draw(_trajectory), sigma=draw(st.floats(0.001, 0.5)))
+        changes["robots"] = (*s.robots[:i], robot, *s.robots[i + 1 :])
+    try:
+        return s.with_(**changes)
+    except InputError:
+        from hypothesis import reject
+
+        reject()
+
+
+@settings(max_examples=60, deadline=None)
+@given(_changed_scenarios())
+def test_a_saved_scenario_reads_back_equal(s):
+    assert from_dict(tomllib.loads(dumps(s))) == s
+    with tempfile.TemporaryDirectory() as d:
+        path = s.save(Path(d) / "mine.toml")
+        assert load(path) == s
+        assert path.read_text(encoding="utf-8").startswith(toml_mark() + "\n")
+        assert written_by_vsmpc(path)
+        assert s.save(path) == path  # a file vsmpc wrote is replaced
+        assert load(path) == s
+
+
+def test_save_never_replaces_a_file_vsmpc_did_not_write(tmp_path):
+    mine = tmp_path / "mine.toml"
+    mine.write_text("# my notes\n[simulation]\ntau = 0.04\n")
+    with pytest.raises(InputError, match="not written by vsmpc") as info:
+        paper_scenario().save(mine)
+    assert info.value.field == "path"
+    assert mine.read_text() == "# my notes\n[simulation]\ntau = 0.04\n"
+    (tmp_path / "folder.toml").mkdir()
+    with pytest.raises(InputError, match="is a folder"):
+        paper_scenario().save(tmp_path / "folder.toml")
+    with pytest.raises(InputError, match="folder does not exist"):
+        paper_scenario().save(tmp_path / "absent" / "s.toml")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["folder.toml", "mine.toml"]  # no temporary file left
+
+
+def test_save_replaces_an_unchanged_copy_of_a_packaged_scenario(tmp_path):
+    copy = tmp_path / "paper.toml"
+    copy.write_bytes((Path(__file__).parents[1] / "src" / "vsmpc" / "scenarios" / "paper.toml").read_bytes())
+    s = paper_scenario().with_(steps=50)
+    s.save(copy)
+    assert load(copy) == s
+
+
+def test_saving_then_running_the_file_is_bit_identical_to_the_code_built_run(tmp_path, capsys):
+    from vsmpc.cli import main
+    from vsmpc.results import read_run
+    from vsmpc.simulation import simulate
+
+    base = paper_scenario()
+    line = Line(start=(0.2, 0.3), velocity=(0.03, 0.0))
+    third = dataclasses.replace(base.robots[0], position=(0.2, 0.3), trajectory=line)
+    fourth = dataclasses.replace(base.robots[1], position=(1.2, 0.2), trajectory=Static(position=(1.2, 0.2)))
+    s = base.with_(name="built in code", robots=(*base.robots, third, fourth), horizon="auto", steps=30)
+    path = s.save(tmp_path / "built.toml")
+    assert main(["run", str(path), "--seed", "4", "--out", str(tmp_path / "run"), "--no-figures"]) == 0
+    ran = read_run(tmp_path / "run")
+    assert ran.scenario == s
+    log = simulate(s, seed=4, solver=ran.solver)
+    assert (ran.horizon, ran.seed) == (log.horizon, 4)
+    assert set(ran.arrays) == set(log.arrays)
+    for name, a in log.arrays.items():
+        if name != "solve_time":  # a clock
+            b = ran[name]
+            assert (a.dtype, a.shape, a.tobytes()) == (b.dtype, b.shape, b.tobytes()), name

@@ -257,6 +257,7 @@ def test_workers_start_with_the_compiled_loop_loaded() -> None:
     assert [r["metrics"] for r in rows] == [{"kernels": True, "engine_file": vsmpc.engine.__file__}] * 2
 
 
+@pytest.mark.slow  # (12 s and 9 s here: make test-slow, in CI)
 def test_a_run_over_the_time_limit_is_an_error_row(reference: dict[str, Any], tmp_path: Path) -> None:
     out = tmp_path / "slow"
     start = time.monotonic()

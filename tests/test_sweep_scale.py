@@ -487,6 +487,7 @@ def _run_script(text: str, how: str, tmp_path: Path) -> subprocess.CompletedProc
         return subprocess.run([sys.executable, "-"], stdin=f, cwd=tmp_path, capture_output=True, text=True, timeout=180)
 
 
+@pytest.mark.slow  # (subprocesses, 2 × 2 s: make test-slow, in CI)
 @pytest.mark.parametrize("how", ["file", "stdin"])
 def test_a_script_without_a_main_guard_runs_cobyla(how: str, tmp_path: Path) -> None:
     proc = _run_script(textwrap.dedent(SCRIPT), how, tmp_path)

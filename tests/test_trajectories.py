@@ -14,8 +14,8 @@ from vsmpc.trajectories import Circle, Line, Lissajous, Static, Waypoints
 
 KINDS = {
     "circle": Circle(centre=(0.5, 0.9), radius=0.2, angular_speed=1.0, direction="cw", phase=0.3),
-    "line": Line(start=(0.1, -0.2), velocity_=(0.05, 0.1)),
-    "static": Static(point=(0.3, 0.4)),
+    "line": Line(start=(0.1, -0.2), velocity=(0.05, 0.1)),
+    "static": Static(position=(0.3, 0.4)),
     "lissajous": Lissajous(centre=(0.5, 0.5), amplitude=(0.3, 0.2), frequency=(1.0, 2.0), phase=(0.0, 0.5)),
     "closed-loop": Waypoints(points=((0, 0), (1, 0), (1, 1)), speed=0.5, closed=True),
     "reverse": Waypoints(points=((0, 0), (0, 0.6)), speed=0.2, end="reverse"),
@@ -149,3 +149,62 @@ def test_malformed_trajectory_entries(table, fragment):
     with pytest.raises(InputError) as info:
         from_dict(d)
     assert fragment in str(info.value)
+
+
+# ---------------------------------------------------------------- constructor arguments are the file keys
+@pytest.mark.parametrize(
+    ("new", "old", "table"),
+    [
+        (
+            lambda: Line(start=(0.1, 0.2), velocity=(0.3, -0.4)),
+            lambda: Line(start=(0.1, 0.2), velocity_=(0.3, -0.4)),
+            {"kind": "line", "start": [0.1, 0.2], "velocity": [0.3, -0.4]},
+        ),
+        (
+            lambda: Static(position=(0.5, 0.6)),
+            lambda: Static(point=(0.5, 0.6)),
+            {"kind": "static", "position": [0.5, 0.6]},
+        ),
+    ],
+)
+def test_constructors_take_the_file_keys_and_the_old_names_warn(new, old, table):
+    import dataclasses
+    import warnings
+
+    from vsmpc.tables import Table
+    from vsmpc.trajectory_file import trajectory_from_table
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # the new names warn about nothing
+        traj = new()
+        assert trajectory_from_table(Table(dict(table), "t"), None) == traj
+        assert dataclasses.replace(traj) == traj  # replace() passes the stored field, silently
+    assert traj.to_dict() == table
+    new_name = next(k for k in table if k not in ("kind", "start"))
+    with pytest.warns(DeprecationWarning, match=rf"use {type(traj).__name__}\({new_name}=\.\.\.\)") as record:
+        assert old() == traj
+    assert record[0].filename == __file__  # the warning points at the caller's line
+
+
+def test_renamed_arguments_given_twice_or_not_at_all_are_type_errors():
+    with pytest.raises(TypeError, match="'velocity' twice"):
+        Line(start=(0, 0), velocity=(1, 0), velocity_=(1, 0))
+    with pytest.raises(TypeError, match="'position' twice"):
+        Static(position=(0, 0), point=(0, 0))
+    with pytest.raises(TypeError, match="missing 1 required argument: 'velocity'"):
+        Line(start=(0, 0))
+    with pytest.raises(TypeError, match="missing 1 required argument: 'position'"):
+        Static()
+
+
+def test_renamed_trajectories_keep_their_attributes_positional_form_and_repr():
+    line, static = Line((0.1, 0.2), (0.3, 0.4)), Static((0.5, 0.6))
+    assert line.velocity_ == (0.3, 0.4) and static.point == (0.5, 0.6)  # the vectors, by their old attribute names
+    assert np.array_equal(line.velocity(np.array([0.0, 1.0])), [[0.3, 0.4], [0.3, 0.4]])
+    assert np.array_equal(static.position(np.array([0.0, 1.0])), [[0.5, 0.6], [0.5, 0.6]])
+    assert repr(line) == "Line(start=(0.1, 0.2), velocity=(0.3, 0.4))"
+    assert repr(static) == "Static(position=(0.5, 0.6))"
+    assert eval(repr(line)) == line and eval(repr(static)) == static
+    assert hash(line) == hash(Line(start=(0.1, 0.2), velocity=(0.3, 0.4)))
+    with pytest.raises(AttributeError):
+        line.start = (0.0, 0.0)  # type: ignore[misc]

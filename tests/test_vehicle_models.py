@@ -403,6 +403,7 @@ def test_dp_and_qp_agree_on_unicycles():
     assert np.abs(a["u_camera"] - b["u_camera"]).max() < 1e-8
 
 
+@pytest.mark.slow  # (about 4 s each: make test-slow, in CI)
 @pytest.mark.parametrize("name", ["agile-uav", "unicycles", "altitude"])
 def test_cli_run_writes_the_vehicle_figure(tmp_path, name, capsys):
     out = tmp_path / name
@@ -488,3 +489,14 @@ def test_unicycle_inputs_hold_their_bounds(theta, ux, uy):
     desired = models + np.array([[ux, uy], [uy, ux]])
     u = rob.control(desired, models, {"robots_heading": np.array([theta, -theta])})
     assert np.all(np.abs(u[:, 0]) <= rob.speed_max) and np.all(np.abs(u[:, 1]) <= rob.turn_rate_max)
+
+
+@pytest.mark.parametrize("name", ["altitude", "agile-uav"])
+def test_simulate_and_closed_loop_pick_the_solver_the_command_line_picks(name):
+    """With no solver named, the library flies what the CLI flies (qp where dp cannot), instead of refusing."""
+    from vsmpc.closed_loop import ClosedLoop
+
+    s = vsmpc.load(name)
+    assert ClosedLoop(s, steps=3).controller.solver == "qp"
+    assert vsmpc.simulate(s, steps=3).solver == "qp"
+    assert ClosedLoop(vsmpc.paper_scenario(), steps=3).controller.solver == "dp"

@@ -19,7 +19,9 @@ for n, log in runs.items():
 # %%
 # Fig. 4, N = 1: the camera corrects one target at a time too late; every ratio passes 1.
 fig4 = paper_figure(RunView.from_log(runs[1]))
+fig4  # noqa: B018 (the value of a notebook cell is shown: this figure)
 
 # %%
 # Fig. 5, N = 22: the horizon sees the crossings coming; no ratio reaches 1.
 fig5 = paper_figure(RunView.from_log(runs[22]))
+fig5  # noqa: B018 (the value of a notebook cell is shown: this figure)

@@ -16,10 +16,13 @@ from vsmpc.scenario import Robot
 from vsmpc.trajectories import Line
 
 base = vsmpc.paper_scenario()
-third = Robot(position=(0.2, 0.3), sigma=0.06, gain=1.0, trajectory=Line(start=(0.2, 0.3), velocity_=(0.03, 0.0)))
-s = base.with_(name="three-in-code", robots=(*base.robots, third),
-               camera=dataclasses.replace(base.camera, velocity_min=(-1.5, -1.5), velocity_max=(1.5, 1.5)),
-               horizon="auto")
+third = Robot(position=(0.2, 0.3), sigma=0.06, gain=1.0, trajectory=Line(start=(0.2, 0.3), velocity=(0.03, 0.0)))
+s = base.with_(
+    name="three-in-code",
+    robots=(*base.robots, third),
+    camera=dataclasses.replace(base.camera, velocity_min=(-1.5, -1.5), velocity_max=(1.5, 1.5)),
+    horizon="auto",
+)
 log = vsmpc.simulate(s, seed=0)
 m = metrics(log)
 print(f"N from (27): {log.horizon}; success {m['success']}, strict {m['strict']}; visits {m['visits']}")
@@ -33,3 +36,4 @@ except vsmpc.InputError as exc:
 
 # %%
 fig = top_view_figure(RunView.from_log(log))
+fig  # noqa: B018 (the value of a notebook cell is shown: this figure)

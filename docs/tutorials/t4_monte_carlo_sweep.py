@@ -25,3 +25,4 @@ print(format_table(outcome.table, ["horizon", "solver"], 3))
 # %%
 # Success and strict rates per horizon, with their intervals:
 fig = rates_figure(outcome.table, [("horizon", [1, 22])], "paper scenario")
+fig  # noqa: B018 (the value of a notebook cell is shown: this figure)

@@ -6,7 +6,7 @@ With three robots and a landmark, the paper's rule (20) lets a second target wai
 threshold when two are due together. The ``lookahead`` policy plans visiting orders against
 revisit deadlines, and the search sweeps cells around a model when the camera sits on it without
 seeing its target. Both are keys of the scenario's ``[controller]`` table, off by default
-(the README's scheduling section has the 1000-seed results).
+(the results page "Scheduling", docs/results/scheduling.md, has the 1000-seed results).
 """
 
 # %%
@@ -36,10 +36,12 @@ for label, scenario in policies.items():
     logs = [vsmpc.simulate(scenario, seed=seed, steps=steps) for seed in seeds]
     first[label] = logs[0]
     ms = [metrics(log) for log in logs]
-    print(f"{label:>18}: strict {sum(m['strict'] for m in ms)}/{len(ms)}, "
-          f"largest p/p_max {max(max(m['max_uncertainty_ratio']) for m in ms):.2f}, "
-          f"camera path median {np.median([m['camera_distance'] for m in ms]):.1f} m, "
-          f"search phases {sum(m['search_phases'] for m in ms)}")
+    print(
+        f"{label:>18}: strict {sum(m['strict'] for m in ms)}/{len(ms)}, "
+        f"largest p/p_max {max(max(m['max_uncertainty_ratio']) for m in ms):.2f}, "
+        f"camera path median {np.median([m['camera_distance'] for m in ms]):.1f} m, "
+        f"search phases {sum(m['search_phases'] for m in ms)}"
+    )
 
 # %%
 # One run of each, seed 0: the ratio p_j/p_max_j of every target. Rule (20) lets it cross 1; the
@@ -49,6 +51,8 @@ for ax, (label, log) in zip(axes, first.items(), strict=True):
     run = RunView.from_log(log)
     plot_uncertainty_ratio(ax, run)
     ax.set_title(label)
-    print(f"{label:>18}, seed 0: largest p_j/p_max_j per target", np.round(run.arrays["uncertainty"].max(axis=0)
-                                                                 / run.arrays["threshold"], 2))
+    print(
+        f"{label:>18}, seed 0: largest p_j/p_max_j per target",
+        np.round(run.arrays["uncertainty"].max(axis=0) / run.arrays["threshold"], 2),
+    )
 axes[0].legend(loc="upper right", fontsize=7)

@@ -52,6 +52,7 @@ import vsmpc
 from vsmpc import testing
 from vsmpc.models.robot.point import PointRobots
 from vsmpc.models.spec import BaseSpec, read_robot, write_robot
+from vsmpc.plotting import RunView, top_view_figure
 from vsmpc.results import metrics
 from vsmpc.solution import Status, finish
 
@@ -77,8 +78,9 @@ class Straight:
         for n in range(p.horizon):
             u[n] = np.clip((centre[n] - c) / p.tau, p.u_min, p.u_max)
             c = c + p.tau * u[n]
-        return finish(p, data, u, solve_time=time.perf_counter() - start, status=int(Status.OK), iterations=0,
-                      backend=self.name)
+        return finish(
+            p, data, u, solve_time=time.perf_counter() - start, status=int(Status.OK), iterations=0, backend=self.name
+        )
 
 
 vsmpc.BACKENDS.register("straight", lambda problem, settings: Straight(problem), "full speed at the box's centre")
@@ -129,8 +131,11 @@ class EarliestDeadline:
 
 
 vsmpc.SELECTIONS.register("edf", lambda scenario: EarliestDeadline(), "earliest deadline first")
-vsmpc.CONTROLLERS.register("edf", lambda s, horizon, solver, sel: FullSpeedController(s, sel or EarliestDeadline()),
-                           "earliest deadline first at full speed")
+vsmpc.CONTROLLERS.register(
+    "edf",
+    lambda s, horizon, solver, sel: FullSpeedController(s, sel or EarliestDeadline()),
+    "earliest deadline first at full speed",
+)
 testing.check_selection("edf")
 testing.check_controller("edf")
 
@@ -161,6 +166,7 @@ class SaturatedRobots(PointRobots):
                 r = self.step(r, self.control(window[n], r))
                 out[n] = r
             return out
+
         return predict
 
 
@@ -177,19 +183,25 @@ class _SaturatedSpec(BaseSpec):
 
     def build(self, scenario):
         rs = scenario.robots
-        robots = SaturatedRobots(scenario.tau, np.array([r.gain for r in rs]),
-                                 np.array([r.position for r in rs], dtype=float), np.array([r.sigma for r in rs]),
-                                 name="saturated")
+        robots = SaturatedRobots(
+            scenario.tau,
+            np.array([r.gain for r in rs]),
+            np.array([r.position for r in rs], dtype=float),
+            np.array([r.sigma for r in rs]),
+            name="saturated",
+        )
         object.__setattr__(robots, "speed_max", rs[0].settings.speed_max)
         return robots
 
 
-vsmpc.ROBOT_MODELS.register("saturated", _SaturatedSpec(kind="robot", name="saturated",
-                                                        summary="point robots whose speed saturates",
-                                                        keys=("speed_max",)))
+vsmpc.ROBOT_MODELS.register(
+    "saturated",
+    _SaturatedSpec(kind="robot", name="saturated", summary="point robots whose speed saturates", keys=("speed_max",)),
+)
 paper = vsmpc.paper_scenario()
-slow = paper.with_(robots=tuple(dataclasses.replace(r, model="saturated", settings=Saturated(0.25))
-                                for r in paper.robots))
+slow = paper.with_(
+    robots=tuple(dataclasses.replace(r, model="saturated", settings=Saturated(0.25)) for r in paper.robots)
+)
 testing.check_model("robot", "saturated", slow)
 
 # %%
@@ -206,8 +218,17 @@ runs = {
 }
 for label, options in runs.items():
     ms = [metrics(vsmpc.simulate(paper, seed=seed, **options)) for seed in SEEDS]
-    print(f"{label:>20}: strict {sum(m['strict'] for m in ms)}/{len(ms)}, "
-          f"median camera path {np.median([m['camera_distance'] for m in ms]):.1f} m")
+    print(
+        f"{label:>20}: strict {sum(m['strict'] for m in ms)}/{len(ms)}, "
+        f"median camera path {np.median([m['camera_distance'] for m in ms]):.1f} m"
+    )
 ms = [metrics(vsmpc.simulate(slow, seed=seed)) for seed in SEEDS]
-print(f"{'saturated robots':>20}: strict {sum(m['strict'] for m in ms)}/{len(ms)}, median tracking error "
-      f"{np.median([max(m['tracking_error_nominal']) for m in ms]):.3f} m")
+print(
+    f"{'saturated robots':>20}: strict {sum(m['strict'] for m in ms)}/{len(ms)}, median tracking error "
+    f"{np.median([max(m['tracking_error_nominal']) for m in ms]):.3f} m"
+)
+
+# %%
+# The saturated robots, seed 0: they lag behind their desired trajectories (dashed).
+fig = top_view_figure(RunView.from_log(vsmpc.simulate(slow, seed=0)))
+fig  # noqa: B018 (the value of a notebook cell is shown: this figure)

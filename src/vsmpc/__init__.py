@@ -9,7 +9,7 @@ The loop one step at a time is :class:`ClosedLoop` (the simulated :class:`World`
 :class:`Command`); :func:`simulate` runs it to the end and :func:`replay` feeds a run's logged
 measurements to a fresh agent. The plug-in registries are :data:`BACKENDS`, :data:`CONTROLLERS`,
 :data:`SELECTIONS`, :data:`ESTIMATORS`, :data:`CAMERA_MODELS`, :data:`ROBOT_MODELS` and
-:data:`SENSOR_MODELS` (:mod:`vsmpc.plugins`; README, "Python API").
+:data:`SENSOR_MODELS` (:mod:`vsmpc.plugins`; docs/guide/extending.md).
 
 Importing the package is light: each name is imported on first use, and numba only when a
 compiled part runs.

@@ -32,7 +32,6 @@ from vsmpc.estimators import Estimator, make_estimator
 from vsmpc.messages import Command, Measurement
 from vsmpc.models import camera_model, robot_model, sensor_model
 from vsmpc.models.vehicle import CameraModel, RobotModel, SensorModel
-from vsmpc.plugins import DEFAULT_SOLVER
 from vsmpc.scenario import Scenario
 
 FloatArray = NDArray[np.float64]
@@ -154,7 +153,7 @@ class Agent:
         horizon: int,
         desired: FloatArray,
         *,
-        solver: str = DEFAULT_SOLVER,
+        solver: str | None = None,
         controller: Controller | str | None = None,
         selection: SelectionPolicy | str | None = None,
         estimator: Estimator | str | None = None,
@@ -162,6 +161,10 @@ class Agent:
     ) -> None:
         s = scenario
         check_parts(controller, selection, estimator)
+        if solver is None:  # dp, or qp for models dp cannot fly (vsmpc.backends.default_solver)
+            from vsmpc.models import default_solver
+
+            solver = default_solver(s)
         self.scenario = s
         self.horizon = int(horizon)
         self.desired = desired

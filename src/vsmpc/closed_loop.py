@@ -55,7 +55,6 @@ from vsmpc.messages import Command, Measurement
 from vsmpc.models import camera_model, log_arrays, robot_model, sensor_model
 from vsmpc.models.spec import LogArray
 from vsmpc.noise import Noise, check_seed, draw_noise
-from vsmpc.plugins import DEFAULT_SOLVER
 from vsmpc.runlog import RunLog
 from vsmpc.scenario import MAX_STEPS, Scenario
 from vsmpc.solution import Solution
@@ -122,7 +121,9 @@ class ClosedLoop:
         scenario: the scenario (validated), or the name of a packaged one or a scenario file (as
             :func:`vsmpc.load` reads it).
         horizon: prediction horizon N (default: the scenario's; ``"auto"`` by (27)).
-        solver: the MPC backend (``dp``, the default, ``qp``, ``cobyla``), for the ``mpc`` controller.
+        solver: the MPC backend (``dp``, ``qp``, ``cobyla``), for the ``mpc`` controller; by default the
+            command line's choice, ``dp``, or ``qp`` for models ``dp`` cannot fly (a double integrator, a
+            chosen altitude).
         seed: seed of the run's noise (common random numbers).
         steps: number of steps K (default: the scenario's).
         noise: standard normal draws to use instead of those of ``seed`` (a :class:`~vsmpc.noise.Noise`
@@ -140,7 +141,7 @@ class ClosedLoop:
         scenario: Scenario,
         *,
         horizon: int | None = None,
-        solver: str = DEFAULT_SOLVER,
+        solver: str | None = None,
         seed: int | None = 0,
         steps: int | None = None,
         noise: Noise | None = None,
@@ -153,6 +154,10 @@ class ClosedLoop:
         if not isinstance(engine, str) or engine not in ENGINES:
             raise InputError("engine", engine, f"unknown engine (known: {', '.join(ENGINES)})")
         check_parts(controller, selection, estimator)
+        if solver is None:  # as the command line: dp, or qp for models dp cannot fly
+            from vsmpc.models import default_solver
+
+            solver = default_solver(s)
         if not isinstance(solver, str):  # a name is checked by the backends' registry when it is built
             from vsmpc.plugins import BACKENDS
 

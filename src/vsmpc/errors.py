@@ -20,6 +20,10 @@ class InputError(ValueError):
         got = "" if value is None else f" (got {_short(value)})"
         super().__init__(f"{field}: {problem}{got}")
 
+    def __reduce__(self) -> tuple[type[InputError], tuple[str, object, str]]:
+        """Picklable (a worker's error reaches its parent: multiprocessing, Dask)."""
+        return (type(self), (self.field, self.value, self.problem))
+
 
 def _short(value: object, limit: int = 80, path_limit: int = 1024) -> str:
     """The value on one line, at most ``limit`` characters (the start kept); a path (a string or path

@@ -1,6 +1,6 @@
 """The prediction horizon N, eqs (27)–(28), with d_max from the trajectories themselves.
 
-(27): N ≥ d_max / (τ u_cmin), u_cmin = min(|u_c⁻|, |u_c⁺|) over both axes; we take the smallest
+(27): N ≥ d_max / (τ u_cmin), u_cmin = min(``|u_c⁻|``, ``|u_c⁺|``) over both axes; we take the smallest
 such integer.
 
 d_max, eq. (31), is the longest path the camera may have to fly to correct the models. The paper
@@ -10,10 +10,10 @@ We compute the same two legs numerically for any trajectories and any number of 
 
 - each robot's *reachable set* is its desired path sampled over one period (over the whole run,
   t ∈ [0, (K+N) τ], when it does not repeat);
-- d_m = max_i max_{p on path i} |p − m| (the landmark's leg, to the farthest robot),
-  d_r = max_{i<j} max_{p on i, q on j} |p − q| (the longest robot-to-robot leg; 0 for one robot);
+- d_m = max_i max_{p on path i} ``|p − m|`` (the landmark's leg, to the farthest robot),
+  d_r = max_{i<j} max_{p on i, q on j} ``|p − q|`` (the longest robot-to-robot leg; 0 for one robot);
 - each leg departs from where the camera may be while it dwells on a target: within the box (21)
-  of the selected target, a square of half-width w = max(|s_min − δ⁻|, |s_max + δ⁻|) per axis,
+  of the selected target, a square of half-width w = max(``|s_min − δ⁻|``, ``|s_max + δ⁻|``) per axis,
   so each leg is widened by √2 w (w = 0 for the paper's δ⁻ = −s_max); when the MPC chooses the
   altitude, w is the widest over the altitude range (the box at h is s_min(h) − δ⁻ … s_max(h) + δ⁻);
 - d_max = (d_m + √2 w) + (d_r + √2 w).
@@ -28,7 +28,7 @@ cannot fly at u_cmin at once, counts the least number of steps that carries it a
 rest; ``n_ratio`` is that count.
 
 (28) is printed as N ≥ min_j Nmin_j, which the paper's own N = 22 < 34.19 contradicts; its
-argument needs the camera to arrive before the drift exceeds |δ⁻|, i.e. **N ≤ min_j Nmin_j**
+argument needs the camera to arrive before the drift exceeds ``|δ⁻|``, i.e. **N ≤ min_j Nmin_j**
 (docs/interpretation.md §6). We report both readings and check the corrected one.
 """
 
@@ -137,7 +137,7 @@ def reachable_sets(s: Scenario, horizon: int, samples: int | None = None) -> lis
 
 
 def _farthest(a: FloatArray, b: FloatArray) -> float:
-    """max_{p ∈ a, q ∈ b} |p − q|."""
+    """max_{p ∈ a, q ∈ b} ``|p − q|``."""
     d2 = (a * a).sum(1)[:, None] + (b * b).sum(1)[None, :] - 2.0 * a @ b.T
     return float(math.sqrt(max(float(d2.max()), 0.0)))
 
@@ -237,7 +237,7 @@ def _d_max_numeric(s: Scenario, horizon: int) -> tuple[float, Leg, Leg | None]:
 
 
 def u_cmin(s: Scenario) -> float:
-    """min(|u_cx⁻|, |u_cy⁻|, |u_cx⁺|, |u_cy⁺|) [m/s], eq. (27)."""
+    """min(``|u_cx⁻|``, ``|u_cy⁻|``, ``|u_cx⁺|``, ``|u_cy⁺|``) [m/s], eq. (27)."""
     return slowest_speed(s.camera)
 
 

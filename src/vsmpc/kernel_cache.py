@@ -109,6 +109,23 @@ def writable_dir() -> Path | None:
     return None
 
 
+_NOTICE = {"shown": False}
+
+
+def compiling_notice() -> None:
+    """Say once per process, before the first kernel is compiled, that vsmpc compiles (so that a first
+    run's long first step is explained): the first run after installing from source or updating; a wheel
+    ships its kernels. ``VSMPC_QUIET_COMPILE=1`` silences it (the test suite sets it)."""
+    if _NOTICE["shown"] or os.environ.get("VSMPC_QUIET_COMPILE"):
+        return
+    _NOTICE["shown"] = True
+    print(
+        "vsmpc: compiling the solver's kernels (the first run after installing or updating vsmpc from source; "
+        "about 20-60 s on 2 cores): later runs load them",
+        file=sys.stderr,
+    )
+
+
 def use_generic_cpu(numba: Any) -> None:
     """Compile for numba's generic CPU (portable entries) unless the user chose a CPU."""
     if "NUMBA_CPU_NAME" not in os.environ:
@@ -195,6 +212,7 @@ def kernel_cache(py_func: Any) -> Any:
                 if cres.fndesc.qualname.split(".")[-1] != self._py_func.__name__:  # another function's entry
                     continue
                 return cres
+            compiling_notice()
             return None
 
         def _save_overload(self, sig: Any, data: Any) -> None:
@@ -204,10 +222,12 @@ def kernel_cache(py_func: Any) -> Any:
             try:
                 self._writable.save(key, self._impl.reduce(data))
             except OSError as exc:  # a full disk, a folder gone read-only: keep the kernel in memory only
-                warnings.warn(
-                    f"vsmpc: cannot save a compiled kernel ({exc}); it is compiled again in the next process",
-                    RuntimeWarning,
-                    stacklevel=2,
-                )
+                if not _NOTICE.get("save_failed"):  # once a process, one line
+                    _NOTICE["save_failed"] = True
+                    warnings.warn(
+                        f"vsmpc: cannot save a compiled kernel ({exc}); it is compiled again in the next process",
+                        RuntimeWarning,
+                        stacklevel=2,
+                    )
 
     return KernelCache(py_func)

@@ -3,7 +3,9 @@
 A PNG gets a ``tEXt`` chunk ``Software`` = ``vsmpc <version>`` right after its header (in place of
 matplotlib's), a GIF a comment extension starting with ``vsmpc`` before its first image (after the
 loop extension), an MP4 a top-level ``free`` box ``written by vsmpc`` at its end. The marks change
-no pixel. :mod:`vsmpc.outputs` reads them to tell a file vsmpc wrote from a user's.
+no pixel. A scenario file vsmpc writes (:meth:`vsmpc.scenario.Scenario.save`) starts with the comment
+line ``# written by vsmpc <version>`` (:func:`toml_mark`). :mod:`vsmpc.outputs` reads the marks to tell
+a file vsmpc wrote from a user's.
 """
 
 from __future__ import annotations
@@ -16,6 +18,7 @@ from pathlib import Path
 SOFTWARE = "vsmpc"
 """The mark's text: what a PNG's ``Software`` chunk and a GIF's comment start with."""
 _MP4_MARK = b"written by vsmpc"
+_TOML_MARK = b"# written by vsmpc"
 
 
 def _png_chunks(data: bytes) -> Iterator[tuple[bytes, bytes, int, int]]:
@@ -112,6 +115,17 @@ def gif_is_marked(head: bytes) -> bool:
 
 def mp4_box() -> bytes:
     return struct.pack(">I", 8 + len(_MP4_MARK)) + b"free" + _MP4_MARK
+
+
+def toml_mark() -> str:
+    """The first line of a TOML file vsmpc writes: ``# written by vsmpc <version>`` (no newline)."""
+    return "# written by " + _software().decode("latin-1")
+
+
+def toml_is_marked(head: bytes) -> bool:
+    """Whether the first line of a TOML file's bytes is the mark :func:`toml_mark` (of any version)."""
+    first = head.split(b"\n", 1)[0].rstrip(b"\r")
+    return first == _TOML_MARK or first.startswith(_TOML_MARK + b" ")
 
 
 def mark(path: str | Path) -> None:

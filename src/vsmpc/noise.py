@@ -24,7 +24,7 @@ from vsmpc.npz import load_checked
 FloatArray = NDArray[np.float64]
 
 MAX_DRAW = 1e3
-"""Largest magnitude of a standard normal draw: a larger one (|z| > 38 has probability below 1e-300) is
+"""Largest magnitude of a standard normal draw: a larger one (``|z|`` > 38 has probability below 1e-300) is
 refused, as NaN and infinities are, so that no draw can make a run's states overflow."""
 
 
@@ -58,7 +58,7 @@ class Noise:
 
 
 def _draws(name: str, value: Any, ndim: int) -> FloatArray:
-    """``value`` as a contiguous float64 array of ``ndim`` dimensions of finite draws, |z| ≤ MAX_DRAW."""
+    """``value`` as a contiguous float64 array of ``ndim`` dimensions of finite draws, ``|z|`` ≤ MAX_DRAW."""
     field = f"noise[{name}]"
     try:
         a = value if isinstance(value, np.ndarray) else np.asarray(value)

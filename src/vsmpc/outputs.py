@@ -26,7 +26,9 @@ A file vsmpc wrote (:func:`written_by_vsmpc`) is recognised by its content:
   ``target,runs,mean_nees,band_lo,band_hi,steps_in_band,verdict``; ``summary.csv``: holding the
   columns ``runs,errors,ok,success,success_rate``);
 - TOML: the bytes of a packaged scenario, unchanged (what ``scenarios --copy`` writes; a copy the
-  user has edited is theirs).
+  user has edited is theirs), or a file whose first line is the comment ``# written by vsmpc
+  <version>`` (:func:`vsmpc.marks.toml_mark`: what :meth:`vsmpc.scenario.Scenario.save` writes; a
+  user who edits such a file and wants it kept from being replaced deletes that line).
 
 JSON files vsmpc writes are only ever inside its run and sweep folders, which are checked as
 folders (:func:`vsmpc.results.check_out_dir`, :func:`vsmpc.sweep.store.check_folder`).
@@ -38,10 +40,11 @@ import os
 import stat
 from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 from vsmpc.atomic import write_with
 from vsmpc.errors import InputError
-from vsmpc.marks import gif_is_marked, mp4_box, png_is_marked
+from vsmpc.marks import gif_is_marked, mp4_box, png_is_marked, toml_is_marked
 
 RUN_PRODUCTS = ("figure.png", "top_view.png", "vehicles.png", "animation.gif", "animation.mp4")
 """The figures and animations a run folder may hold (see :func:`written_by_vsmpc`)."""
@@ -94,6 +97,24 @@ def write_output(
     return write_with(p, write, replace=replaces, option=option, guard=guard)
 
 
+def save_scenario(scenario: Any, path: str | Path) -> Path:
+    """Write the scenario file of ``scenario`` (:func:`vsmpc.scenario_file.dumps`) to ``path``, atomically,
+    by the rule of this module; returns the path (:meth:`vsmpc.scenario.Scenario.save`).
+
+    A new file is written; an existing one is replaced when vsmpc wrote it (a scenario it saved, its
+    first line ``# written by vsmpc …``, or an unchanged copy of a packaged scenario), and any other
+    is refused (InputError naming ``path``, nothing touched)."""
+    from vsmpc.scenario import Scenario
+    from vsmpc.scenario_file import dumps
+
+    if not isinstance(scenario, Scenario):
+        raise InputError("scenario", scenario, "expected a Scenario")
+    if not isinstance(path, (str, os.PathLike)):
+        raise InputError("path", path, "expected a file name")
+    data = dumps(scenario).encode("utf-8")
+    return write_output(Path(path), lambda tmp: tmp.write_bytes(data), "path", own=True)
+
+
 def _tail(path: Path, size: int) -> bytes:
     from vsmpc.reading import open_regular
 
@@ -130,7 +151,7 @@ def written_by_vsmpc(path: str | Path) -> bool:
         first = head.split(b"\n", 1)[0].decode("utf-8", "replace")
         return first.endswith(CONSISTENCY_HEADER) or f",{SUMMARY_HEADER}," in f",{first},"
     if suffix == ".toml":
-        return _is_packaged_copy(p, head)
+        return toml_is_marked(head) or _is_packaged_copy(p, head)
     return False
 
 

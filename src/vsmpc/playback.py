@@ -74,22 +74,11 @@ def measurement_of(arrays: dict[str, NDArray[Any]], k: int, state_names: tuple[s
 
 
 def _from_folder(folder: Path) -> tuple[Scenario, int, str, str, dict[str, NDArray[Any]]]:
-    from vsmpc.results import check_run_arrays, read_run, read_summary
-    from vsmpc.scenario_file import from_dict
+    """A run folder's scenario, horizon, solver, controller and arrays, checked (:func:`vsmpc.results.read_run`)."""
+    from vsmpc.results import read_run
 
-    if not folder.is_dir():
-        raise InputError("RUN_DIR", str(folder), "not a folder")
-    arrays = read_run(folder)
-    try:
-        doc = read_summary(folder)  # bounded: a regular file of at most SUMMARY_BYTES
-        s = from_dict(doc["scenario"], name=str(doc["scenario"].get("name", "scenario")))
-        horizon, solver, controller = int(doc["horizon"]), str(doc["solver"]), str(doc.get("controller", "mpc"))
-    except InputError:
-        raise
-    except Exception as exc:
-        raise InputError("RUN_DIR", str(folder), f"cannot read summary.json: {exc.__class__.__name__}") from None
-    check_run_arrays(arrays, s.n_robots, "RUN_DIR", s)
-    return s, horizon, solver, controller, arrays
+    log = read_run(folder)
+    return log.scenario, log.horizon, log.solver, log.controller, log.arrays
 
 
 def replay(source: RunLog | str | Path, **agent_options: Any) -> Replay:

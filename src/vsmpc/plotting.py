@@ -2,8 +2,8 @@
 
 Every ``plot_*`` function draws on the ``ax`` it is given and returns the artists it added; the
 ``*_figure`` functions build a :class:`matplotlib.figure.Figure` (Agg canvas, no pyplot, never
-shown) of a fixed pixel size. Inputs are a :class:`RunView`: the arrays of ``run.npz`` (README,
-"The run log") and the few scenario settings the figures need, built from a
+shown) of a fixed pixel size. Inputs are a :class:`RunView`: the arrays of ``run.npz``
+(docs/guide/run-log.md) and the few scenario settings the figures need, built from a
 :class:`~vsmpc.simulation.RunLog` or read from a run folder.
 
 Conventions (paper Sect. IV-B, Fig. 4 caption): the camera frame coordinates are s_i = r_i − c for
@@ -366,12 +366,20 @@ def top_view_figure(run: RunView) -> Figure:
     """The top view on its own figure, ``TOP_VIEW_SIZE`` at ``DPI`` (800 × 650 pixels)."""
     fig = Figure(figsize=TOP_VIEW_SIZE, dpi=DPI, layout="constrained")
     FigureCanvasAgg(fig)
+    draw_top_view(fig, run)
+    return fig
+
+
+def draw_top_view(fig: Figure, run: RunView) -> Axes:
+    """Clear ``fig`` and draw the top view of :func:`top_view_figure` on it (grid, legend, title); returns
+    its axes. The environments' ``render`` redraws its one figure with this at each frame."""
+    fig.clear()
     ax = fig.add_subplot()
     plot_top_view(ax, run)
     ax.grid(alpha=0.25)
     _legend(ax)
     ax.set_title(run.title, fontsize=10)
-    return fig
+    return ax
 
 
 # ----------------------------------------------------------------------------------------
@@ -394,7 +402,7 @@ def plot_uncertainty_ratio(ax: Axes, run: RunView) -> list[Artist]:
 
 
 def plot_tracking_error(ax: Axes, run: RunView, limit: float = 0.1) -> list[Artist]:
-    """|r_i − r_i,nominal| [m] per robot (the success metric, README) with the 0.1 m limit."""
+    """|r_i − r_i,nominal| [m] per robot (the success metric, docs/guide/run-log.md) with the 0.1 m limit."""
     a = run.arrays
     err = np.linalg.norm(a["robots"] - a["robots_nominal"], axis=-1)
     out: list[Artist] = []

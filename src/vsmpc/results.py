@@ -8,7 +8,7 @@ Definitions (docs/interpretation.md §9):
 - a run **succeeds** when every robot stays within 0.1 m of its nominal loop and
   max_t p_j/p_max_j < 3 for every target j; it is **strict** when moreover p_j ≤ p_max_j
   throughout. p_j is the logged uncertainty, after the step's correction.
-- a run **held** when the real relative error of every target stayed within |δ⁻| on each axis at
+- a run **held** when the real relative error of every target stayed within ``|δ⁻|`` on each axis at
   every step (:func:`held_ratio`): the one verdict computed from the real states, the same for every
   estimator and controller (strict compares each estimator's own variance with its own threshold);
 - corrections of target j: the number of steps it was seen, and of separate visits (maximal runs
@@ -87,12 +87,12 @@ def relative_errors(arrays: dict[str, NDArray[Any]]) -> NDArray[np.float64]:
 
 def held_ratio(log: RunLog) -> NDArray[np.float64]:
     """Per target (the landmark, then each robot), the largest real relative error over the run in
-    units of |δ⁻|: max_k ‖e_j(t_k)‖_∞ / |δ⁻| (:func:`relative_errors`); the run **held** when every
+    units of ``|δ⁻|``: max_k ‖e_j(t_k)‖_∞ / ``|δ⁻|`` (:func:`relative_errors`); the run **held** when every
     entry is ≤ 1.
 
     The ∞-norm (the largest axis), because δ⁻ bounds each axis: the field of view [s_min, s_max] and
     the selected target's box (21), s_min − δ⁻ ≤ s_jm ≤ s_max + δ⁻, are boxes per axis, and
-    (25)–(26) size Nmin_j so that the drift *of one axis* reaches |δ⁻| at 3σ. An error within |δ⁻|
+    (25)–(26) size Nmin_j so that the drift *of one axis* reaches ``|δ⁻|`` at 3σ. An error within ``|δ⁻|``
     on both axes is the premise of the boxes (21): with the model of the target in the selected box,
     the real target is in the field of view (for the paper's δ⁻ = −s_max the box is the image
     centre, and an error of at most s_max per axis keeps the target in view). This is a criterion on
@@ -425,9 +425,10 @@ def read_summary(folder: str | Path, field: str = "RUN_DIR") -> Any:
     return read_json(Path(folder) / SUMMARY_FILE, field, SUMMARY_BYTES, what=SUMMARY_FILE)
 
 
-def read_run(folder: str | Path) -> dict[str, NDArray[Any]]:
-    """Arrays of ``run.npz`` in a run folder (InputError if missing, corrupt or oversized); their
-    shapes and values are checked by :func:`check_run_arrays`."""
+def read_arrays(folder: str | Path) -> dict[str, NDArray[Any]]:
+    """The arrays of ``run.npz`` in a run folder (InputError if missing, corrupt or oversized), unchecked
+    against the run's scenario (:func:`check_run_arrays` does that; :func:`read_run` reads the whole run).
+    What :func:`read_run` returned before it returned a :class:`~vsmpc.runlog.RunLog`."""
     from vsmpc.npz import load_checked
     from vsmpc.runlog import schema
 
@@ -437,6 +438,43 @@ def read_run(folder: str | Path) -> dict[str, NDArray[Any]]:
         return None if len(shape) <= 4 else "too many dimensions"
 
     return load_checked(path, "RUN_DIR", list(schema()), shape_ok, what="run.npz")
+
+
+SUMMARY_KEYS = ("scenario", "seed", "horizon", "solver", "controller", "steps", "horizon_check", "versions", "metrics")
+"""The entries of ``summary.json`` that :func:`summary` writes itself; the others are the log's ``meta``."""
+
+
+def read_run(folder: str | Path) -> RunLog:
+    """The run in a run folder (``run.npz`` and ``summary.json``) as a :class:`~vsmpc.runlog.RunLog`, as
+    :func:`vsmpc.simulate` returned it: its scenario, horizon, solver, controller, seed, arrays (checked
+    against the scenario by :func:`check_run_arrays`), ``wall_time`` and the other entries of
+    ``summary.json`` in ``meta``. InputError naming ``RUN_DIR`` for a missing or corrupt folder.
+
+    ``read_run(folder)["t"]`` still gives an array, as when this returned the dict of arrays
+    (:func:`read_arrays`); ``log.to_dataframe()`` and ``log.to_xarray()`` are tables of it (:mod:`vsmpc.frames`).
+    """
+    from vsmpc.scenario_file import from_dict
+
+    folder = Path(folder)
+    if not folder.is_dir():
+        raise InputError("RUN_DIR", str(folder), "not a folder")
+    arrays = read_arrays(folder)
+    try:
+        doc = read_summary(folder)  # bounded: a regular file of at most SUMMARY_BYTES
+        s = from_dict(doc["scenario"], name=str(doc["scenario"].get("name", "scenario")))
+        horizon, solver, controller = int(doc["horizon"]), str(doc["solver"]), str(doc.get("controller", "mpc"))
+        seed = doc.get("seed")
+        if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int)):
+            raise ValueError("seed")
+        wall = doc.get("metrics", {}).get("wall_time")
+        wall_time = float(wall) if isinstance(wall, (int, float)) and not isinstance(wall, bool) else math.nan
+    except InputError:
+        raise
+    except Exception as exc:
+        raise InputError("RUN_DIR", str(folder), f"cannot read summary.json: {exc.__class__.__name__}") from None
+    check_run_arrays(arrays, s.n_robots, "RUN_DIR", s)
+    meta = {k: v for k, v in doc.items() if k not in SUMMARY_KEYS}
+    return RunLog(s, horizon, solver, seed, arrays, wall_time, meta, controller)
 
 
 def check_run_arrays(arrays: dict[str, NDArray[Any]], n_robots: int, where: str, scenario: Any = None) -> None:

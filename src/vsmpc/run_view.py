@@ -29,7 +29,7 @@ class RunView:
     """What the figures need of a run: the ``run.npz`` arrays and a few scenario settings.
 
     Attributes:
-        arrays: the arrays of ``run.npz`` (README, "The run log").
+        arrays: the arrays of ``run.npz`` (docs/guide/run-log.md).
         fov_min, fov_max: s_min, s_max of the field of view, camera frame [m].
         delta_plus, delta_minus: δ⁺ and δ⁻ of (22) [m].
         title: a short label (``paper N=22 qp seed 0``).
@@ -62,7 +62,7 @@ class RunView:
         """From a :class:`~vsmpc.runlog.RunLog` (its scenario and arrays)."""
         s = log.scenario
         who = getattr(log, "controller", "mpc")
-        title = f"{s.name}  N = {log.horizon}  {log.solver if who == 'mpc' else who}  seed {log.seed}"
+        title = f"{s.name}  N = {log.horizon}  {run_label(s, log.solver if who == 'mpc' else who)}  seed {log.seed}"
         return cls(
             log.arrays,
             tuple(s.sensor.fov_min),
@@ -76,13 +76,13 @@ class RunView:
     @classmethod
     def from_folder(cls, folder: str | Path) -> RunView:
         """From a run folder (``run.npz`` + ``summary.json``); :class:`InputError` if missing or corrupt."""
-        from vsmpc.results import check_run_arrays, read_run, read_summary
+        from vsmpc.results import check_run_arrays, read_arrays, read_summary
         from vsmpc.scenario_file import from_dict
 
         folder = Path(folder)
         if not folder.is_dir():
             raise InputError("RUN_DIR", str(folder), "not a folder")
-        arrays = read_run(folder)
+        arrays = read_arrays(folder)
         missing = [k for k in REQUIRED if k not in arrays]
         if missing:
             raise InputError("RUN_DIR", str(folder), f"run.npz lacks arrays {', '.join(missing)}")
@@ -96,7 +96,7 @@ class RunView:
         check_run_arrays(arrays, s.n_robots, "RUN_DIR", s)
         who = doc.get("controller", "mpc")
         who = doc.get("solver") if who == "mpc" else who
-        title = f"{s.name}  N = {doc.get('horizon')}  {who}  seed {doc.get('seed')}"
+        title = f"{s.name}  N = {doc.get('horizon')}  {run_label(s, str(who))}  seed {doc.get('seed')}"
         return cls(
             arrays, s.sensor.fov_min, s.sensor.fov_max, s.tolerance.delta_plus, s.tolerance.delta_minus, title, s
         )
@@ -124,3 +124,19 @@ class RunView:
         state = {a.name: self.arrays[a.name][k] for a in self.extras if a.role == "state"}
         lo, hi = self._sensor.fov(state)
         return np.asarray(lo, dtype=float), np.asarray(hi, dtype=float)
+
+
+def run_label(s: Any, label: str) -> str:
+    """The solver (or baseline controller) ``label`` and what else sets the run apart from the paper's loop:
+    the estimator, the selection policy and the search when they are not the paper's (``dp``,
+    ``dp-kalman-lookahead-search``), so that runs of one scenario with different choices get different
+    default folders and ``compare`` titles."""
+    parts = [label]
+    if s.estimator.kind != "paper":
+        parts.append(s.estimator.kind)
+    if label not in ("round-robin", "greedy"):  # a baseline controller has no selection policy or search
+        if s.controller.selection != "paper":
+            parts.append(s.controller.selection)
+        if s.controller.search:
+            parts.append("search")
+    return "-".join(parts)

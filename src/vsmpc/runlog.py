@@ -3,13 +3,15 @@
 A module low in the package (it imports only the models' descriptions), so that results, plotting
 and the sweep read logs without sitting above the solver stack. :data:`SCHEMA` lists every array
 the loop writes for every scenario with its shape and meaning, and :func:`schema` adds those the
-models beyond the paper's add (the README's table "The run log"); :class:`Status` holds the flags
+models beyond the paper's add (the table of docs/guide/run-log.md, generated from them); :class:`Status` holds the flags
 of the ``solver_status`` array.
 
 Target axes (``N_t`` = N_r + 1) run over the targets, 0 the landmark and i robot i; state axes
 (``N_s`` = N_r + 1) over the estimated states, 0 the camera and i robot i (:mod:`vsmpc.layout`).
 The log holds each step's measurement (``measurement``, ``seen``, ``measurement_sigma`` and the
-models' on-board states), so :func:`vsmpc.replay` can feed a run back to an agent.
+models' on-board states), so :func:`vsmpc.replay` can feed a run back to an agent. A run folder reads
+back as a :class:`RunLog` with :func:`vsmpc.results.read_run`; :meth:`RunLog.to_dataframe` and
+:meth:`RunLog.to_xarray` are tables of it (:mod:`vsmpc.frames`).
 """
 
 from __future__ import annotations
@@ -128,4 +130,25 @@ class RunLog:
     controller: str = "mpc"
 
     def __getitem__(self, key: str) -> NDArray[Any]:
+        """The array ``key`` (``log["t"]``, as from the dict :func:`vsmpc.results.read_run` once returned)."""
         return self.arrays[key]
+
+    def __contains__(self, key: object) -> bool:
+        return key in self.arrays
+
+    def to_dataframe(self) -> Any:
+        """The run as a pandas DataFrame, one row per step: ``t`` [s] and every per-step array flattened into
+        named columns (``camera_x``, ``robots_robot1_y``, ``uncertainty_landmark``); units and the arrays
+        without a step axis in ``attrs`` (:func:`vsmpc.frames.run_dataframe`). Needs
+        ``pip install 'vsmpc[frames]'``."""
+        from vsmpc.frames import run_dataframe
+
+        return run_dataframe(self, schema())
+
+    def to_xarray(self) -> Any:
+        """The run as an xarray Dataset: every array a variable on the dimensions ``t``, ``target``,
+        ``robot``, ``state``, ``axis``, with its ``units`` and ``description`` (:func:`vsmpc.frames.run_dataset`).
+        Needs ``pip install 'vsmpc[frames]'``."""
+        from vsmpc.frames import run_dataset
+
+        return run_dataset(self, schema())

@@ -19,7 +19,9 @@ and the value.
 from __future__ import annotations
 
 import math
+import os
 from dataclasses import dataclass, field, fields, replace
+from pathlib import Path
 from typing import Any, Literal
 
 from vsmpc.errors import InputError
@@ -150,6 +152,21 @@ class Scenario:
             if key not in known:
                 raise InputError(key, value, f"not a field of Scenario (fields: {', '.join(known)})")
         return replace(self, **changes)
+
+    def save(self, path: str | os.PathLike[str]) -> Path:
+        """Write this scenario as a TOML scenario file at ``path``, atomically; returns the path.
+
+        The file reads back equal (``vsmpc.load(path) == self``) and ``vsmpc run path`` runs it bit for
+        bit as ``vsmpc.simulate(self)`` does. Its first line, ``# written by vsmpc <version>``, marks it
+        as vsmpc's: saving again replaces it, while a file vsmpc did not write is never replaced
+        (InputError naming ``path``; :func:`vsmpc.outputs.save_scenario`). The text is
+        :func:`vsmpc.scenario_file.dumps`."""
+        import importlib
+
+        # the file format and the rule for outputs sit above the scenario (they import this module):
+        # reached by name, as the registries reach their entries
+        outputs: Any = importlib.import_module("vsmpc.outputs")
+        return Path(outputs.save_scenario(self, path))
 
 
 def _check_pair(field: str, value: Any, limit: float = MAX_LENGTH) -> None:

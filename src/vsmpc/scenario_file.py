@@ -1,5 +1,7 @@
 """The scenario file format, both directions: TOML tables to a validated
-:class:`~vsmpc.scenario.Scenario` (:func:`from_dict`, :func:`load`) and back (:func:`to_dict`).
+:class:`~vsmpc.scenario.Scenario` (:func:`from_dict`, :func:`load`) and back (:func:`to_dict`,
+:func:`dumps`; :meth:`Scenario.save <vsmpc.scenario.Scenario.save>` writes it, by the rule of
+:mod:`vsmpc.outputs`: a scenario built in code saved as a file that reads back equal).
 
 Every rejection is an :class:`~vsmpc.errors.InputError` naming the field with its path
 (``robots[1].trajectory.radius``) and the offending value: unknown keys, missing keys, wrong
@@ -12,6 +14,7 @@ from __future__ import annotations
 
 import difflib
 import os
+import re
 import tomllib
 from pathlib import Path
 from typing import Any, Literal
@@ -26,7 +29,7 @@ from vsmpc.scenario import ControllerSettings, EstimatorSettings, Scenario, Solv
 from vsmpc.tables import Table
 from vsmpc.trajectory_file import KINDS, trajectory_from_table
 
-__all__ = ["KINDS", "PACKAGED", "from_dict", "load", "packaged_names", "to_dict"]
+__all__ = ["KINDS", "PACKAGED", "dumps", "from_dict", "load", "packaged_names", "to_dict"]
 
 _number = check_number
 
@@ -201,3 +204,36 @@ def to_dict(s: Scenario) -> dict[str, Any]:
         },
         "robots": [_model_dict(r, "robot", DEFAULT_ROBOT) for r in s.robots],
     }
+
+
+def dumps(s: Scenario) -> str:
+    """The scenario file of ``s``: the TOML of :func:`to_dict` (written by ``tomli_w``) after the comment
+    line ``# written by vsmpc <version>`` (:func:`vsmpc.marks.toml_mark`), by which vsmpc knows the file
+    for one of its own (:mod:`vsmpc.outputs`). ``from_dict(tomllib.loads(dumps(s))) == s``."""
+    import tomli_w
+
+    from vsmpc.marks import toml_mark
+
+    head = f"{toml_mark()}\n# scenario {s.name!r}: vsmpc run FILE runs it, vsmpc.load(FILE) reads it back\n\n"
+    return head + _NUMBER_ARRAY.sub(_one_line, tomli_w.dumps(_plain(to_dict(s))))
+
+
+_NUMBER = r"[-+]?(?:inf|nan|[0-9][0-9_]*(?:\.[0-9_]+)?(?:[eE][-+]?[0-9_]+)?)"
+_NUMBER_ARRAY = re.compile(rf"\[\n((?:[ ]+{_NUMBER},\n)+)[ ]*\]")
+"""An array of numbers as ``tomli_w`` writes it, one number a line (a string in TOML holds no newline)."""
+
+
+def _one_line(match: re.Match[str]) -> str:
+    """``[0.5, 0.9]`` for the array of numbers ``match`` (as :data:`_NUMBER_ARRAY` finds it)."""
+    return "[" + ", ".join(v.strip().rstrip(",") for v in match.group(1).splitlines()) + "]"
+
+
+def _plain(value: Any) -> Any:
+    """``value`` with tuples as lists and NumPy scalars as Python numbers (what ``tomli_w`` writes)."""
+    if isinstance(value, dict):
+        return {k: _plain(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_plain(v) for v in value]
+    if isinstance(value, np.generic):
+        return value.item()
+    return value

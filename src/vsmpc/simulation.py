@@ -9,7 +9,6 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
-from vsmpc.backends import DEFAULT_SOLVER
 from vsmpc.closed_loop import ClosedLoop
 from vsmpc.controllers import Controller, SelectionPolicy
 from vsmpc.estimators import Estimator
@@ -24,7 +23,7 @@ def simulate(
     scenario: Scenario,
     *,
     horizon: int | None = None,
-    solver: str = DEFAULT_SOLVER,
+    solver: str | None = None,
     seed: int = 0,
     steps: int | None = None,
     noise: Noise | None = None,

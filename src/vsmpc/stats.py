@@ -11,7 +11,7 @@ Columns of ``summary.csv`` (one row per cell, cells in sweep order):
 - ``runs`` (rows recorded), ``errors`` (runs that raised), ``ok`` = runs − errors;
 - ``success``, ``success_rate``, ``success_lo``, ``success_hi``; the same for ``strict``;
 - ``held``, ``held_rate``, ``held_lo``, ``held_hi``, ``held_runs``: the same for ``held`` (the real
-  relative errors within |δ⁻| throughout, :func:`vsmpc.results.held_ratio`), counted over the
+  relative errors within ``|δ⁻|`` throughout, :func:`vsmpc.results.held_ratio`), counted over the
   ``held_runs`` finished runs whose row records it. A row written by a vsmpc before ``held`` existed
   (a resumed sweep) has no ``held``: it is left out of this count, not taken as False, so
   ``held_runs`` < ``ok`` in such a sweep and the rate is empty when no row has it;
@@ -111,6 +111,8 @@ def summarise_cell(cell: dict[str, Any], rows: Sequence[dict[str, Any]], n_targe
     out["solve_p99_us"] = _pct(p99, 50) * 1e6
     out["solve_max_ms"] = max(mx) * 1e3 if mx else math.nan
     out["wall_mean_s"] = float(np.mean(wall)) if wall else math.nan
+    resolved = sorted({int(r["horizon"]) for r in rows if isinstance(r.get("horizon"), int)})
+    out["horizon_resolved"] = "/".join(str(v) for v in resolved)  # N of a horizon "auto", as run
     return out
 
 
@@ -153,6 +155,14 @@ def _fmt_value(v: Any) -> str:
     return str(v)
 
 
+def _param_value(r: dict[str, Any], p: str) -> str:
+    """A cell's parameter as the table prints it; a horizon ``auto`` with the N it ran at (``auto (24)``)."""
+    text = _fmt_value(r[p])
+    if p == "horizon" and r[p] == "auto" and r.get("horizon_resolved"):
+        text += f" ({r['horizon_resolved']})"
+    return text
+
+
 def format_table(table: Sequence[dict[str, Any]], params: Sequence[str], n_targets: int) -> str:
     """The summary as aligned text (the most useful columns; the CSV has all of them)."""
     names = target_names(n_targets)
@@ -188,7 +198,7 @@ def format_table(table: Sequence[dict[str, Any]], params: Sequence[str], n_targe
         ratio = f"{r['ratio_median']:.2f}" if r["ok"] else "-"
         lines.append(
             [
-                *(_fmt_value(r[p]) for p in params),
+                *(_param_value(r, p) for p in params),
                 str(r["runs"]),
                 str(r["errors"]),
                 rate("success"),
@@ -213,7 +223,7 @@ def _numeric(values: Sequence[Any]) -> bool:
 def rates_figure(table: Sequence[dict[str, Any]], axes: Sequence[tuple[str, Sequence[Any]]], title: str) -> Any:
     """Success, strict and held rate against the swept parameter, with 95 % Wilson interval bars.
 
-    Held (the real relative errors within |δ⁻|, :func:`vsmpc.results.held_ratio`) is drawn beside
+    Held (the real relative errors within ``|δ⁻|``, :func:`vsmpc.results.held_ratio`) is drawn beside
     strict because it is the same criterion for every estimator, where strict is each estimator's own.
     The x axis is the first parameter with more than one value (``horizon`` if none has); each
     combination of the other swept parameters is one series.

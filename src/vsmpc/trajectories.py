@@ -21,14 +21,20 @@ Kinds (the ``kind`` key of a ``[robots.trajectory]`` table):
   (wait at the last point, the default) or ``reverse`` (back and forth for ever).
 - ``lissajous``: r*(t) = centre + amplitude·sin(frequency·t + phase) per axis (frequency in rad/s).
 - ``static``: a fixed ``position``.
+
+Each constructor takes the keys of its table as its arguments (``Circle(centre=..., radius=...)``,
+``Line(start=..., velocity=...)``, ``Static(position=...)``), so a table and the code that builds it
+read alike; ``to_dict()`` gives the table back. The old names ``Line(velocity_=)`` and
+``Static(point=)`` still work for this release, with a DeprecationWarning.
 """
 
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass
 from fractions import Fraction
-from typing import Literal, Protocol, runtime_checkable
+from typing import Any, Literal, Protocol, runtime_checkable
 
 import numpy as np
 from numpy.typing import NDArray
@@ -125,47 +131,116 @@ class Circle:
         }
 
 
-@dataclass(frozen=True)
+_UNSET: Any = object()
+"""An argument not given (``None`` is no trajectory value, but a clearer default for the signatures)."""
+
+
+def _renamed(cls: str, new: str, old: str, value: Any, old_value: Any, stored: Any) -> Any:
+    """The value of the argument ``new`` of ``cls``'s constructor, which was called ``old`` before:
+    ``old`` still works, with a DeprecationWarning naming ``new``; ``stored`` is the dataclass field's
+    own name, which :func:`dataclasses.replace` passes."""
+    given = [v for v in (value, old_value, stored) if v is not _UNSET]
+    if len(given) > 1:
+        raise TypeError(f"{cls}() got {new!r} twice (as {new!r} and its old name {old!r})")
+    if not given:
+        raise TypeError(f"{cls}() missing 1 required argument: {new!r}")
+    if old_value is not _UNSET:
+        warnings.warn(
+            f"{cls}({old}=...) is deprecated: use {cls}({new}=...), the key of the scenario file; "
+            f"{old}= goes in the next release",
+            DeprecationWarning,
+            stacklevel=3,
+        )
+    return given[0]
+
+
+@dataclass(frozen=True, init=False, repr=False)
 class Line:
-    """r*(t) = start + velocity·t: a straight line at constant velocity [m], [m/s]."""
+    """r*(t) = start + velocity·t: a straight line at constant velocity [m], [m/s].
+
+    ``Line(start=(x, y), velocity=(vx, vy))``, the keys of the file's ``line`` table. The velocity
+    vector is the attribute :attr:`velocity_` (``velocity(t)`` is the trajectory's method).
+    ``Line(velocity_=...)``, the old name of the argument, still works for this release, with a
+    DeprecationWarning.
+    """
 
     start: Vec2
-    velocity_: Vec2
+    _velocity: Vec2
     kind: str = "line"
+
+    def __init__(
+        self,
+        start: Vec2,
+        velocity: Vec2 = _UNSET,
+        kind: str = "line",
+        *,
+        velocity_: Vec2 = _UNSET,
+        _velocity: Vec2 = _UNSET,
+    ) -> None:
+        object.__setattr__(self, "start", start)
+        object.__setattr__(self, "_velocity", _renamed("Line", "velocity", "velocity_", velocity, velocity_, _velocity))
+        object.__setattr__(self, "kind", kind)
+
+    def __repr__(self) -> str:
+        return f"Line(start={self.start!r}, velocity={self._velocity!r})"
+
+    @property
+    def velocity_(self) -> Vec2:
+        """The velocity vector [m/s] (the file's ``velocity``)."""
+        return self._velocity
 
     @property
     def period(self) -> None:
         return None
 
     def position(self, t: FloatArray) -> FloatArray:
-        return np.asarray(self.start) + _times(t)[:, None] * np.asarray(self.velocity_)
+        return np.asarray(self.start) + _times(t)[:, None] * np.asarray(self._velocity)
 
     def velocity(self, t: FloatArray) -> FloatArray:
-        return np.tile(np.asarray(self.velocity_, dtype=float), (_times(t).size, 1))
+        return np.tile(np.asarray(self._velocity, dtype=float), (_times(t).size, 1))
 
     def to_dict(self) -> dict[str, object]:
-        return {"kind": "line", "start": list(self.start), "velocity": list(self.velocity_)}
+        return {"kind": "line", "start": list(self.start), "velocity": list(self._velocity)}
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, init=False, repr=False)
 class Static:
-    """A robot asked to stay at ``position`` [m]."""
+    """A robot asked to stay at ``position`` [m].
 
-    point: Vec2
+    ``Static(position=(x, y))``, the key of the file's ``static`` table. The point is the attribute
+    :attr:`point` (``position(t)`` is the trajectory's method). ``Static(point=...)``, the old name
+    of the argument, still works for this release, with a DeprecationWarning.
+    """
+
+    _position: Vec2
     kind: str = "static"
+
+    def __init__(
+        self, position: Vec2 = _UNSET, kind: str = "static", *, point: Vec2 = _UNSET, _position: Vec2 = _UNSET
+    ) -> None:
+        object.__setattr__(self, "_position", _renamed("Static", "position", "point", position, point, _position))
+        object.__setattr__(self, "kind", kind)
+
+    def __repr__(self) -> str:
+        return f"Static(position={self._position!r})"
+
+    @property
+    def point(self) -> Vec2:
+        """The point [m] (the file's ``position``)."""
+        return self._position
 
     @property
     def period(self) -> float:
         return 0.0
 
     def position(self, t: FloatArray) -> FloatArray:
-        return np.tile(np.asarray(self.point, dtype=float), (_times(t).size, 1))
+        return np.tile(np.asarray(self._position, dtype=float), (_times(t).size, 1))
 
     def velocity(self, t: FloatArray) -> FloatArray:
         return np.zeros((_times(t).size, 2))
 
     def to_dict(self) -> dict[str, object]:
-        return {"kind": "static", "position": list(self.point)}
+        return {"kind": "static", "position": list(self._position)}
 
 
 @dataclass(frozen=True)

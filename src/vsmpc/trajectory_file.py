@@ -1,5 +1,5 @@
 """The ``[robots.trajectory]`` tables of a scenario file: one per robot, of a kind of
-:mod:`vsmpc.trajectories` (README, "Scenarios"), each error naming the field
+:mod:`vsmpc.trajectories` (docs/guide/scenarios.md), each error naming the field
 (``robots[1].trajectory.radius``)."""
 
 from __future__ import annotations
@@ -34,9 +34,9 @@ def trajectory_from_table(t: Table, start: Vec2 | None) -> Trajectory:
             phase=phase,
         )
     elif kind == "line":
-        traj = Line(start=t.vec2("start"), velocity_=t.vec2("velocity"))
+        traj = Line(start=t.vec2("start"), velocity=t.vec2("velocity"))
     elif kind == "static":
-        traj = Static(point=t.vec2("position"))
+        traj = Static(position=t.vec2("position"))
     elif kind == "lissajous":
         traj = Lissajous(
             centre=t.vec2("centre"),

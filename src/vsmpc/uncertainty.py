@@ -37,7 +37,7 @@ class Thresholds:
 
 
 def thresholds(s: Scenario) -> Thresholds:
-    """Nmin_i = |δ⁻|² / (9 τ² (σ_c² + σ_i²)) (25), Nmin_0 = min_i Nmin_i (26),
+    """Nmin_i = ``|δ⁻|``² / (9 τ² (σ_c² + σ_i²)) (25), Nmin_0 = min_i Nmin_i (26),
     p_max_j = σ_s² + Nmin_j τ² σ_j² (23)."""
     sig = sigmas(s)
     d2 = s.tolerance.delta_minus**2

@@ -12,7 +12,6 @@ problems with the exact QP's answer as the reference.
 from __future__ import annotations
 
 from vsmpc.errors import InputError
-from vsmpc.models import chain_refusal
 from vsmpc.plugins import BACKENDS, DEFAULT_SOLVER
 from vsmpc.problem import MPCProblem
 from vsmpc.scenario import Scenario, SolverSettings
@@ -63,9 +62,11 @@ def make_cobyla(problem: MPCProblem, settings: SolverSettings) -> Backend:
 
 
 def default_solver(scenario: Scenario) -> str:
-    """The solver a command uses when none is named: ``dp``, or ``qp`` for a scenario whose models
-    ``dp`` cannot fly (a double integrator, or an altitude the MPC chooses)."""
-    return "qp" if chain_refusal(scenario) is not None else DEFAULT_SOLVER
+    """The solver a command uses when none is named: ``dp`` (:data:`DEFAULT_SOLVER`), or ``qp`` for a
+    scenario whose models ``dp`` cannot fly (:func:`vsmpc.models.default_solver`)."""
+    from vsmpc.models import default_solver as by_models
+
+    return by_models(scenario)
 
 
 SECOND_EXACT: dict[str, str] = {"dp": "qp", "qp": "dp"}

@@ -23,6 +23,7 @@ COMMAND_MODULES = (
     "vsmpc.cli.figures",
     "vsmpc.cli.sweep",
     "vsmpc.cli.consistency",
+    "vsmpc.cli.stats",
     "vsmpc.cli.scenarios",
 )
 
@@ -81,25 +82,25 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     previous = _terminate_as_interrupt()
     try:
-        return int(args.func(args))
+        code = int(args.func(args))
+        sys.stdout.flush()  # a closed pipe (`| head`) fails here, inside the handlers below, not at exit
+        return code
     except InputError as exc:
         print(f"vsmpc: error: {as_option(exc)}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("vsmpc: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:  # e.g. `vsmpc scenarios | head`: the reader has what it wanted; stop quietly
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        return 0
     except OSError as exc:
-        if isinstance(exc, BrokenPipeError):
-            raise
         # the machine failed us (disk full, I/O error): 1; a place we cannot write (permissions,
         # a too-long name, a symlink loop, a read-only file system): 2, as any bad input
         where = f"{exc.filename}: " if exc.filename else ""
         print(f"vsmpc: error: cannot write or read {where}{exc.strerror or exc}", file=sys.stderr)
         return 1 if exc.errno in MACHINE_ERRORS else 2
-    except BrokenPipeError:  # e.g. `vsmpc run | head`: stop quietly
-        devnull = os.open(os.devnull, os.O_WRONLY)
-        os.dup2(devnull, sys.stdout.fileno())
-        return 0
     finally:
         if previous is not None:
             signal.signal(signal.SIGTERM, previous)

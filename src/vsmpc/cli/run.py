@@ -84,7 +84,8 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--out",
         type=Path,
         default=None,
-        help="run folder (default: runs/<name>-N<N>-<solver>-s<seed>, the name made safe for a folder)",
+        help="run folder (default: runs/<name>-N<N>-<solver>[-<estimator>][-<selection>][-search]-s<seed>, the "
+        "name made safe for a folder, estimator, selection and search named when not the paper's)",
     )
     run.add_argument("--force", action="store_true", help="replace an existing --out folder")
     run.add_argument("--quiet", action="store_true", help="print nothing but errors")
@@ -140,7 +141,7 @@ def cmd_horizon(args: argparse.Namespace) -> int:
     print(f"(28) as printed,  N >= min Nmin_j = {n_min:.3f}: {'holds' if rep.printed_check else 'fails'}")
     print(
         f"(28) corrected,   N <= min Nmin_j = {n_min:.3f}: {'holds' if rep.corrected_check else 'FAILS'}"
-        "  (the reading we check, see README errata)"
+        "  (the reading we check, see docs/interpretation.md §6)"
     )
     for line in schedulability_lines(sched, names, s.steps):
         print(line)
@@ -246,8 +247,9 @@ def cmd_run(args: argparse.Namespace) -> int:
         raise InputError("--steps", steps, "must be >= 1")
     label = args.solver if args.controller == "mpc" else args.controller
     from vsmpc.limits import folder_name
+    from vsmpc.run_view import run_label
 
-    out = args.out or Path("runs") / f"{folder_name(s.name)}-N{n}-{label}-s{args.seed}"  # never outside runs/
+    out = args.out or Path("runs") / f"{folder_name(s.name)}-N{n}-{run_label(s, label)}-s{args.seed}"  # in runs/
     check_runnable(s, n, steps, args.solver if args.controller == "mpc" else "baseline")
     noise = load_noise(args.noise, steps, s.n_robots) if args.noise else None
     staging = results.Staging(out, args.force)

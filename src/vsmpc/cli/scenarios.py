@@ -13,7 +13,8 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg,
         help="list the packaged scenarios, or copy one out (--copy NAME DEST) to edit it",
         description="List the scenarios that come with vsmpc (any command takes their name in place of a "
         "file), or copy one out to a new file to edit it. An existing DEST is replaced only with --force and "
-        "only if it is an unedited copy of a packaged scenario (a file vsmpc wrote); any other is never touched.",
+        "only if vsmpc wrote it (an unedited copy of a packaged scenario, or a file Scenario.save wrote: its first "
+        "line is '# written by vsmpc ...'); any other is never touched.",
     )
     p.add_argument(
         "--copy",
@@ -24,18 +25,23 @@ def register(sub: argparse._SubParsersAction) -> None:  # type: ignore[type-arg,
     )
     from vsmpc.cli.common import add_force_argument
 
-    add_force_argument(p, "DEST that is an unedited copy of a packaged scenario")
+    add_force_argument(p, "DEST that vsmpc wrote (an unedited copy of a packaged scenario, or a saved scenario)")
     p.set_defaults(func=cmd_scenarios)
 
 
-def _summary(path: Path) -> str:
-    """The scenario's first comment line, without the ``#``."""
+def _summary(path: Path, width: int) -> str:
+    """The scenario's opening comment (its first lines starting with ``#``, joined), shortened to ``width``
+    characters at a word boundary (``…`` marks the cut)."""
+    import textwrap
+
     from vsmpc.reading import SCENARIO_BYTES, read_text
 
+    words = []
     for line in read_text(path, "scenario", SCENARIO_BYTES).splitlines():
-        if line.startswith("#"):
-            return line.lstrip("# ").strip()
-    return ""
+        if not line.startswith("#"):
+            break
+        words.append(line.lstrip("#").strip())
+    return textwrap.shorten(" ".join(words), width=max(width, 20), placeholder=" …")
 
 
 def cmd_scenarios(args: argparse.Namespace) -> int:
@@ -46,13 +52,14 @@ def cmd_scenarios(args: argparse.Namespace) -> int:
 
     names = packaged_names()
     if args.copy is None:
+        import shutil
+
         width = max(len(n) for n in names)
+        columns = shutil.get_terminal_size((120, 24)).columns  # a pipe: 120, or $COLUMNS
         for name in names:
             s = load(name)
-            print(
-                f"{name:<{width}}  {s.n_robots:>3} robots, {s.steps} steps, N = {s.horizon}  "
-                f"{_summary(PACKAGED / f'{name}.toml')}"
-            )
+            head = f"{name:<{width}}  {s.n_robots:>3} robots, {s.steps} steps, N = {s.horizon}  "
+            print(head + _summary(PACKAGED / f"{name}.toml", columns - len(head)))
         return 0
     name, dest_text = args.copy
     if name not in names:

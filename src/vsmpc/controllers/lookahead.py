@@ -27,7 +27,7 @@ deadlines). Each step the policy
 
 The defaults (α = 0.9, margin 0.6 steps per target, settle 1, urgent 5) were tuned on seeds 0–99
 of the four packaged scenarios (the search's M on seeds 0–299, its cell spacing on seeds
-700–1699); the README's tables use seeds 1700–2699, which no tuning or earlier evaluation saw
+700–1699); the tables of docs/results/scheduling.md use seeds 1700–2699, which no tuning or earlier evaluation saw
 (docs/scheduling-history.md keeps the earlier versions' tables). The evaluation of the orders
 is compiled (numba); the policy's cost per step is in ``benchmarks/bench_selection.py``.
 

@@ -47,7 +47,7 @@ def legs(
 @jit
 def stop_time(distance: float, velocity: float, speed: float, accel: float) -> float:
     """The least time [s] for a double integrator to cover ``distance`` ≥ 0 [m] along an axis and stop
-    there, from ``velocity`` [m/s] (> 0 towards the goal), with |a| ≤ ``accel`` and |v| ≤ ``speed``:
+    there, from ``velocity`` [m/s] (> 0 towards the goal), with ``|a|`` ≤ ``accel`` and ``|v|`` ≤ ``speed``:
     the bang-bang profile (brake first if moving away or too fast to stop in time; then accelerate,
     cruise at ``speed`` if the distance allows, and brake)."""
     t = 0.0

@@ -18,7 +18,7 @@ version's 0.9 put ring 1's view from 0.8 h to 2.8 h. Of the 11 `three-robots` ru
 700–1699 that crossed a threshold with it (look-ahead + search, the paper's estimator), 5 had the
 missed robot's model off by 1.0–1.24 h on its larger axis, at the edge of ring 1's view, and 6 by
 less than h (0.23–0.64 h), where no cell of ring 1 sees on that axis; the phases took 5–8 steps.
-With 0.6, 1 of those 1000 runs crossed a threshold. The README's scheduling section has the other
+With 0.6, 1 of those 1000 runs crossed a threshold. docs/results/scheduling.md has the other
 scenarios and the held-out seeds.
 
 The MPC flies the search through its boxes: each cell is given to it as the target's model

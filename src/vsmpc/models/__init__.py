@@ -120,6 +120,12 @@ def chain_refusal(s: ScenarioView) -> str | None:
     return cam.chain_refusal(s.camera) or sen.chain_refusal(s.sensor)
 
 
+def default_solver(s: ScenarioView) -> str:
+    """The solver a command or a loop uses when none is named: ``dp``, or ``qp`` for a scenario whose
+    models ``dp`` cannot fly (a double integrator, or an altitude the MPC chooses)."""
+    return "qp" if chain_refusal(s) is not None else "dp"
+
+
 def velocity_cameras() -> list[str]:
     """The camera models whose command is the velocity (imports them: for messages)."""
     out = []

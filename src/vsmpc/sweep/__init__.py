@@ -2,7 +2,8 @@
 
 A **cell** is one combination of parameter values (``horizon``, ``solver``, and any scenario fields
 given with ``--set``); a **run** is a cell with a seed. Every cell runs every seed, and the same seed
-gives the same noise in every cell (docs/interpretation.md §10), so cells are paired.
+gives the same noise in every cell (docs/interpretation.md §10), so cells are paired: ``vsmpc stats
+DIR --pair CELL_A CELL_B`` (:mod:`vsmpc.paired`) compares two cells on the seeds both ran.
 
 The sweep folder ``DIR`` holds:
 
@@ -94,12 +95,46 @@ __all__ = [
     "parse_set",
     "parse_solvers",
     "prepare",
+    "rows_frame",
     "run_metrics",
     "run_row",
     "run_sweep",
     "summary_table",
     "write_summary",
 ]
+
+
+def rows_frame(folder: str | Path) -> Any:
+    """The rows of the sweep folder ``folder`` (``results.jsonl``) as a pandas DataFrame, one row per run:
+    ``cell`` (its key), ``cell.<parameter>``, ``seed``, ``horizon``, ``solver``, ``status``, ``error``, then
+    the metrics and timings flattened into columns (``success``, ``visits_robot1``,
+    ``tracking_error_nominal_robot2``, ``status_counts_VIOLATION``, ``wall_time``; :mod:`vsmpc.frames`),
+    ``attrs["units"]`` the unit of each column that has one. The folder is only read. Needs
+    ``pip install 'vsmpc[frames]'``."""
+    from vsmpc.frames import METRIC_UNITS, metric_columns, need
+
+    pd = need("pandas", "vsmpc.sweep.rows_frame()")
+    out = Path(folder)
+    if not out.is_dir() or out.is_symlink():
+        raise InputError("SWEEP_DIR", str(out), "not a folder")
+    records, units = [], {}
+    for row in load_rows(out, repair=False, option="SWEEP_DIR"):  # only read: a partial last row is left out
+        cell = row.get("cell") or {}
+        rec: dict[str, Any] = {"cell": cell_key(cell), **{f"cell.{k}": v for k, v in cell.items()}}
+        for key in ("seed", "horizon", "solver", "status", "error"):
+            rec[key] = row.get(key)
+        metrics = row.get("metrics") or {}
+        n_targets = len(metrics["visits"]) if isinstance(metrics.get("visits"), list) else None
+        for group in (metrics, row.get("timing") or {}):
+            for name, value in group.items():
+                cols = metric_columns(name, value, n_targets)
+                rec.update(cols)
+                if name in METRIC_UNITS:
+                    units.update(dict.fromkeys(cols, METRIC_UNITS[name]))
+        records.append(rec)
+    frame = pd.DataFrame.from_records(records)
+    frame.attrs["units"] = units
+    return frame
 
 
 @dataclass
