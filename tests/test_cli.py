@@ -187,3 +187,27 @@ def test_scenario_descriptions_are_cut_at_a_word_to_the_terminal_width(capsys, m
     main(["scenarios"])
     wide = capsys.readouterr().out
     assert "a double integrator" in wide  # the opening comment's second line joins the first
+
+
+def test_the_start_up_is_reported_apart_from_the_steps(tmp_path, monkeypatch, capsys):
+    """A slow load (a first run's compile) before the first step: in summary.json's startup_time and one
+    printed line, not in the steps' wall_time."""
+    import json
+    import time
+
+    from vsmpc.engine import CompiledLoop
+
+    original = CompiledLoop.run
+
+    def slow_load(self, k_end, *args, **kwargs):
+        if k_end == 0:  # the load at reset, before any step
+            time.sleep(0.6)
+        return original(self, k_end, *args, **kwargs)
+
+    monkeypatch.setattr(CompiledLoop, "run", slow_load)
+    out = tmp_path / "r"
+    assert main(["run", "--steps", "30", "--no-figures", "--out", str(out)]) == 0
+    printed = capsys.readouterr().out
+    assert "s loading or compiling the solver's code before the first step (not counted)" in printed
+    doc = json.loads((out / "summary.json").read_text())
+    assert doc["startup_time"] >= 0.6 and doc["metrics"]["wall_time"] < 0.6

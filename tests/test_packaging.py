@@ -6,6 +6,8 @@ import tomllib
 from importlib import metadata
 from pathlib import Path
 
+import pytest
+
 import vsmpc
 from vsmpc.cli import main
 from vsmpc.scenario_file import load, packaged_names
@@ -151,3 +153,26 @@ def test_the_distribution_says_who_what_and_under_which_licence():
     assert any(c.startswith("Programming Language :: Python :: 3.11") for c in project["classifiers"])
     ignored = (Path(__file__).parents[1] / ".gitignore").read_text(encoding="utf-8").split()
     assert ".venv-lowest/" in ignored
+
+
+@pytest.mark.slow
+def test_the_sdist_carries_no_built_site(tmp_path):
+    """Built after `make docs`, the sdist still leaves out the built site and the generated pages (it was
+    5.3 of 8 MB once)."""
+    import subprocess
+    import sys
+    import tarfile
+    from pathlib import Path
+
+    root = Path(__file__).parents[1]
+    subprocess.run(
+        [sys.executable, "-m", "build", "--sdist", "--outdir", str(tmp_path), str(root)],
+        check=True,
+        capture_output=True,
+        timeout=600,
+    )
+    (sdist,) = tmp_path.glob("vsmpc-*.tar.gz")
+    names = tarfile.open(sdist).getnames()
+    assert not [n for n in names if "/docs/_build/" in n or "/docs/generated/" in n or "sg_execution_times" in n]
+    assert any(n.endswith("/docs/interpretation.md") for n in names)  # the docs the README links to are in
+    assert sdist.stat().st_size < 4 * 2**20

@@ -205,8 +205,15 @@ class ClosedLoop:
                 raise InputError("engine", engine, f"the compiled engine does not run {reason}: use engine 'python'")
             if reason is None:
                 self._engine = CompiledLoop(self)
+        self.startup_time = 0.0
+        """Seconds spent loading (or, on a first run, compiling) the compiled code before the first step, at the
+        last :meth:`reset` or construction (for the compiled loop: its whole reset, with step 0's observation,
+        well under a millisecond once loaded): reported apart from the steps' ``wall_time``
+        (``summary.json``'s ``startup_time``)."""
         if self._engine is None:
+            started = time.perf_counter()
             self.agent.prepare()  # the compiled engine loads its own kernels at reset
+            self.startup_time = time.perf_counter() - started
         self.seed = seed
         self.noise: Noise | None = None
         self.reset(seed=seed, noise=noise)
@@ -266,6 +273,8 @@ class ClosedLoop:
             self._engine.reset()
             self._engine.run(self.k)  # loads the compiled run now (no step): no step's time includes it
             self._from_engine()
+            self.startup_time = time.perf_counter() - start  # the compiled code's load (or compile), apart
+            return self.observation
         self._wall += time.perf_counter() - start
         return self.observation
 
@@ -441,7 +450,7 @@ class ClosedLoop:
             seed=self.seed,
             arrays=arrays,
             wall_time=self._wall,
-            meta={"retry_solver": retry} if isinstance(retry, str) else {},
+            meta={"startup_time": self.startup_time, **({"retry_solver": retry} if isinstance(retry, str) else {})},
             controller=c.name,
         )
 

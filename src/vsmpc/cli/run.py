@@ -358,6 +358,10 @@ def print_summary(log: Any, m: dict[str, Any]) -> None:
     print(
         f"{s.name}: N = {log.horizon}, {who}, seed = {log.seed}, {log.arrays['t'].size} steps in {log.wall_time:.3f} s"
     )
+    startup = log.meta.get("startup_time", 0.0)
+    if isinstance(startup, float) and startup >= 0.5:  # a compile (or a slow load) before the first step
+        print(f"start-up: {startup:.1f} s loading or compiling the solver's code before the first step (not counted)")
+
     print(
         f"success: {'yes' if m['success'] else 'no'}   strict (p_j <= p_max_j throughout): "
         f"{'yes' if m['strict'] else 'no'}   held (real errors within |delta-| throughout): "
