@@ -116,12 +116,12 @@ def test_the_lowest_constraints_pin_exactly_the_declared_minimums():
 
     project = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]
     declared = dict(re.fullmatch(r"([a-z0-9_-]+)>=([0-9.]+)", d).groups() for d in project["dependencies"])
-    pinned = dict(
-        line.split("==")
-        for line in (ROOT / "constraints-lowest.txt").read_text().splitlines()
-        if line and not line.startswith("#")
-    )
+    text = (ROOT / "constraints-lowest.txt").read_text()
+    own, _, transitive = text.partition("# transitive")  # pins of dependencies' dependencies follow the marker
+    pinned = dict(line.split("==") for line in own.splitlines() if line and not line.startswith("#"))
     assert set(pinned) == set(declared)
+    others = dict(line.split("==") for line in transitive.splitlines()[1:] if line and not line.startswith("#"))
+    assert others and not set(others) & set(declared)
     assert all(
         tuple(map(int, pinned[k].split("."))) == tuple(map(int, (declared[k] + ".0.0").split(".")[:3]))
         for k in declared

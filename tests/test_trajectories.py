@@ -208,3 +208,21 @@ def test_renamed_trajectories_keep_their_attributes_positional_form_and_repr():
     assert hash(line) == hash(Line(start=(0.1, 0.2), velocity=(0.3, 0.4)))
     with pytest.raises(AttributeError):
         line.start = (0.0, 0.0)  # type: ignore[misc]
+
+
+def test_a_lissajous_whose_frequencies_overflow_their_ratio_has_no_period_and_is_one_input_error():
+    """Frequencies 1 and 5e-324 (found by the scenario round-trip property test): their ratio is infinite;
+    the period is None, not an OverflowError, and the scenario refuses the subnormal frequency in one line."""
+    import dataclasses
+
+    import pytest
+
+    import vsmpc
+    from vsmpc.errors import InputError
+    from vsmpc.trajectories import Lissajous
+
+    odd = Lissajous((0.5, 0.5), (0.1, 0.1), (1.0, 5e-324))
+    assert odd.period is None
+    s = vsmpc.paper_scenario()
+    with pytest.raises(InputError, match=r"frequency\[1\]"):
+        s.with_(robots=(dataclasses.replace(s.robots[0], trajectory=odd), s.robots[1]))

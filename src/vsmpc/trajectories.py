@@ -259,7 +259,10 @@ class Lissajous:
         fx, fy = self.frequency
         if fx == 0 or fy == 0:
             return 2 * math.pi / max(abs(fx), abs(fy)) if max(abs(fx), abs(fy)) > 0 else 0.0
-        ratio = Fraction(abs(fx) / abs(fy)).limit_denominator(64)
+        quotient = abs(fx) / abs(fy)
+        if not math.isfinite(quotient) or quotient == 0.0:  # frequencies 1e300 apart: no common period to speak of
+            return None
+        ratio = Fraction(quotient).limit_denominator(64)
         if abs(float(ratio) - abs(fx) / abs(fy)) > 1e-12:
             return None
         return 2 * math.pi * ratio.numerator / abs(fx)  # fx/fy = p/q: T = 2π p/fx = 2π q/fy
