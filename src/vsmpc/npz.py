@@ -131,3 +131,14 @@ def _load(
         raise
     except Exception as exc:  # zipfile, OSError, ValueError: all mean "not a valid npz"
         raise InputError(field, str(path), f"cannot read {what}: {exc.__class__.__name__}") from None
+
+
+def save_compressed(path: str | Path, arrays: dict[str, Any]) -> None:
+    """``np.savez_compressed(path, allow_pickle=False, **arrays)``, the same format (a deflated zip of
+    ``.npy`` members), with the zip file closed on any error: numpy 2.0's own leaves it to the garbage
+    collector, which prints an "Exception ignored … Traceback" after a write failed (a full disk, a file
+    size limit) beside the one-line error."""
+    with zipfile.ZipFile(path, mode="w", compression=zipfile.ZIP_DEFLATED, allowZip64=True) as zf:
+        for name, value in arrays.items():
+            with zf.open(f"{name}.npy", "w", force_zip64=True) as f:
+                npformat.write_array(f, np.asanyarray(value), allow_pickle=False)

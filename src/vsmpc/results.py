@@ -361,7 +361,9 @@ class Staging:
 
 def write_into(folder: Path, log: RunLog, extra: dict[str, Any] | None = None) -> None:
     """``run.npz`` and ``summary.json`` (strict JSON: no NaN or Infinity) into ``folder``."""
-    np.savez_compressed(folder / "run.npz", allow_pickle=False, **log.arrays)
+    from vsmpc.npz import save_compressed
+
+    save_compressed(folder / "run.npz", log.arrays)
     doc = summary(log) | (extra or {})
     (folder / "summary.json").write_text(dumps(doc, indent=2) + "\n", encoding="utf-8")
 
