@@ -488,12 +488,12 @@ def test_any_value_in_any_field_is_exit_2_or_a_finite_run(path, value, tmp_path_
 
 
 def test_a_full_disk_during_run_is_exit_1_one_line_and_leaves_nothing(tmp_path, monkeypatch, capsys):
-    import vsmpc.results as results
+    import vsmpc.npz
 
     def full(*args: Any, **kwargs: Any) -> None:
         raise OSError(errno.ENOSPC, "No space left on device")
 
-    monkeypatch.setattr(results.np, "savez_compressed", full)
+    monkeypatch.setattr(vsmpc.npz, "save_compressed", full)  # run.npz's writer
     assert main(["run", "--steps", "5", "--out", str(tmp_path / "r"), "--no-figures", "--quiet"]) == 1
     _one_line(capsys.readouterr().err)
     assert list(tmp_path.iterdir()) == []
