@@ -19,7 +19,7 @@ A file vsmpc wrote (:func:`written_by_vsmpc`) is recognised by its content:
 - GIF: a comment extension starting with ``vsmpc`` before the first image (after the loop
   extension);
 - MP4: a top-level ``free`` box ``written by vsmpc`` at the end of the file;
-- the figures and animations of a run folder (:func:`vsmpc.results.is_run_folder`, a folder vsmpc
+- the figures and animations of a run folder (:func:`vsmpc.run_folder.is_run_folder`, a folder vsmpc
   wrote as a whole): ``figure.png``, ``top_view.png``, ``vehicles.png``, ``animation.gif``/``.mp4``,
   also those of earlier versions, which carry no mark (but a PNG, GIF or MP4 as their names say);
 - CSV: the header line vsmpc writes (``consistency.csv``: ending in the columns
@@ -40,7 +40,6 @@ import os
 import stat
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any
 
 from vsmpc.atomic import write_with
 from vsmpc.errors import InputError
@@ -97,24 +96,6 @@ def write_output(
     return write_with(p, write, replace=replaces, option=option, guard=guard)
 
 
-def save_scenario(scenario: Any, path: str | Path) -> Path:
-    """Write the scenario file of ``scenario`` (:func:`vsmpc.scenario_file.dumps`) to ``path``, atomically,
-    by the rule of this module; returns the path (:meth:`vsmpc.scenario.Scenario.save`).
-
-    A new file is written; an existing one is replaced when vsmpc wrote it (a scenario it saved, its
-    first line ``# written by vsmpc …``, or an unchanged copy of a packaged scenario), and any other
-    is refused (InputError naming ``path``, nothing touched)."""
-    from vsmpc.scenario import Scenario
-    from vsmpc.scenario_file import dumps
-
-    if not isinstance(scenario, Scenario):
-        raise InputError("scenario", scenario, "expected a Scenario")
-    if not isinstance(path, (str, os.PathLike)):
-        raise InputError("path", path, "expected a file name")
-    data = dumps(scenario).encode("utf-8")
-    return write_output(Path(path), lambda tmp: tmp.write_bytes(data), "path", own=True)
-
-
 def _tail(path: Path, size: int) -> bytes:
     from vsmpc.reading import open_regular
 
@@ -156,14 +137,17 @@ def written_by_vsmpc(path: str | Path) -> bool:
 
 
 def _in_run_folder(p: Path) -> bool:
-    from vsmpc.results import is_run_folder
+    from vsmpc.run_folder import is_run_folder
 
     return is_run_folder(p.parent)
 
 
-def _is_packaged_copy(p: Path, head: bytes) -> bool:
-    from vsmpc.scenario_file import PACKAGED
+PACKAGED = Path(__file__).parent / "scenarios"
+"""The packaged scenarios (:data:`vsmpc.scenario_file.PACKAGED`, named here so that this rule needs
+nothing above it)."""
 
+
+def _is_packaged_copy(p: Path, head: bytes) -> bool:
     if len(head) >= 65536:
         return False
     try:

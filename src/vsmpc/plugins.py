@@ -62,6 +62,11 @@ ESTIMATORS.register(
 DEFAULT_SOLVER = "dp"
 """The backend of every command and function unless told otherwise: the exact chain solver."""
 
+SECOND_EXACT: dict[str, str] = {"dp": "qp", "qp": "dp"}
+"""The exact backend a failed step is retried on (:class:`~vsmpc.controllers.mpc.MPCController`; also
+``vsmpc.backends.SECOND_EXACT``). COBYLA has none: its failures fall back to the shifted plan, as the
+paper's controller would."""
+
 REGISTRIES: dict[str, Registry[Any]] = {
     "solver": BACKENDS,
     "controller": CONTROLLERS,

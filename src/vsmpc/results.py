@@ -38,6 +38,7 @@ from vsmpc.atomic import naming, umask
 from vsmpc.errors import InputError
 from vsmpc.horizon import report
 from vsmpc.marks import mark
+from vsmpc.run_folder import is_run_folder, read_summary
 from vsmpc.runlog import RunLog, Status
 from vsmpc.scenario_file import to_dict
 
@@ -152,12 +153,12 @@ def metrics(log: RunLog) -> dict[str, Any]:
 def solved_by(solver: str, status: NDArray[Any], retry: str | None = None) -> dict[str, int]:
     """How many steps each solver actually solved: ``solver`` (the chosen backend), the backend a failed
     step was retried on (``retry``, the controller's ``retry_solver`` recorded in the log's ``meta``;
-    by default the second exact backend, :data:`vsmpc.backends.SECOND_EXACT`) on the steps flagged
+    by default the second exact backend, :data:`vsmpc.plugins.SECOND_EXACT`) on the steps flagged
     RETRIED, and ``fallback`` for the
     steps that flew the previous plan (FALLBACK: no solver gave one). A controller without an MPC
     (``solver`` ``"baseline"``) counts all its steps under its own name. Zero counts are kept, so that a
     sweep's rows all have the same keys."""
-    from vsmpc.backends import SECOND_EXACT
+    from vsmpc.plugins import SECOND_EXACT
 
     retried = int(np.count_nonzero(status & Status.RETRIED))
     fallback = int(np.count_nonzero(status & Status.FALLBACK))
@@ -224,25 +225,8 @@ def summary(log: RunLog) -> dict[str, Any]:
     }
 
 
-RUN_SUFFIXES = (".npz", ".json", ".png", ".gif", ".mp4")
-"""What a run folder holds: run.npz, summary.json, figures and animations."""
 PARTIAL = ".vsmpc-partial"
 """Marker file of a run folder being written (it holds the writer's process id)."""
-
-
-def is_run_folder(path: Path) -> bool:
-    """Whether ``path`` is a folder vsmpc wrote for a run: run.npz and a summary.json of ours, and
-    only files with the suffixes of :data:`RUN_SUFFIXES` (no sub-folder, no other file)."""
-    if path.is_symlink() or not path.is_dir():
-        return False
-    try:
-        entries = list(path.iterdir())
-        doc = read_summary(path)
-    except (OSError, ValueError):  # InputError is a ValueError
-        return False
-    if not (isinstance(doc, dict) and {"scenario", "metrics"} <= set(doc) and (path / "run.npz").is_file()):
-        return False
-    return all(e.is_file() and not e.is_symlink() and e.suffix in RUN_SUFFIXES for e in entries)
 
 
 def check_out_dir(out: Path, force: bool) -> None:
@@ -413,18 +397,6 @@ def finite_json(obj: Any) -> Any:
 def dumps(obj: Any, **kwargs: Any) -> str:
     """Strict JSON (``allow_nan=False``) of ``obj`` with non-finite floats as null."""
     return json.dumps(finite_json(obj), allow_nan=False, **kwargs)
-
-
-SUMMARY_FILE = "summary.json"
-
-
-def read_summary(folder: str | Path, field: str = "RUN_DIR") -> Any:
-    """The document of ``summary.json`` in a run folder: a regular file of at most
-    :data:`vsmpc.reading.SUMMARY_BYTES`, strict JSON nesting at most :data:`vsmpc.reading.MAX_DEPTH`
-    deep (InputError naming ``field`` otherwise: ``cannot read summary.json: …``)."""
-    from vsmpc.reading import SUMMARY_BYTES, read_json
-
-    return read_json(Path(folder) / SUMMARY_FILE, field, SUMMARY_BYTES, what=SUMMARY_FILE)
 
 
 def read_arrays(folder: str | Path) -> dict[str, NDArray[Any]]:

@@ -159,14 +159,11 @@ class Scenario:
         The file reads back equal (``vsmpc.load(path) == self``) and ``vsmpc run path`` runs it bit for
         bit as ``vsmpc.simulate(self)`` does. Its first line, ``# written by vsmpc <version>``, marks it
         as vsmpc's: saving again replaces it, while a file vsmpc did not write is never replaced
-        (InputError naming ``path``; :func:`vsmpc.outputs.save_scenario`). The text is
-        :func:`vsmpc.scenario_file.dumps`."""
-        import importlib
+        (InputError naming ``path``; :func:`vsmpc.scenario_toml.save`). The text is
+        :func:`vsmpc.scenario_toml.dumps`."""
+        from vsmpc.scenario_toml import save
 
-        # the file format and the rule for outputs sit above the scenario (they import this module):
-        # reached by name, as the registries reach their entries
-        outputs: Any = importlib.import_module("vsmpc.outputs")
-        return Path(outputs.save_scenario(self, path))
+        return save(self, path, {"camera": CAMERA_MODELS, "robot": ROBOT_MODELS, "sensor": SENSOR_MODELS})
 
 
 def _check_pair(field: str, value: Any, limit: float = MAX_LENGTH) -> None:

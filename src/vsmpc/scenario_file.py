@@ -14,16 +14,17 @@ from __future__ import annotations
 
 import difflib
 import os
-import re
 import tomllib
 from pathlib import Path
 from typing import Any, Literal
 
 import numpy as np
 
+from vsmpc import scenario_toml
 from vsmpc.errors import InputError
 from vsmpc.models import REGISTRIES, key_owner, other_keys
 from vsmpc.models.spec import DEFAULT_CAMERA, DEFAULT_ROBOT, DEFAULT_SENSOR
+from vsmpc.outputs import PACKAGED  # the packaged scenarios
 from vsmpc.plugins import ESTIMATORS, SELECTIONS
 from vsmpc.scenario import ControllerSettings, EstimatorSettings, Scenario, SolverSettings, Tolerance, check_number
 from vsmpc.tables import Table
@@ -133,8 +134,18 @@ def from_dict(data: dict[str, Any], name: str = "scenario") -> Scenario:
     )
 
 
-PACKAGED = Path(__file__).parent / "scenarios"
 """The scenario files that come with vsmpc (``vsmpc scenarios`` lists them)."""
+
+
+def to_dict(s: Scenario) -> dict[str, Any]:
+    """The scenario as the tables of a TOML file, ``from_dict(to_dict(s)) == s``
+    (:func:`vsmpc.scenario_toml.to_dict`)."""
+    return scenario_toml.to_dict(s, REGISTRIES)
+
+
+def dumps(s: Scenario) -> str:
+    """The scenario file of ``s`` (:func:`vsmpc.scenario_toml.dumps`); ``load`` reads it back equal."""
+    return scenario_toml.dumps(s, REGISTRIES)
 
 
 def packaged_names() -> list[str]:
@@ -167,73 +178,3 @@ def load(path: str | os.PathLike[Any]) -> Scenario:
         raise InputError(str(path), None, f"malformed TOML: nested more than {MAX_DEPTH} levels deep") from None
     check_depth(data, str(path))
     return from_dict(data, name=p.stem)
-
-
-def _model_dict(record: Any, kind: str, default: str) -> dict[str, Any]:
-    """A record's table, written by its model; ``model`` only when it is not the paper's."""
-    table = REGISTRIES[kind].get(record.model).write(record)
-    return table if record.model == default else {"model": record.model, **table}
-
-
-def to_dict(s: Scenario) -> dict[str, Any]:
-    """The scenario as the tables of a TOML file (``from_dict(to_dict(s)) == s``).
-
-    A model's keys appear only when it is chosen, so the paper's scenario gives the same tables as
-    before models existed (a sweep folder's settings still match)."""
-    return {
-        "name": s.name,
-        "simulation": {"tau": s.tau, "steps": s.steps, "horizon": s.horizon},
-        "camera": _model_dict(s.camera, "camera", DEFAULT_CAMERA),
-        "landmark": {"position": list(s.landmark)},
-        "sensor": _model_dict(s.sensor, "sensor", DEFAULT_SENSOR),
-        "tolerance": {"delta_plus": s.tolerance.delta_plus, "delta_minus": s.tolerance.delta_minus},
-        "solver": {
-            "penalty_weight": s.solver.penalty_weight,
-            "cobyla_max_time": s.solver.cobyla_max_time,
-            "cobyla_max_eval": s.solver.cobyla_max_eval,
-            "cobyla_xtol_rel": s.solver.cobyla_xtol_rel,
-            "cobyla_xtol_abs": s.solver.cobyla_xtol_abs,
-            "cobyla_watchdog": s.solver.cobyla_watchdog,
-        },
-        "estimator": {"kind": s.estimator.kind},
-        "controller": {
-            "selection": s.controller.selection,
-            "search": s.controller.search,
-            "search_after": s.controller.search_after,
-            "search_spacing": s.controller.search_spacing,
-        },
-        "robots": [_model_dict(r, "robot", DEFAULT_ROBOT) for r in s.robots],
-    }
-
-
-def dumps(s: Scenario) -> str:
-    """The scenario file of ``s``: the TOML of :func:`to_dict` (written by ``tomli_w``) after the comment
-    line ``# written by vsmpc <version>`` (:func:`vsmpc.marks.toml_mark`), by which vsmpc knows the file
-    for one of its own (:mod:`vsmpc.outputs`). ``from_dict(tomllib.loads(dumps(s))) == s``."""
-    import tomli_w
-
-    from vsmpc.marks import toml_mark
-
-    head = f"{toml_mark()}\n# scenario {s.name!r}: vsmpc run FILE runs it, vsmpc.load(FILE) reads it back\n\n"
-    return head + _NUMBER_ARRAY.sub(_one_line, tomli_w.dumps(_plain(to_dict(s))))
-
-
-_NUMBER = r"[-+]?(?:inf|nan|[0-9][0-9_]*(?:\.[0-9_]+)?(?:[eE][-+]?[0-9_]+)?)"
-_NUMBER_ARRAY = re.compile(rf"\[\n((?:[ ]+{_NUMBER},\n)+)[ ]*\]")
-"""An array of numbers as ``tomli_w`` writes it, one number a line (a string in TOML holds no newline)."""
-
-
-def _one_line(match: re.Match[str]) -> str:
-    """``[0.5, 0.9]`` for the array of numbers ``match`` (as :data:`_NUMBER_ARRAY` finds it)."""
-    return "[" + ", ".join(v.strip().rstrip(",") for v in match.group(1).splitlines()) + "]"
-
-
-def _plain(value: Any) -> Any:
-    """``value`` with tuples as lists and NumPy scalars as Python numbers (what ``tomli_w`` writes)."""
-    if isinstance(value, dict):
-        return {k: _plain(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_plain(v) for v in value]
-    if isinstance(value, np.generic):
-        return value.item()
-    return value

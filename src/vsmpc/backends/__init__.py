@@ -12,7 +12,7 @@ problems with the exact QP's answer as the reference.
 from __future__ import annotations
 
 from vsmpc.errors import InputError
-from vsmpc.plugins import BACKENDS, DEFAULT_SOLVER
+from vsmpc.plugins import BACKENDS, DEFAULT_SOLVER, SECOND_EXACT
 from vsmpc.problem import MPCProblem
 from vsmpc.scenario import Scenario, SolverSettings
 from vsmpc.solution import Backend
@@ -69,9 +69,6 @@ def default_solver(scenario: Scenario) -> str:
     return by_models(scenario)
 
 
-SECOND_EXACT: dict[str, str] = {"dp": "qp", "qp": "dp"}
-"""The exact backend a failed step is retried on (:class:`~vsmpc.controllers.mpc.MPCController`).
-COBYLA has none: its failures fall back to the shifted plan, as the paper's controller would."""
 
 
 def make_backend(name: str, problem: MPCProblem, scenario: Scenario | None = None) -> Backend:
