@@ -168,6 +168,7 @@ class Agent:
         self.scenario = s
         self.horizon = int(horizon)
         self.desired = desired
+        self._trusted: tuple[Any, Any, tuple[bool, bool, str]] | None = None  # (controller, policy, _trust's answer)
         if models is None:
             models = (camera_model(s), robot_model(s), sensor_model(s))
         self.camera, self.robots, self.sensor = models
@@ -230,12 +231,10 @@ class Agent:
         solution = None
         if velocity is None:
             ctrl = self.controller
-            own = kind(ctrl) in _OWN  # else a user's controller: read-only views, its plan checked
-            policy = getattr(ctrl, "selection", None)
-            own_policy = own and (policy is None or kind(policy) in _OWN)  # else a user's policy: read-only views
+            own, own_policy, policy_name = self._trust(ctrl)
             guarded = obs if own_policy else obs.read_only()
             if target is None:
-                j = check_target(ctrl.select(guarded), n_targets, "selection", _policy_name(ctrl))
+                j = check_target(ctrl.select(guarded), n_targets, "selection", policy_name)
             else:
                 j = target
             solution = ctrl.plan(obs if own else guarded, j)
@@ -281,6 +280,18 @@ class Agent:
     def propagate(self, command: Command) -> None:
         """Move the estimator's models with the step's commands (3) and grow the uncertainties (18)."""
         self.estimator.propagate(command.velocity, command.robots)
+
+    def _trust(self, ctrl: Any) -> tuple[bool, bool, str]:
+        """(the controller is a built-in one, so is its selection policy, the policy's name), worked out once
+        per controller and policy object (a step only compares the two references): a user's controller is
+        given read-only views and its plan is checked, a user's policy read-only views."""
+        policy = getattr(ctrl, "selection", None)
+        cached = self._trusted
+        if cached is None or cached[0] is not ctrl or cached[1] is not policy:
+            own = kind(ctrl) in _OWN
+            own_policy = own and (policy is None or kind(policy) in _OWN)
+            cached = self._trusted = (ctrl, policy, (own, own_policy, _policy_name(ctrl)))
+        return cached[2]
 
     def _check_plan(self, solution: Any) -> None:
         """A controller object's plan: a :class:`~vsmpc.solution.Solution` whose first command is finite."""

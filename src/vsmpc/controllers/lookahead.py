@@ -89,8 +89,6 @@ class LookaheadSelection:
         self.sensor = sensor_model(s)
         self._view_varies = bool(self.sensor.start_state())  # a state of the sensor (an altitude) sets its view
         self.views = Viewpoints.from_scenario(s)
-        self.step_length = s.tau * np.minimum(-np.array(s.camera.velocity_min), np.array(s.camera.velocity_max))
-        """The distance the paper's camera surely covers per step, per axis [m] (the compiled engine's legs)."""
         self.search: Any = None
         """The controller's search on a miss, when it has one (:meth:`attach_search`)."""
         self.cell_steps = 0.0
@@ -101,6 +99,12 @@ class LookaheadSelection:
 
     def reset(self) -> None:
         self.target = None
+
+    @property
+    def step_length(self) -> FloatArray | None:
+        """The distance the paper's camera surely covers per step, per axis [m] (the camera model's; what the
+        compiled engine's legs take), or None for a camera without one."""
+        return getattr(self.camera, "step_length", None)
 
     def attach_search(self, search: Any) -> None:
         """Put the steps of the controller's ``search`` (:class:`~vsmpc.controllers.search.Search`) into the

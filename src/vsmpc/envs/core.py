@@ -16,6 +16,7 @@ action is converted only where nothing is lost or guessed:
 
 from __future__ import annotations
 
+import functools
 from typing import Any
 
 import gymnasium
@@ -320,19 +321,10 @@ def as_observation(obs: dict[str, NDArray[Any]], k: int = 0) -> Observation:
 class TargetSelectionEnv(VsmpcEnv):
     """The action is the target to select, ``Discrete(N_r + 1)``; the MPC flies the camera to it."""
 
-    def __init__(
-        self,
-        scenario: Scenario | str | None = None,
-        horizon: int | None = None,
-        solver: str | None = None,
-        steps: int | None = None,
-        *,
-        render_mode: str | None = None,
-        dtype: Any = np.float64,
-        flatten: bool = False,
-    ) -> None:
-        super().__init__(scenario, horizon, solver, steps, render_mode=render_mode, dtype=dtype, flatten=flatten)
-        self.action_space = spaces.Discrete(self.scenario.n_robots + 1)
+    @functools.cached_property
+    def action_space(self) -> spaces.Discrete:  # type: ignore[override]
+        """``Discrete(N_r + 1)``: target 0 the landmark, i robot i (made once: its seed stays with it)."""
+        return spaces.Discrete(self.scenario.n_robots + 1)
 
     def step(self, action: Any) -> tuple[dict[str, NDArray[Any]], float, bool, bool, dict[str, Any]]:
         """One closed-loop step towards target ``action``: (observation, reward, terminated, truncated, info).

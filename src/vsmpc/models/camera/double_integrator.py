@@ -22,6 +22,7 @@ and ``velocity`` = v(t0) [m/s] (docs/interpretation.md §13):
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 from typing import Any
 
@@ -157,10 +158,14 @@ class DoubleIntegratorCamera:
         (:func:`vsmpc.controllers.routes.accel_legs`; docs/interpretation.md §12)."""
         from vsmpc.controllers.routes import accel_legs
 
-        speed = np.minimum(-self.velocity_min, self.velocity_max)
-        accel = np.minimum(-self.command_min, self.command_max)
+        speed, accel = self._leg_bounds
         v = np.asarray(self._velocity(state), dtype=float)
         return accel_legs(here, v, places, half_view, speed, accel, self.tau, settle)
+
+    @functools.cached_property
+    def _leg_bounds(self) -> tuple[FloatArray, FloatArray]:
+        """The smaller magnitude of each pair of velocity and acceleration bounds per axis (made once)."""
+        return np.minimum(-self.velocity_min, self.velocity_max), np.minimum(-self.command_min, self.command_max)
 
     def problem_part(self, horizon: int) -> ProblemPart:
         return _VelocityBounds(self)

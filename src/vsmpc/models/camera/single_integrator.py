@@ -8,6 +8,7 @@ Its horizon rule is (27) as printed: N ≥ d_max / (τ u_cmin).
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 from typing import Any
 
@@ -80,8 +81,12 @@ class SingleIntegrator:
         (:func:`vsmpc.controllers.routes.legs`)."""
         from vsmpc.controllers.routes import legs
 
-        step = self.tau * np.minimum(-self.velocity_min, self.velocity_max)
-        return legs(here, places, half_view, step, settle)
+        return legs(here, places, half_view, self.step_length, settle)
+
+    @functools.cached_property
+    def step_length(self) -> FloatArray:
+        """τ·min(``|u⁻|``, u⁺) per axis [m]: the distance it surely covers in a step (made once, not each step)."""
+        return self.tau * np.minimum(-self.velocity_min, self.velocity_max)
 
     def problem_part(self, horizon: int) -> ProblemPart | None:
         return None
