@@ -177,7 +177,7 @@ def test_scenario_descriptions_are_cut_at_a_word_to_the_terminal_width(capsys, m
     monkeypatch.setenv("COLUMNS", "90")
     assert main(["scenarios"]) == 0
     lines = capsys.readouterr().out.splitlines()
-    assert len(lines) == len(list(PACKAGED.glob("*.toml")))
+    assert len(lines) == len(list(PACKAGED.glob("*.toml"))) + len(list(PACKAGED.glob("fleets/*.toml")))
     for line in lines:
         assert len(line) <= 90, line
         text = line.split("  ")[-1]

@@ -10,8 +10,8 @@ import pytest
 TUTORIALS = sorted((Path(__file__).parents[1] / "docs" / "tutorials").glob("t*_*.py"))
 
 
-def test_there_are_eight_tutorials():
-    assert [p.name[:2] for p in TUTORIALS] == ["t1", "t2", "t3", "t4", "t5", "t6", "t7", "t8"]
+def test_there_are_nine_tutorials():
+    assert [p.name[:2] for p in TUTORIALS] == ["t1", "t2", "t3", "t4", "t5", "t6", "t7", "t8", "t9"]
 
 
 @pytest.fixture(autouse=True)

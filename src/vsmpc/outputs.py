@@ -151,6 +151,6 @@ def _is_packaged_copy(p: Path, head: bytes) -> bool:
     if len(head) >= 65536:
         return False
     try:
-        return any(head == f.read_bytes() for f in PACKAGED.glob("*.toml"))
+        return any(head == f.read_bytes() for f in [*PACKAGED.glob("*.toml"), *PACKAGED.glob("fleets/*.toml")])
     except OSError:
         return False

@@ -11,8 +11,9 @@ On those pairs:
   (:func:`vsmpc.stats.wilson`), and McNemar's exact test (:func:`mcnemar`): the two-sided binomial
   test, p = 1/2, on the discordant pairs (the seeds one cell passes and the other fails). ``held``
   is counted on the pairs whose two rows record it (rows of a vsmpc before ``held`` have none);
-- the camera's path length (``camera_distance``) and the worst tracking error (per run, the largest
-  over robots of max_k ``|r_i − r_i,nominal|``, the largest of ``tracking_error_nominal``): the medians,
+- the camera's path length (``camera_distance``; a fleet's cameras' paths summed) and the worst
+  tracking error (per run, the largest over robots of max_k ``|r_i − r_i,nominal|``, the largest of
+  ``tracking_error_nominal``): the medians,
   the median of the paired differences A − B, and Wilcoxon's signed-rank test (:func:`signed_rank`,
   :func:`scipy.stats.wilcoxon`: zero differences dropped, the exact distribution for small samples
   without ties, the normal approximation otherwise).
@@ -253,6 +254,12 @@ def _worst_tracking(m: Mapping[str, Any]) -> float:
     return float(max(m["tracking_error_nominal"]))
 
 
+def _path(m: Mapping[str, Any]) -> float:
+    """The camera's path length; a fleet run's (one per camera, :mod:`vsmpc.fleet.sweep`) summed."""
+    v = m["camera_distance"]
+    return float(sum(v)) if isinstance(v, list) else float(v)
+
+
 # ----------------------------------------------------------------------------------------
 # The comparison
 
@@ -369,7 +376,7 @@ def compare(
         ]
         tests[name] = mcnemar([x for x, _ in both], [y for _, y in both], name)
     path = [
-        (float(ma["camera_distance"]), float(mb["camera_distance"]))
+        (_path(ma), _path(mb))
         for ma, mb in zip(p.metrics_a, p.metrics_b, strict=True)
         if "camera_distance" in ma and "camera_distance" in mb
     ]

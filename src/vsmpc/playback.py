@@ -86,8 +86,18 @@ def replay(source: RunLog | str | Path, **agent_options: Any) -> Replay:
 
     The agent is the run's: its scenario (estimator, selection policy and search included), horizon,
     solver and controller; ``agent_options`` (``selection=``, ``estimator=``, ``controller=``, objects or
-    names) replace them, e.g. a policy object the run was given in code.
+    names) replace them, e.g. a policy object the run was given in code. A fleet run (a
+    :class:`~vsmpc.fleet.log.FleetLog` or its folder) is replayed by :func:`vsmpc.fleet.loop.replay_fleet`.
     """
+    from vsmpc.fleet.log import FleetLog, is_fleet_folder
+
+    if isinstance(source, FleetLog) or (isinstance(source, (str, os.PathLike)) and is_fleet_folder(Path(source))):
+        if agent_options:
+            first = sorted(agent_options)[0]
+            raise InputError(first, agent_options[first], "a fleet run is replayed with its own agent")
+        from vsmpc.fleet.loop import replay_fleet
+
+        return replay_fleet(source if isinstance(source, FleetLog) else Path(source))  # type: ignore[return-value]
     unknown = sorted(set(agent_options) - _AGENT_OPTIONS)
     if unknown:
         raise InputError(

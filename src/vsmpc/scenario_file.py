@@ -45,8 +45,20 @@ def _model_table(table: Table, kind: str, default: str, **common: Any) -> Any:
     return record
 
 
+FLEET_KEYS = ("cameras", "landmarks")
+"""The top-level keys of a fleet scenario (:mod:`vsmpc.fleet.scenario`)."""
+
+
 def from_dict(data: dict[str, Any], name: str = "scenario") -> Scenario:
-    """Build and validate a :class:`Scenario` from the tables of a TOML document."""
+    """Build and validate a :class:`Scenario` from the tables of a TOML document (of one camera: a fleet's
+    ``[[cameras]]`` and ``[[landmarks]]`` are read by :func:`vsmpc.fleet.file.from_dict`)."""
+    for key in FLEET_KEYS:
+        if isinstance(data, dict) and key in data:
+            raise InputError(
+                key,
+                None,
+                "a fleet scenario ([[cameras]], [[landmarks]]): read it with vsmpc.fleet.load, run it with vsmpc run",
+            )
     root = Table(data, "")
     sim = root.table("simulation")
     horizon_raw = sim.raw("horizon", "auto")
@@ -153,21 +165,36 @@ def packaged_names() -> list[str]:
     return sorted(f.stem for f in PACKAGED.glob("*.toml"))
 
 
+def fleet_names() -> list[str]:
+    """The names of the packaged fleet scenarios (``two-uavs``, ``fleet``, …), sorted."""
+    return sorted(f.stem for f in (PACKAGED / "fleets").glob("*.toml"))
+
+
 def load(path: str | os.PathLike[Any]) -> Scenario:
     """Load a scenario from a TOML file (or the name of a packaged one, e.g. ``paper``).
 
     The file must be a regular file of at most :data:`vsmpc.reading.SCENARIO_BYTES` in UTF-8 (a
     byte-order mark at its start is allowed), nesting at most :data:`vsmpc.reading.MAX_DEPTH` deep."""
+    data, stem = read_document(path)
+    return from_dict(data, name=stem)
+
+
+def read_document(path: str | os.PathLike[Any]) -> tuple[dict[str, Any], str]:
+    """The TOML document of a scenario file (or of a packaged scenario, fleets included) and its stem."""
     from vsmpc.reading import MAX_DEPTH, SCENARIO_BYTES, check_depth, read_text
 
     p = Path(path)
     if not p.exists() and not p.is_symlink() and not p.suffix:
         packaged = PACKAGED / f"{p.name}.toml"
+        fleet = PACKAGED / "fleets" / f"{p.name}.toml"
         if packaged.exists():
             p = packaged
+        elif fleet.exists():
+            p = fleet
         else:
-            close = difflib.get_close_matches(p.name.replace("_", "-"), packaged_names(), n=1)
-            hint = f"; did you mean {close[0]!r}?" if close else f"; packaged scenarios: {', '.join(packaged_names())}"
+            names = packaged_names() + fleet_names()
+            close = difflib.get_close_matches(p.name.replace("_", "-"), names, n=1)
+            hint = f"; did you mean {close[0]!r}?" if close else f"; packaged scenarios: {', '.join(names)}"
             raise InputError("scenario", str(path), f"cannot read file: FileNotFoundError{hint}")
     text = read_text(p, "scenario", SCENARIO_BYTES, what="file")
     try:
@@ -177,4 +204,4 @@ def load(path: str | os.PathLike[Any]) -> Scenario:
     except RecursionError:
         raise InputError(str(path), None, f"malformed TOML: nested more than {MAX_DEPTH} levels deep") from None
     check_depth(data, str(path))
-    return from_dict(data, name=p.stem)
+    return data, p.stem

@@ -25,6 +25,8 @@ Columns of ``summary.csv`` (one row per cell, cells in sweep order):
   median over runs of each run's 99th percentile; ``solve_max_ms``: the largest solve; ``wall_mean_s``:
   mean wall time of a run. These four are wall-clock times: they depend on the machine and its load,
   and are the only columns that are not reproducible bit for bit.
+
+A fleet sweep's summary has a fleet's columns (per camera and per robot): :mod:`vsmpc.fleet.sweep`.
 """
 
 from __future__ import annotations

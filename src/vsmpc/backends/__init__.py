@@ -69,8 +69,6 @@ def default_solver(scenario: Scenario) -> str:
     return by_models(scenario)
 
 
-
-
 def make_backend(name: str, problem: MPCProblem, scenario: Scenario | None = None) -> Backend:
     """The backend called ``name`` (``dp``, ``qp`` or ``cobyla``) for ``problem``, with the settings of
     ``scenario.solver`` (default: the problem's scenario)."""

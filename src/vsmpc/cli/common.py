@@ -66,6 +66,21 @@ def load_scenario(path: str | None, horizon: int | str | None = None) -> Scenari
     return s
 
 
+def load_any_scenario(path: str | None, horizon: int | str | None = None) -> Any:
+    """:func:`load_scenario`, or the :class:`~vsmpc.fleet.scenario.FleetScenario` of a fleet file."""
+    if path is not None:
+        from vsmpc.fleet.file import load as load_any
+
+        s = load_any(path)
+        if not isinstance(s, Scenario):
+            if horizon is not None:
+                if isinstance(horizon, int) and horizon < 1:
+                    raise InputError("--horizon", horizon, "must be >= 1 or 'auto'")
+                s = s.with_(horizon=horizon)
+            return s
+    return load_scenario(path, horizon)
+
+
 def add_engine_argument(parser: argparse.ArgumentParser) -> None:
     from vsmpc.engine import ENGINES
 

@@ -91,13 +91,25 @@ def cmd_consistency(args: argparse.Namespace) -> int:
             "machine's speed and load); sweep with --set solver.cobyla_max_time=0 to re-run them exactly",
             file=sys.stderr,
         )
-    names = state_names(sweep.scenario.n_robots + 1)  # the NEES is of each estimated state
+    from vsmpc.fleet.scenario import FleetScenario
+
+    fleet = isinstance(sweep.scenario, FleetScenario)
+    if isinstance(sweep.scenario, FleetScenario):  # each camera's state, then each robot's (fleet_nees)
+        from vsmpc.fleet.log import fleet_nees
+        from vsmpc.fleet.loop import run_fleet_log
+
+        nc = sweep.scenario.n_cameras
+        names = [f"camera {c + 1}" for c in range(nc)] + [f"robot {i + 1}" for i in range(sweep.scenario.n_robots)]
+    else:
+        names = state_names(sweep.scenario.n_robots + 1)  # the NEES is of each estimated state
     results = []
     with progress(sum(len(g) for g in by_cell.values()), "consistency", "run", enabled=not args.quiet) as bar:
         for tasks in by_cell.values():
             series = []
             for task in tasks:
-                series.append(consistency.nees(run_log(task).arrays))
+                series.append(
+                    fleet_nees(run_fleet_log(task).arrays) if fleet else consistency.nees(run_log(task).arrays)
+                )
                 bar.update(1)
             results.append(consistency.of_runs(tasks[0].cell, series))
     table = [row for res in results for row in res.rows(names)]

@@ -63,21 +63,38 @@ def register(sub: argparse._SubParsersAction) -> None:
     cmp.set_defaults(func=cmd_compare)
 
 
+def _fleet(folder: Path) -> Any:
+    """The fleet run in ``folder`` (:func:`vsmpc.fleet.log.read_fleet_run`), or None for a one-camera run."""
+    from vsmpc.fleet.log import is_fleet_folder, read_fleet_run
+
+    return read_fleet_run(folder) if is_fleet_folder(folder) else None
+
+
 def cmd_plot(args: argparse.Namespace) -> int:
     from vsmpc import plotting
     from vsmpc.vehicle_plots import has_vehicle_states, vehicles_figure
 
-    run = plotting.RunView.from_folder(args.run_dir)
+    fleet = _fleet(args.run_dir)
     out_dir = args.out_dir or args.run_dir
     option = "--out-dir" if args.out_dir is not None else "RUN_DIR"
     if not out_dir.is_dir():
         raise InputError(option, str(out_dir), "not a folder")
-    figures = [
-        ("figure.png", lambda: plotting.paper_figure(run)),
-        ("top_view.png", lambda: plotting.top_view_figure(run)),
-    ]
-    if has_vehicle_states(run):  # the states of the models beyond the paper
-        figures.append(("vehicles.png", lambda: vehicles_figure(run)))
+    if fleet is not None:  # a fleet's figures: every camera (vsmpc.fleet.plots)
+        from vsmpc.fleet import plots
+
+        figures = [
+            ("figure.png", lambda: plots.uncertainty_panels(fleet)[0].figure),
+            ("top_view.png", lambda: plots.top_view(fleet)[0].figure),
+            ("assignment.png", lambda: plots.assignment_figure(fleet)[0].figure),
+        ]
+    else:
+        run = plotting.RunView.from_folder(args.run_dir)
+        figures = [
+            ("figure.png", lambda: plotting.paper_figure(run)),
+            ("top_view.png", lambda: plotting.top_view_figure(run)),
+        ]
+        if has_vehicle_states(run):  # the states of the models beyond the paper
+            figures.append(("vehicles.png", lambda: vehicles_figure(run)))
     own = args.out_dir is None  # RUN_DIR's own figures are drawn again without --force
     for name, _ in figures:  # every file checked before any is written
         check_output(out_dir / name, option, force=args.force, own=own)
@@ -105,6 +122,9 @@ def cmd_animate(args: argparse.Namespace) -> int:
         raise InputError("--fps", args.fps, "must be between 0.1 and 240")
     if not 10 <= args.dpi <= 600:
         raise InputError("--dpi", args.dpi, "must be between 10 and 600")
+    fleet = _fleet(args.run_dir)
+    if fleet is not None:
+        return _animate_fleet(args, fleet, out)
     run = RunView.from_folder(args.run_dir)
     if args.stride > run.steps:
         raise InputError("--stride", args.stride, f"must be <= the run's {run.steps} steps")
@@ -122,10 +142,51 @@ def cmd_animate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _animate_fleet(args: argparse.Namespace, fleet: Any, out: Path) -> int:
+    """``vsmpc animate`` of a fleet run: a GIF of every camera (:func:`vsmpc.fleet.plots.animate_fleet`)."""
+    from vsmpc.fleet.plots import animate_fleet
+
+    if out.suffix.lower() != ".gif":
+        raise InputError("--out", str(out), "a fleet run is animated as a .gif")
+    steps = int(fleet.arrays["t"].size)
+    if args.stride > steps:
+        raise InputError("--stride", args.stride, f"must be <= the run's {steps} steps")
+    option, own = ("--out", False) if args.out is not None else ("RUN_DIR", True)
+    check_output(out, option, force=args.force, own=own)
+    if not out.parent.is_dir():
+        raise InputError(option, str(out), "its folder does not exist")
+    stride = None if args.stride == 1 else args.stride
+    fps = 25 if args.fps is None else args.fps
+    write_output(out, lambda tmp: animate_fleet(fleet, tmp, fps=fps, stride=stride), option, force=args.force, own=own)
+    print(f"wrote {out}", file=sys.stdout)
+    return 0
+
+
+def _compare_fleets(runs: list[Any]) -> Any:
+    """Two fleet runs' top views side by side (one figure)."""
+    from matplotlib.figure import Figure
+
+    from vsmpc.fleet.plots import top_view
+
+    fig = Figure(figsize=(14, 6.5), layout="constrained")
+    for ax, log in zip(fig.subplots(1, 2), runs, strict=True):
+        top_view(log, ax=ax)
+        ax.set_title(f"{log.fleet.name}: {log.assignment}, seed {log.seed}")
+    return fig
+
+
 def cmd_compare(args: argparse.Namespace) -> int:
     from vsmpc import plotting
 
-    runs = [plotting.RunView.from_folder(args.run_a), plotting.RunView.from_folder(args.run_b)]
+    fleets = [_fleet(args.run_a), _fleet(args.run_b)]
+    if (fleets[0] is None) != (fleets[1] is None):
+        plotting.RunView.from_folder(args.run_a if fleets[0] is None else args.run_b)  # not a run at all: its error
+        raise InputError("RUN_B", str(args.run_b), "compare two fleet runs or two one-camera runs, not one of each")
+    runs: list[Any]
+    if fleets[0] is not None:
+        runs = fleets
+    else:
+        runs = [plotting.RunView.from_folder(args.run_a), plotting.RunView.from_folder(args.run_b)]
     a, b = args.run_a.resolve(), args.run_b.resolve()
     out = args.out or a.parent / f"compare-{a.name}-vs-{b.name}.png"  # next to the runs
     if args.out is None:  # named from the working folder when under it (a message shortens a long path)
@@ -134,6 +195,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
     check_output(out, "--out", force=args.force)
     if not out.parent.is_dir():
         raise InputError("--out", str(out), "folder does not exist")
-    write_output(out, lambda p: plotting.save(plotting.compare_figure(runs), p), "--out", force=args.force)
+    draw = _compare_fleets if fleets[0] is not None else plotting.compare_figure
+    write_output(out, lambda p: plotting.save(draw(runs), p), "--out", force=args.force)
     print(f"wrote {out}")
     return 0

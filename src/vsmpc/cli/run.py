@@ -16,11 +16,12 @@ from vsmpc.cli.common import (
     add_scenario_argument,
     choices_help,
     horizon_arg,
-    load_scenario,
+    load_any_scenario,
 )
 from vsmpc.errors import InputError
 from vsmpc.horizon import report
 from vsmpc.layout import Layout
+from vsmpc.scenario import Scenario
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -109,7 +110,11 @@ def cmd_horizon(args: argparse.Namespace) -> int:
     from vsmpc.horizon import box_half_width, view_states
     from vsmpc.schedulability import check
 
-    s = load_scenario(args.scenario, args.horizon)
+    s = load_any_scenario(args.scenario, args.horizon)
+    if not isinstance(s, Scenario):
+        from vsmpc.cli.fleet import horizon_fleet
+
+        return horizon_fleet(args, s)
     rep = report(s)
     sched = check(s)
     names = Layout(s.n_robots).labels()
@@ -220,7 +225,11 @@ def cmd_run(args: argparse.Namespace) -> int:
     from vsmpc.simulation import load_noise
     from vsmpc.validation import check_runnable
 
-    s = load_scenario(args.scenario, args.horizon)
+    s = load_any_scenario(args.scenario, args.horizon)
+    if not isinstance(s, Scenario):  # a fleet: vsmpc.cli.fleet
+        from vsmpc.cli.fleet import run_fleet
+
+        return run_fleet(args, s)
     if args.estimator is not None:
         s = s.with_(estimator=EstimatorSettings(kind=args.estimator))
     if args.selection is not None or args.search is not None:

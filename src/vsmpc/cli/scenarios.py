@@ -46,11 +46,15 @@ def _summary(path: Path, width: int) -> str:
 
 def cmd_scenarios(args: argparse.Namespace) -> int:
     from vsmpc.errors import InputError
+    from vsmpc.fleet.file import load
     from vsmpc.outputs import check_output, write_output
     from vsmpc.reading import SCENARIO_BYTES, read_bytes
-    from vsmpc.scenario_file import PACKAGED, load, packaged_names
+    from vsmpc.scenario_file import PACKAGED, fleet_names, packaged_names
 
-    names = packaged_names()
+    names = packaged_names() + fleet_names()
+    files = {n: PACKAGED / f"{n}.toml" for n in packaged_names()} | {
+        n: PACKAGED / "fleets" / f"{n}.toml" for n in fleet_names()
+    }
     if args.copy is None:
         import shutil
 
@@ -58,8 +62,10 @@ def cmd_scenarios(args: argparse.Namespace) -> int:
         columns = shutil.get_terminal_size((120, 24)).columns  # a pipe: 120, or $COLUMNS
         for name in names:
             s = load(name)
-            head = f"{name:<{width}}  {s.n_robots:>3} robots, {s.steps} steps, N = {s.horizon}  "
-            print(head + _summary(PACKAGED / f"{name}.toml", columns - len(head)))
+            cams = getattr(s, "n_cameras", 1)
+            who = f"{cams} cameras," if cams > 1 else ""
+            head = f"{name:<{width}}  {who:<11}{s.n_robots:>3} robots, {s.steps} steps, N = {s.horizon}  "
+            print(head + _summary(files[name], columns - len(head)))
         return 0
     name, dest_text = args.copy
     if name not in names:
@@ -72,7 +78,7 @@ def cmd_scenarios(args: argparse.Namespace) -> int:
     check_output(dest, "--copy", force=args.force)  # an existing DEST: only an unedited copy, with --force
     if not dest.parent.is_dir():
         raise InputError("--copy", str(dest), "its folder does not exist")
-    data = read_bytes(PACKAGED / f"{name}.toml", "--copy", SCENARIO_BYTES)
+    data = read_bytes(files[name], "--copy", SCENARIO_BYTES)
     write_output(dest, lambda tmp: tmp.write_bytes(data), "--copy", force=args.force)
     print(f"wrote {dest}: edit it, then vsmpc run {dest}")
     return 0

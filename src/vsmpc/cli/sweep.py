@@ -7,7 +7,8 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from vsmpc.cli.common import add_engine_argument, add_scenario_argument, load_scenario
+from vsmpc.cli.common import add_engine_argument, add_scenario_argument, load_any_scenario
+from vsmpc.fleet.scenario import FleetScenario
 
 EPILOG = """\
 examples:
@@ -15,9 +16,12 @@ examples:
   vsmpc sweep --seeds 0:100 --horizon 22 --set robots.0.sigma=0.05,0.09,0.12 --out runs/sweep-sigma
   vsmpc sweep --seeds 0:20 --horizon 1,22 --solver cobyla --timeout 120 --out runs/sweep-cobyla
   vsmpc sweep --seeds 0:500 --horizon 22 --scheduler tcp://10.0.0.5:8786 --out runs/sweep-dask
+  vsmpc sweep two-uavs --seeds 0:100 --set controller.selection=paper,lookahead --out runs/sweep-fleet
 
 Interrupt it at any time (Ctrl-C, kill -9): the same command resumes it, skipping finished runs.
 DIR holds sweep.json (settings), results.jsonl (one row per run), summary.csv, rates.png.
+A fleet file sweeps its [[cameras]] and [[landmarks]] fields too (cameras.1.sigma, landmarks.0.position.0);
+controller.selection is its assignment (paper, lookahead, round-robin, greedy), --solver dp or qp.
 """
 
 
@@ -122,13 +126,18 @@ def build_sweep(args: argparse.Namespace) -> Any:
     from vsmpc.errors import InputError
     from vsmpc.sweep import Sweep, parse_controllers, parse_horizons, parse_seeds, parse_set, parse_solvers
 
-    s = load_scenario(args.scenario)
+    s = load_any_scenario(args.scenario)
+    if isinstance(s, FleetScenario):  # what means nothing for a fleet, in one line (vsmpc.fleet.sweep)
+        from vsmpc.fleet.sweep import check_controllers, check_engine
+
+        check_controllers([c.strip() for c in args.controller.split(",")])
+        check_engine(args.engine)
     seeds = parse_seeds(args.seeds)
     horizons = parse_horizons(args.horizon) if args.horizon is not None else ()
     if args.solver is None:
         from vsmpc.backends import default_solver
 
-        args.solver = default_solver(s)
+        args.solver = default_solver(s.base if isinstance(s, FleetScenario) else s)
     solvers = parse_solvers(args.solver)
     texts = list(args.sets)
     search = None
@@ -185,6 +194,8 @@ def schedulability_warning(sweep: Any) -> str | None:
     from vsmpc.schedulability import warning
     from vsmpc.sweep.spec import apply_set
 
+    if isinstance(sweep.scenario, FleetScenario):  # the test is one camera's serving every robot
+        return None
     names = [name for name, _ in sweep.sets]
     combos = list(itertools.islice(itertools.product(*(values for _, values in sweep.sets)), _CHECKED_CELLS))
     failing = []
@@ -254,8 +265,14 @@ def cmd_sweep(args: argparse.Namespace) -> int:
             bar.close()
     params = [name for name, _ in sweep.axes]
     n_err = sum(r["errors"] for r in outcome.table)
+    fleet = isinstance(sweep.scenario, FleetScenario)
     if not args.quiet:
-        print(format_table(outcome.table, params, sweep.scenario.n_robots + 1))
+        if fleet:
+            from vsmpc.fleet.sweep import format_fleet_table
+
+            print(format_fleet_table(outcome.table, params))
+        else:
+            print(format_table(outcome.table, params, sweep.scenario.n_robots + 1))
         print(
             f"{outcome.ran} runs now, {outcome.skipped} already done; wrote {args.out}/summary.csv, "
             f"{args.out}/rates.png"
@@ -272,6 +289,12 @@ def cmd_sweep(args: argparse.Namespace) -> int:
             f"{r['seed']} {r['cell']}: {solver_warning(r.get('metrics', r), str(r.get('solver')))}",
             file=sys.stderr,
         )
+    if fleet:
+        from vsmpc.fleet.sweep import failed_warning
+
+        line = failed_warning(outcome.rows)
+        if line is not None:
+            print(f"WARNING: {line}", file=sys.stderr)
     if n_err:
         first = next(r for r in outcome.rows if r["status"] == "error")
         print(

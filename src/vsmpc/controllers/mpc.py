@@ -128,8 +128,11 @@ class MPCController:
             attach(self.search)
         return self.selection.select(obs)
 
-    def plan(self, obs: Observation, target: int) -> Solution:
-        """Solve the MPC with the tight box (δ⁻) on ``target`` and δ⁺ on the others, (22)."""
+    def plan(self, obs: Observation, target: int, robots_pred: FloatArray | None = None) -> Solution:
+        """Solve the MPC with the tight box (δ⁻) on ``target`` and δ⁺ on the others, (22).
+
+        ``robots_pred``: the robots' predicted models r_im(t_{k+1..k+N}) (N, N_r, 2) of ``obs`` when the caller
+        has them already (a fleet's cameras share them), for a lean backend; computed here otherwise."""
         p = self.problem
         if self.search is not None:
             offset = self.search.offset(obs, target)
@@ -141,7 +144,11 @@ class MPCController:
         data: StepData | None = None
         try:
             if self._lean:  # no warm start: the lean backends have no iterations
-                pred = p.predict_robots(obs.robots_model, obs.desired_window, out=self._pred, state=obs.known)
+                pred = (
+                    p.predict_robots(obs.robots_model, obs.desired_window, out=self._pred, state=obs.known)
+                    if robots_pred is None
+                    else robots_pred
+                )
                 sol = self._backend.solve_step(obs.camera_model, pred, target)  # type: ignore[attr-defined]
             else:
                 data = self._data(obs, target)

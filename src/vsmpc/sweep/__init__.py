@@ -24,6 +24,10 @@ The sweep folder ``DIR`` holds:
 - ``summary.csv`` (and ``summary.parquet`` if pyarrow is installed) and ``rates.png``: see
   :mod:`vsmpc.stats`, rewritten at the end of every invocation from all rows.
 
+The base scenario may be a fleet (:class:`~vsmpc.fleet.scenario.FleetScenario`, ``vsmpc sweep two-uavs``):
+its runs are :class:`~vsmpc.fleet.loop.FleetLoop`'s, its rows' ``metrics``
+:func:`vsmpc.fleet.log.fleet_metrics`'s and its summary columns a fleet's (:mod:`vsmpc.fleet.sweep`).
+
 A run that raises becomes an error row (its exception and message) and the sweep goes on; so does
 a run that exceeds the optional time limit (its worker is killed) and a run whose worker process
 died twice (:class:`LocalPool`). Error rows are done and are not retried on resume
@@ -44,6 +48,7 @@ from pathlib import Path
 from typing import Any
 
 from vsmpc.errors import InputError
+from vsmpc.fleet.scenario import FleetScenario
 from vsmpc.sweep.engines import (
     DaskEngine,
     LocalPool,
@@ -111,6 +116,8 @@ def rows_frame(folder: str | Path) -> Any:
     ``tracking_error_nominal_robot2``, ``status_counts_VIOLATION``, ``wall_time``; :mod:`vsmpc.frames`),
     ``attrs["units"]`` the unit of each column that has one. The folder is only read. Needs
     ``pip install 'vsmpc[frames]'``."""
+    from vsmpc.fleet.sweep import is_fleet_metrics
+    from vsmpc.fleet.sweep import metric_columns as fleet_columns
     from vsmpc.frames import METRIC_UNITS, metric_columns, need
 
     pd = need("pandas", "vsmpc.sweep.rows_frame()")
@@ -125,9 +132,10 @@ def rows_frame(folder: str | Path) -> Any:
             rec[key] = row.get(key)
         metrics = row.get("metrics") or {}
         n_targets = len(metrics["visits"]) if isinstance(metrics.get("visits"), list) else None
+        fleet = is_fleet_metrics(metrics)  # per camera and per robot (vsmpc.fleet.sweep)
         for group in (metrics, row.get("timing") or {}):
             for name, value in group.items():
-                cols = metric_columns(name, value, n_targets)
+                cols = fleet_columns(name, value) if fleet else metric_columns(name, value, n_targets)
                 rec.update(cols)
                 if name in METRIC_UNITS:
                     units.update(dict.fromkeys(cols, METRIC_UNITS[name]))
@@ -255,14 +263,19 @@ def _import_figure_code() -> None:
 
 def _check_engine(tasks: Sequence[Task]) -> None:
     """Build one closed loop per cell with the tasks' engine: an unknown engine, or ``compiled`` for a cell it
-    cannot run, is an InputError before the sweep starts."""
+    cannot run (any fleet's), is an InputError before the sweep starts."""
     from vsmpc.closed_loop import ClosedLoop
+    from vsmpc.fleet.sweep import check_engine
 
     seen: set[str] = set()
     for t in tasks:
         key = cell_key(t.cell)
-        if key not in seen:
-            seen.add(key)
+        if key in seen:
+            continue
+        seen.add(key)
+        if isinstance(t.scenario, FleetScenario):
+            check_engine(t.engine)
+        else:
             ClosedLoop(
                 t.scenario, horizon=t.horizon, solver=t.solver, steps=1, controller=t.controller, engine=t.engine
             )
@@ -270,6 +283,7 @@ def _check_engine(tasks: Sequence[Task]) -> None:
 
 def summary_table(sweep: Sweep, rows: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
     """One summary row per cell (cells in sweep order, each cell's rows in seed order)."""
+    from vsmpc.fleet.sweep import summarise_fleet_cell
     from vsmpc.stats import summarise_cell
 
     by_cell: dict[str, list[dict[str, Any]]] = {}
@@ -279,7 +293,10 @@ def summary_table(sweep: Sweep, rows: Sequence[dict[str, Any]]) -> list[dict[str
     table = []
     for cell in sweep.cells():
         cell_rows = sorted(by_cell.get(cell_key(cell), []), key=lambda r: seed_index.get(r["seed"], -1))
-        table.append(summarise_cell(cell, cell_rows, sweep.scenario.n_robots + 1))
+        if isinstance(sweep.scenario, FleetScenario):
+            table.append(summarise_fleet_cell(cell, cell_rows, sweep.scenario))
+        else:
+            table.append(summarise_cell(cell, cell_rows, sweep.scenario.n_robots + 1))
     return table
 
 

@@ -18,6 +18,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from vsmpc.errors import InputError
+from vsmpc.fleet.scenario import FleetScenario
 from vsmpc.sweep.spec import TIMING_KEYS, SweepAborted, Task
 from vsmpc.workers import main_not_imported, worker_context
 
@@ -34,14 +35,29 @@ def run_metrics(task: Task) -> dict[str, Any]:
     run with ``reset(seed=...)``, which gives the run :func:`vsmpc.simulation.simulate` would (a
     test holds the two equal): a cell's problem, backend workspaces and desired paths are built
     once per worker, not once per run.
+
+    A fleet's task runs its :class:`~vsmpc.fleet.loop.FleetLoop` the same way and returns
+    :func:`vsmpc.fleet.log.fleet_metrics` (:func:`vsmpc.fleet.sweep.run_fleet_metrics`).
     """
+    if isinstance(task.scenario, FleetScenario):
+        from vsmpc.fleet.loop import run_fleet_metrics
+
+        return run_fleet_metrics(task)
     from vsmpc.results import metrics
 
     return metrics(run_log(task))
 
 
 def run_log(task: Task) -> RunLog:
-    """The run log of one task (the run :func:`run_metrics` summarises)."""
+    """The run log of one task (the run :func:`run_metrics` summarises); one camera's only (a fleet's log:
+    :func:`vsmpc.fleet.sweep.run_fleet_log`)."""
+    if isinstance(task.scenario, FleetScenario):
+        raise InputError(
+            "scenario",
+            task.scenario.name,
+            "a fleet: run_log (and vsmpc consistency) replays one camera's runs; a fleet run's log is "
+            "vsmpc.fleet.sweep.run_fleet_log's",
+        )
     loop = _closed_loop(
         task.scenario, task.horizon, task.solver, task.steps, task.controller, task.engine, threading.get_ident()
     )

@@ -1,18 +1,26 @@
-"""What a sweep is: its settings, cells (products of parameter values) and tasks (cell × seed)."""
+"""What a sweep is: its settings, cells (products of parameter values) and tasks (cell × seed).
+
+The base scenario is one camera's :class:`~vsmpc.scenario.Scenario` or a fleet's
+:class:`~vsmpc.fleet.scenario.FleetScenario` (its cells and runs: :mod:`vsmpc.fleet.sweep`)."""
 
 from __future__ import annotations
 
 import itertools
 import json
 import tomllib
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
 from vsmpc.backends import DEFAULT_SOLVER
 from vsmpc.errors import InputError
+from vsmpc.fleet import file as fleet_file
+from vsmpc.fleet.scenario import FleetScenario
 from vsmpc.scenario import Scenario
 from vsmpc.scenario_file import from_dict, to_dict
+
+AnyScenario = Scenario | FleetScenario
+"""A sweep's scenario: one camera's or a fleet's."""
 
 SETTINGS_FILE = "sweep.json"
 RESULTS_FILE = "results.jsonl"
@@ -170,18 +178,20 @@ def _locate(data: Any, parts: Sequence[str], field: str) -> tuple[Any, str | int
     raise InputError("--set", field, "empty field name")
 
 
-def apply_set(scenario: Scenario, field_path: str, value: Any) -> Scenario:
-    """The scenario with one field of its TOML tables (``robots.0.sigma``) changed, validated again."""
-    data = to_dict(scenario)
+def apply_set(scenario: AnyScenario, field_path: str, value: Any) -> AnyScenario:
+    """The scenario with one field of its TOML tables (``robots.0.sigma``; a fleet's ``cameras.1.sigma``) changed,
+    validated again."""
+    read: Callable[..., AnyScenario] = fleet_file.from_dict if isinstance(scenario, FleetScenario) else from_dict
+    data = fleet_file.to_dict(scenario) if isinstance(scenario, FleetScenario) else to_dict(scenario)
     node, key = _locate(data, field_path.split("."), field_path)
     node[key] = value
     try:
-        return from_dict(data, name=scenario.name)
+        return read(data, name=scenario.name)
     except InputError as exc:
         raise InputError(f"--set {field_path}", value, f"rejected: {exc.field}: {exc.problem}") from None
 
 
-def parse_set(text: str, scenario: Scenario) -> tuple[str, tuple[Any, ...]]:
+def parse_set(text: str, scenario: AnyScenario) -> tuple[str, tuple[Any, ...]]:
     """``FIELD=V1,V2,…`` → (field, values); the field and every value are checked on ``scenario``."""
     if "=" not in text:
         raise InputError("--set", text, "expected FIELD=V1,V2,... (e.g. robots.0.sigma=0.05,0.09)")
@@ -211,7 +221,7 @@ class Task:
 
     cell: dict[str, Any]
     seed: int
-    scenario: Scenario
+    scenario: AnyScenario
     horizon: int
     solver: str
     steps: int | None
@@ -232,7 +242,7 @@ def cell_key(cell: dict[str, Any]) -> str:
 class Sweep:
     """What to run: a base scenario, the parameters with their values, the seeds, the steps."""
 
-    scenario: Scenario
+    scenario: AnyScenario
     seeds: tuple[int, ...]
     horizons: tuple[int | str, ...] = ()
     solvers: tuple[str, ...] = (DEFAULT_SOLVER,)
@@ -251,6 +261,10 @@ class Sweep:
             twice = next(name for i, name in enumerate(names) if name in names[:i])
             raise InputError("--set", twice, "field given twice (give all its values at once: F=V1,V2)")
         _no_duplicates("--seeds", self.seeds)
+        if isinstance(self.scenario, FleetScenario):
+            from vsmpc.fleet.sweep import check_controllers
+
+            check_controllers(self.controllers)
         for name, values in self.axes:
             _no_duplicates("--set " + name if name not in ("controller", "horizon", "solver") else f"--{name}", values)
 
@@ -267,7 +281,7 @@ class Sweep:
     def settings(self) -> dict[str, Any]:
         """What ``sweep.json`` records and a resume must match (JSON-normalised)."""
         raw = {
-            "scenario": to_dict(self.scenario),
+            "scenario": fleet_file.to_dict(s) if isinstance(s := self.scenario, FleetScenario) else to_dict(s),
             "parameters": [[n, list(v)] for n, v in self.axes],
             "seeds": list(self.seeds),
             "steps": self.steps,
@@ -281,7 +295,7 @@ class Sweep:
         axes = {name: tuple(values) for name, values in settings["parameters"]}
         fixed = ("controller", "horizon", "solver")
         return cls(
-            scenario=from_dict(settings["scenario"]),
+            scenario=fleet_file.from_dict(settings["scenario"]),  # one camera's tables: scenario_file.from_dict
             seeds=tuple(settings["seeds"]),
             horizons=axes["horizon"],
             solvers=axes["solver"],
@@ -303,6 +317,13 @@ class Sweep:
         from vsmpc.horizon import resolve
         from vsmpc.validation import check_cell
 
+        resolve_n: Callable[[Any], int] = resolve
+        check: Callable[[Any, int, int, str], None] = check_cell
+        if isinstance(self.scenario, FleetScenario):  # N of a fleet: its cameras'; every camera's view checked
+            from vsmpc.fleet.scenario import fleet_horizon
+            from vsmpc.fleet.sweep import check_fleet_cell
+
+            resolve_n, check = fleet_horizon, check_fleet_cell
         out: list[Task] = []
         cells = self.cells()
         if len(cells) * len(self.seeds) > MAX_RUNS:
@@ -310,7 +331,7 @@ class Sweep:
                 "--seeds", f"{len(cells)} cells x {len(self.seeds)} seeds", f"at most {MAX_RUNS} runs in one sweep"
             )
         fixed = ("horizon", "solver", "controller")
-        scenarios: dict[str, Scenario] = {}  # by the cell's horizon and first set values (JSON)
+        scenarios: dict[str, AnyScenario] = {}  # by the cell's horizon and first set values (JSON)
         horizons: dict[str, int] = {}  # N of a cell's scenario, by its key
         checked: set[tuple[str, int, str]] = set()
         steps = self.steps
@@ -331,24 +352,24 @@ class Sweep:
             memo = _memo_key(key)
             n = horizons.get(memo)
             if n is None:
-                n = horizons[memo] = resolve(s)
+                n = horizons[memo] = resolve_n(s)
             controller = cell.get("controller", "mpc")
             solver = cell["solver"] if controller == "mpc" else "baseline"
             if (memo, n, solver) not in checked:
-                check_cell(s, n, steps or s.steps, solver)
+                check(s, n, steps or s.steps, solver)
                 checked.add((memo, n, solver))
             out.extend(Task(cell, seed, s, n, cell["solver"], steps, controller) for seed in self.seeds)
         _APPLIED.clear()
         return out
 
 
-_APPLIED: dict[tuple[int, str, str], tuple[Scenario, Scenario]] = {}
+_APPLIED: dict[tuple[int, str, str], tuple[AnyScenario, AnyScenario]] = {}
 """Scenarios :func:`apply_set` made, by (id of the scenario, field, value), holding the scenario so its id
 stays its own: :func:`parse_set` validates each value on the base, and :meth:`Sweep.tasks` reuses them."""
 _APPLIED_MAX = 2**15
 
 
-def _applied(scenario: Scenario, field_path: str, value: Any) -> Scenario:
+def _applied(scenario: AnyScenario, field_path: str, value: Any) -> AnyScenario:
     """:func:`apply_set`, memoised (see :data:`_APPLIED`)."""
     key = (id(scenario), field_path, _memo_key([value]))
     hit = _APPLIED.get(key)

@@ -14,6 +14,7 @@ from typing import Any
 
 from vsmpc.atomic import fsync_dir, naming, write_bytes
 from vsmpc.errors import InputError
+from vsmpc.fleet.sweep import check_metrics, is_fleet_metrics
 from vsmpc.reading import RESULTS_BYTES, ROW_BYTES, SETTINGS_BYTES, kind_of, loads_json, open_regular, read_json, why
 from vsmpc.results import dumps
 from vsmpc.sweep.spec import FORMAT, RESULTS_FILE, SETTINGS_FILE, Sweep, cell_key
@@ -141,7 +142,8 @@ def _number(v: Any) -> bool:
 def check_row(row: Any) -> dict[str, Any]:
     """``row`` if it is a row of ``results.jsonl`` as the sweep writes it, else ValueError: a dict
     with ``cell`` (a dict), ``seed`` (an integer >= 0) and ``status`` (``ok`` or ``error``); an
-    ``ok`` row has ``metrics`` with ``success``, ``strict`` and the per-target lists the summary reads,
+    ``ok`` row has ``metrics`` with ``success``, ``strict`` and the per-target lists the summary reads (a
+    fleet's run, the lists of :func:`vsmpc.fleet.sweep.check_metrics`),
     and ``held``, when it has one, a bool (rows written before ``held`` existed have none; the summary
     leaves them out of its count)."""
     if not isinstance(row, dict):
@@ -160,10 +162,13 @@ def check_row(row: Any) -> dict[str, Any]:
             raise ValueError("no metrics")
         if "held" in m and not isinstance(m["held"], bool):
             raise ValueError("metrics.held")
-        for k in _METRIC_LISTS:
-            v = m.get(k)
-            if not (isinstance(v, list) and v and all(_number(x) for x in v)):
-                raise ValueError(f"no metrics.{k}")
+        if is_fleet_metrics(m):  # a fleet's run (vsmpc.fleet.sweep)
+            check_metrics(m)
+        else:
+            for k in _METRIC_LISTS:
+                v = m.get(k)
+                if not (isinstance(v, list) and v and all(_number(x) for x in v)):
+                    raise ValueError(f"no metrics.{k}")
     if not isinstance(row.get("timing", {}), dict):
         raise ValueError("timing")
     return row

@@ -9,7 +9,7 @@ input, nothing added to the MPC problem.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -23,6 +23,7 @@ from vsmpc.models.vehicle import ProblemPart
 from vsmpc.tables import Table
 
 FloatArray = NDArray[np.float64]
+BoolArray = NDArray[np.bool_]
 
 
 @dataclass(frozen=True, eq=False)
@@ -55,6 +56,33 @@ class SquareCamera:
         values[0] = camera - self.landmark + noise[0]
         values[1:] = robots - camera + noise[1:]
         return Measurement(values, in_view(values, self.fov_min, self.fov_max), self.sigma)
+
+    def measure_landmarks(
+        self, camera: FloatArray, landmarks: FloatArray, standard: FloatArray, state: State
+    ) -> tuple[FloatArray, BoolArray]:
+        """s̄_c = c − m_l + n (9), (11) of several landmarks (L, 2) at once, and which are in view: what
+        :meth:`measure` gives for its landmark, for a fleet's other landmarks (:mod:`vsmpc.fleet.world`)."""
+        values = camera - landmarks + self.sigma * standard
+        return values, in_view(values, self.fov_min, self.fov_max)
+
+    @staticmethod
+    def measure_fleet(
+        sensors: Sequence[SquareCamera],
+        cameras: FloatArray,
+        robots: FloatArray,
+        landmarks: FloatArray,
+        standard_landmarks: FloatArray,
+        standard_robots: FloatArray,
+    ) -> tuple[FloatArray, FloatArray, BoolArray, BoolArray]:
+        """Every camera's :meth:`measure` at once, for a fleet whose cameras all have this sensor
+        (:mod:`vsmpc.fleet.world`): the landmarks' s̄ = c − m_l + n (N_c, N_l, 2), the robots' s̄ = r_i − c + n
+        (N_c, N_r, 2), and which are in each camera's view; the same numbers as one call per camera and landmark."""
+        sigma = np.array([s.sigma for s in sensors])[:, None, None]
+        lo = np.array([s.fov_min for s in sensors])[:, None, :]
+        hi = np.array([s.fov_max for s in sensors])[:, None, :]
+        lms = cameras[:, None, :] - landmarks[None, :, :] + sigma * standard_landmarks
+        rob = robots[None, :, :] - cameras[:, None, :] + sigma * standard_robots
+        return lms, rob, in_view(lms, lo, hi), in_view(rob, lo, hi)
 
     def advance(self, state: State, inputs: Mapping[str, float]) -> tuple[dict[str, Any], dict[str, float]]:
         return {}, {}
