@@ -274,3 +274,19 @@ def test_replay_of_a_fleet_log_finds_a_changed_command():
     log.arrays["u_cameras"] = log.arrays["u_cameras"].copy()
     log.arrays["u_cameras"][10, 1, 0] += 1e-9
     assert replay_fleet(log).differences() == ["u_cameras"]
+
+
+def test_the_lookahead_plans_a_landmark_need_with_the_landmark_the_camera_then_flies_to():
+    """Each time a camera takes its landmark need, its legs were planned to the landmark it then flies to (the
+    nearest one at that step; before this was fixed, 2 of fleet's 12 on seed 0 were planned to another)."""
+    loop = FleetLoop(load("fleet"), seed=0, assignment="lookahead")
+    took, before = 0, [-1] * loop.fleet.n_cameras
+    while not loop.done:
+        chosen = loop.step()
+        for c, j in enumerate(chosen):
+            if j == 0 and before[c] != 0:
+                took += 1
+                planned = loop.assignment.policies[c].views.landmark  # the viewpoint its legs were planned with
+                assert np.array_equal(planned, loop.assignment.own[c][loop.landmark[c]].landmark)
+        before = chosen
+    assert took >= 10

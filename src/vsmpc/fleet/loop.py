@@ -180,15 +180,23 @@ class FleetLoop:
             raise RuntimeError("the run is over: call reset() to start another")
         start = time.perf_counter()
         f, k, log, views = self.fleet, self.k, self._log, self.views
+        # the landmark each camera's own need would fly to if taken now: the one it flies to while it does, else
+        # the nearest; the assignment plans its legs with the landmark the camera would then fly to
+        ahead = [
+            self.landmark[c]
+            if self.targets[c] == 0 and not views[c].seen[0]
+            else self._nearest(c, views[c].camera_model)
+            for c in range(f.n_cameras)
+        ]
         if targets is None:
-            chosen = self.assignment.assign(views, self.landmark)
+            chosen = self.assignment.assign(views, ahead)
         else:
             if isinstance(targets, (str, bytes)) or not hasattr(targets, "__len__") or len(targets) != f.n_cameras:
                 raise InputError("targets", targets, f"expected one target per camera ({f.n_cameras})")
             chosen = [self._check(c, t) for c, t in enumerate(targets)]
         for c, j in enumerate(chosen):  # the landmark a camera's own need flies to: nearest, kept while flown to
-            if j == 0 and (self.targets[c] != 0 or views[c].seen[0]):
-                self.landmark[c] = self._nearest(c, views[c].camera_model)
+            if j == 0:
+                self.landmark[c] = ahead[c]
         self.targets = list(chosen)
         if targets is None:
             offsets = self.assignment.offsets(views, self.landmark, chosen)
