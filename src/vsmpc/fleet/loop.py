@@ -106,6 +106,10 @@ class FleetLoop:
             for c in range(f.n_cameras)
         ]
         self.landmark_positions = np.array(f.landmarks, dtype=float)
+        self._viewpoints = [
+            self.landmark_positions + self.assignment.viewpoints[c][0].centre for c in range(f.n_cameras)
+        ]
+        """Each landmark's viewpoint for camera c [m], (N_l, 2): where c sees it through its view's centre."""
         self.seed = seed
         self.reset(seed=seed)
 
@@ -137,7 +141,9 @@ class FleetLoop:
 
     def _nearest(self, c: int, where: Any) -> int:
         """The landmark whose viewpoint is nearest (∞-norm) to ``where``, the lowest index on a tie."""
-        vp = self.landmark_positions + self.assignment.viewpoints[c][0].centre
+        if self.landmark_positions.shape[0] == 1:
+            return 0
+        vp = self._viewpoints[c]
         return int(np.abs(vp - np.asarray(where, dtype=float)).max(axis=1).argmin())
 
     def _observe(self) -> None:
