@@ -35,6 +35,7 @@ import csv
 import io
 import math
 from collections.abc import Sequence
+from functools import partial
 from pathlib import Path
 from typing import Any
 
@@ -80,21 +81,29 @@ def _pct(values: Sequence[float], q: float) -> float:
     return float(np.percentile(np.asarray(values, dtype=float), q)) if len(values) else math.nan
 
 
+def outcome_rates(metrics: Sequence[dict[str, Any]]) -> dict[str, Any]:
+    """Success, strict and held over the runs' metrics: counts, rates and Wilson 95 % bounds (``held_runs``: rows
+    of an earlier vsmpc have no ``held``), and the largest tracking error per run, its median, p95 and max [m]."""
+    out: dict[str, Any] = {}
+    for name in ("success", "strict", "held"):
+        recorded = [m for m in metrics if name in m]
+        k, n = sum(1 for m in recorded if m[name]), len(recorded)
+        lo, hi = wilson(k, n)
+        out[name], out[f"{name}_rate"], out[f"{name}_lo"], out[f"{name}_hi"] = k, (k / n if n else math.nan), lo, hi
+    out["held_runs"] = sum(1 for m in metrics if "held" in m)
+    track = [max(m["tracking_error_nominal"]) for m in metrics]
+    out["track_median_m"], out["track_p95_m"] = _pct(track, 50), _pct(track, 95)
+    out["track_max_m"] = max(track) if track else math.nan
+    return out
+
+
 def summarise_cell(cell: dict[str, Any], rows: Sequence[dict[str, Any]], n_targets: int) -> dict[str, Any]:
     """The summary row of one cell from its result rows (in a fixed order, so sums repeat exactly)."""
     ok = [r for r in rows if r["status"] == "ok"]
     n = len(ok)
     out: dict[str, Any] = dict(cell)
     out["runs"], out["errors"], out["ok"] = len(rows), len(rows) - n, n
-    for name in ("success", "strict", "held"):
-        recorded = [r for r in ok if name in r["metrics"]]  # held: rows of an earlier vsmpc have none
-        k, m = sum(1 for r in recorded if r["metrics"][name]), len(recorded)
-        lo, hi = wilson(k, m)
-        out[name], out[f"{name}_rate"], out[f"{name}_lo"], out[f"{name}_hi"] = k, (k / m if m else math.nan), lo, hi
-    out["held_runs"] = sum(1 for r in ok if "held" in r["metrics"])
-    track = [max(r["metrics"]["tracking_error_nominal"]) for r in ok]
-    out["track_median_m"], out["track_p95_m"] = _pct(track, 50), _pct(track, 95)
-    out["track_max_m"] = max(track) if track else math.nan
+    out.update(outcome_rates([r["metrics"] for r in ok]))
     ratio = [max(r["metrics"]["max_uncertainty_ratio"]) for r in ok]
     out["ratio_median"], out["ratio_max"] = _pct(ratio, 50), (max(ratio) if ratio else math.nan)
     path = [r["metrics"]["camera_distance"] for r in ok if "camera_distance" in r["metrics"]]
@@ -182,14 +191,7 @@ def format_table(table: Sequence[dict[str, Any]], params: Sequence[str], n_targe
     ]
     lines = []
     for r in table:
-
-        def rate(name: str, r: dict[str, Any] = r) -> str:
-            if not r["ok"] or math.isnan(r[f"{name}_rate"]):
-                return "-"
-            text = f"{r[f'{name}_rate']:.3f} [{r[f'{name}_lo']:.3f}, {r[f'{name}_hi']:.3f}]"
-            runs = r.get(f"{name}_runs", r["ok"])  # held: fewer when rows of an earlier vsmpc lack it
-            return text if runs == r["ok"] else f"{text} of {runs}"
-
+        rate = partial(rate_text, r)
         track = (
             f"{r['track_median_m'] * 1e3:.1f}/{r['track_p95_m'] * 1e3:.1f}/{r['track_max_m'] * 1e3:.1f}"
             if r["ok"]
@@ -212,6 +214,21 @@ def format_table(table: Sequence[dict[str, Any]], params: Sequence[str], n_targe
                 solve,
             ]
         )
+    return aligned(head, lines)
+
+
+def rate_text(r: dict[str, Any], name: str) -> str:
+    """A summary row's rate ``name`` with its 95 % interval, ``-`` when it has none (and "of M" when fewer rows
+    recorded it: ``held`` of an earlier vsmpc)."""
+    if not r["ok"] or math.isnan(r[f"{name}_rate"]):
+        return "-"
+    text = f"{r[f'{name}_rate']:.3f} [{r[f'{name}_lo']:.3f}, {r[f'{name}_hi']:.3f}]"
+    runs = r.get(f"{name}_runs", r["ok"])  # held: fewer when rows of an earlier vsmpc lack it
+    return text if runs == r["ok"] else f"{text} of {runs}"
+
+
+def aligned(head: Sequence[str], lines: Sequence[Sequence[str]]) -> str:
+    """A table as text, every column right-aligned to its widest cell."""
     widths = [max(len(h), *(len(line[i]) for line in lines)) if lines else len(h) for i, h in enumerate(head)]
     out = ["  ".join(h.rjust(w) for h, w in zip(head, widths, strict=True))]
     out += ["  ".join(c.rjust(w) for c, w in zip(line, widths, strict=True)) for line in lines]

@@ -88,6 +88,11 @@ class MPCController:
         self._lean = isinstance(backend, LeanBackend)
 
     @property
+    def lean(self) -> bool:
+        """The backend has a lean step: :meth:`plan` takes the robots' predicted models (``robots_pred``)."""
+        return self._lean
+
+    @property
     def retry_solver(self) -> str | None:
         """Name of the backend a failed step is retried on (None: no retry)."""
         if self._retry_choice == "auto":

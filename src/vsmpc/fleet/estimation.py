@@ -50,7 +50,7 @@ def fleet_thresholds(fleet: FleetScenario, kind: str = "paper") -> tuple[FloatAr
     p_cam = sigma_s**2 + n_cam * tau**2 * sc**2
     n_rob = d2 / (9 * tau**2 * (sc.max() ** 2 + sr**2))
     if kind == "kalman":
-        p_rob = sigma_s.max() ** 2 + d2 / 9 + 0 * n_rob
+        p_rob = np.full(n_rob.size, sigma_s.max() ** 2 + d2 / 9)
     else:
         p_rob = sigma_s.max() ** 2 + n_rob * tau**2 * sr**2
     n_min = np.concatenate([n_cam[:, None], np.broadcast_to(n_rob, (fleet.n_cameras, n_rob.size))], axis=1)

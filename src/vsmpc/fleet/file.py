@@ -32,6 +32,7 @@ from vsmpc.scenario import Scenario
 from vsmpc.scenario_file import FLEET_KEYS, read_document
 from vsmpc.scenario_file import from_dict as single_from_dict
 from vsmpc.scenario_file import to_dict as single_to_dict
+from vsmpc.tables import Table
 
 
 def _entries(data: dict[str, Any], key: str, single: str, limit: int) -> list[Any] | None:
@@ -61,7 +62,7 @@ def from_dict(data: dict[str, Any], name: str = "scenario") -> Scenario | FleetS
     rest = {k: v for k, v in data.items() if k not in FLEET_KEYS}
     cam_tables = cams if cams is not None else [rest.get("camera")]
     lm_tables = lms if lms is not None else [rest.get("landmark")]
-    cameras, sensors, landmarks = [], [], []
+    cameras, sensors = [], []
     base: Scenario | None = None
     for c, table in enumerate(cam_tables):
         doc = copy.copy(rest)
@@ -83,21 +84,11 @@ def from_dict(data: dict[str, Any], name: str = "scenario") -> Scenario | FleetS
         cameras.append(s.camera)
         sensors.append(s.sensor)
     assert base is not None
-    for lm, table in enumerate(lm_tables):
-        if lm == 0 and lms is None:
-            landmarks.append(base.landmark)
-            continue
-        doc = dict(rest, camera=(cams[0] if cams else rest.get("camera")), landmark=table)
-        if cams is not None:
-            own = dict(cams[0])
-            sensor = own.pop("sensor", None)
-            doc["camera"] = own
-            if sensor is not None:
-                doc["sensor"] = sensor
-        try:
-            landmarks.append(single_from_dict(doc, name).landmark)
-        except InputError as exc:
-            raise _renamed(exc, None, lm) from None
+    landmarks = [base.landmark]  # landmark 0 was read with every camera
+    for lm, table in enumerate(lm_tables[1:], start=1):  # the others: a position each, checked by the fleet
+        t = Table(table, f"landmarks[{lm}]")
+        landmarks.append(t.vec2("position"))
+        t.finish()
     if len(cameras) == 1 and len(landmarks) == 1:
         return base  # the paper's layout: the single-camera loop runs it
     return FleetScenario(base, tuple(cameras), tuple(sensors), tuple(landmarks))

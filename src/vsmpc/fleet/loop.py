@@ -217,7 +217,7 @@ class FleetLoop:
             obs = views[c] if off is None else Search.shifted(views[c], j, off)
             ctrl = self.controllers[c][self.landmark[c]]
             pred = None
-            if ctrl._lean and (offsets[c] is None or j == 0):
+            if ctrl.lean and (offsets[c] is None or j == 0):
                 if shared is None:
                     shared = ctrl.problem.predict_robots(obs.robots_model, obs.desired_window, state=obs.known)
                 pred = shared

@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from functools import partial
 from typing import Any
 
 import numpy as np
@@ -158,31 +159,19 @@ def metric_columns(name: str, value: Any) -> dict[str, Any]:
 # The summary of a fleet cell
 
 
-def _pct(values: Sequence[float], q: float) -> float:
-    return float(np.percentile(np.asarray(values, dtype=float), q)) if len(values) else math.nan
-
-
 def _mean(values: Sequence[float]) -> float:
     return float(np.mean(values)) if len(values) else math.nan
 
 
 def summarise_fleet_cell(cell: dict[str, Any], rows: Sequence[dict[str, Any]], fleet: FleetScenario) -> dict[str, Any]:
     """The summary row of one fleet cell from its result rows (the columns of the module docstring)."""
-    from vsmpc.stats import wilson
+    from vsmpc.stats import _pct, outcome_rates
 
     ok = [r for r in rows if r["status"] == "ok"]
     ms = [r["metrics"] for r in ok]
     out: dict[str, Any] = dict(cell)
     out["runs"], out["errors"], out["ok"] = len(rows), len(rows) - len(ok), len(ok)
-    for name in ("success", "strict", "held"):
-        recorded = [m for m in ms if name in m]
-        k, n = sum(1 for m in recorded if m[name]), len(recorded)
-        lo, hi = wilson(k, n)
-        out[name], out[f"{name}_rate"], out[f"{name}_lo"], out[f"{name}_hi"] = k, (k / n if n else math.nan), lo, hi
-    out["held_runs"] = sum(1 for m in ms if "held" in m)
-    track = [max(m["tracking_error_nominal"]) for m in ms]
-    out["track_median_m"], out["track_p95_m"] = _pct(track, 50), _pct(track, 95)
-    out["track_max_m"] = max(track) if track else math.nan
+    out.update(outcome_rates(ms))
     ratio = [max(m["max_uncertainty_ratio_cameras"] + m["max_uncertainty_ratio_robots"]) for m in ms]
     out["ratio_median"], out["ratio_max"] = _pct(ratio, 50), (max(ratio) if ratio else math.nan)
     held = [
@@ -215,7 +204,7 @@ def summarise_fleet_cell(cell: dict[str, Any], rows: Sequence[dict[str, Any]], f
 
 def format_fleet_table(table: Sequence[dict[str, Any]], params: Sequence[str]) -> str:
     """The summary of a fleet sweep as aligned text (the most useful columns; the CSV has all of them)."""
-    from vsmpc.stats import _param_value
+    from vsmpc.stats import _param_value, aligned, rate_text
 
     head = [
         *params,
@@ -233,12 +222,7 @@ def format_fleet_table(table: Sequence[dict[str, Any]], params: Sequence[str]) -
     ]
     lines = []
     for r in table:
-
-        def rate(name: str, r: dict[str, Any] = r) -> str:
-            if not r["ok"] or math.isnan(r[f"{name}_rate"]):
-                return "-"
-            return f"{r[f'{name}_rate']:.3f} [{r[f'{name}_lo']:.3f}, {r[f'{name}_hi']:.3f}]"
-
+        rate = partial(rate_text, r)
         done = bool(r["ok"])
         closest = "-" if not done or math.isnan(r["closest_median_m"]) else f"{r['closest_median_m']:.3f}"
         if closest != "-":
@@ -261,10 +245,7 @@ def format_fleet_table(table: Sequence[dict[str, Any]], params: Sequence[str]) -
                 f"{r['solve_median_us']:.0f}" if done and not math.isnan(r["solve_median_us"]) else "-",
             ]
         )
-    widths = [max(len(h), *(len(line[i]) for line in lines)) if lines else len(h) for i, h in enumerate(head)]
-    out = ["  ".join(h.rjust(w) for h, w in zip(head, widths, strict=True))]
-    out += ["  ".join(c.rjust(w) for c, w in zip(line, widths, strict=True)) for line in lines]
-    return "\n".join(out)
+    return aligned(head, lines)
 
 
 def failed_warning(rows: Sequence[dict[str, Any]]) -> str | None:

@@ -138,7 +138,7 @@ class FleetWorld:
         known = tuple(self.known(c) for c in range(nc))
         truth = {"cameras": self.cameras, "robots": self.robots}
         at_once = getattr(m.sensors[0][0], "measure_fleet", None)
-        if at_once is not None and not any(known):  # every camera's measurement in one call (the same numbers)
+        if at_once is not None:  # the sensor measures every camera at once (the same numbers as one by one)
             sensors = [row[0] for row in m.sensors]
             lms, rob, seen_l, seen_r = at_once(
                 sensors,
@@ -156,14 +156,7 @@ class FleetWorld:
             lms[c, 0], rob[c] = first.values[0], first.values[1:]
             seen_l[c, 0], seen_r[c] = first.seen[0], first.seen[1:]
             sig[c] = m.sensors[c][0].sigma if first.sigma is None else first.sigma
-            if nl > 1:
-                batch = getattr(m.sensors[c][0], "measure_landmarks", None)
-                if batch is not None:  # the sensor measures several landmarks at once
-                    lms[c, 1:], seen_l[c, 1:] = batch(
-                        self.cameras[c], self.landmarks[1:], nz.landmark_measurements[k, c, 1:], known[c]
-                    )
-                    continue
-            for lm in range(1, nl):  # else one landmark at a time, each by the sensor model that has it
+            for lm in range(1, nl):  # the other landmarks, each by the sensor model that has it
                 one = m.sensors[c][lm].measure(
                     self.cameras[c], self.robots[:0], nz.landmark_measurements[k, c, lm : lm + 1], known[c]
                 )

@@ -57,14 +57,6 @@ class SquareCamera:
         values[1:] = robots - camera + noise[1:]
         return Measurement(values, in_view(values, self.fov_min, self.fov_max), self.sigma)
 
-    def measure_landmarks(
-        self, camera: FloatArray, landmarks: FloatArray, standard: FloatArray, state: State
-    ) -> tuple[FloatArray, BoolArray]:
-        """s̄_c = c − m_l + n (9), (11) of several landmarks (L, 2) at once, and which are in view: what
-        :meth:`measure` gives for its landmark, for a fleet's other landmarks (:mod:`vsmpc.fleet.world`)."""
-        values = camera - landmarks + self.sigma * standard
-        return values, in_view(values, self.fov_min, self.fov_max)
-
     @staticmethod
     def measure_fleet(
         sensors: Sequence[SquareCamera],
