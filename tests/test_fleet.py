@@ -183,8 +183,9 @@ def test_camera_landmark_need_flies_to_the_nearest_landmark_viewpoint():
         assert np.abs(a["cameras"][k, c] - a["landmarks"][lm]).max() < 0.2
 
 
-def test_kalman_fleet_of_one_matches_the_single_camera_filter():
-    s = paper_scenario().with_(estimator=paper_scenario().estimator.__class__(kind="kalman"))
+@pytest.mark.parametrize("start", [None, 1e-10])
+def test_kalman_fleet_of_one_matches_the_single_camera_filter(start):
+    s = paper_scenario().with_(estimator=paper_scenario().estimator.__class__(kind="kalman", start_variance=start))
     single = ClosedLoop(s, seed=2, engine="python")
     single.run()
     a = single.log().arrays
@@ -192,6 +193,20 @@ def test_kalman_fleet_of_one_matches_the_single_camera_filter():
     assert np.array_equal(a["selected"], b["assigned"][:, 0])
     np.testing.assert_allclose(b["uncertainty"], a["uncertainty"], rtol=1e-9, atol=1e-15)
     np.testing.assert_allclose(b["robots_model"], a["robots_model"], rtol=0, atol=1e-12)
+
+
+def test_the_fleet_filter_starts_from_the_start_variance():
+    f = load("fleet")
+    f = f.with_(estimator=dataclasses.replace(f.estimator, kind="kalman", start_variance=2e-9))
+    est = FleetLoop(f, steps=3).estimator
+    n = f.n_cameras + f.n_robots
+    est.reset()
+    assert np.array_equal(est.P, 2e-9 * np.eye(n))
+    assert load("fleet").estimator.start_variance == 1e-10  # the packaged fleets' exact start
+    unset = f.with_(estimator=dataclasses.replace(f.estimator, start_variance=None))
+    default = FleetLoop(unset, steps=3).estimator
+    default.reset()
+    assert np.array_equal(default.P, np.diag(np.full(n, 0.005**2)))  # the paper's σ_s² (every camera's 0.005)
 
 
 def test_closest_approach_and_metrics():

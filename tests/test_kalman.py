@@ -19,6 +19,7 @@ import pytest
 import vsmpc
 from helpers import paper_copies
 from vsmpc import consistency
+from vsmpc.errors import InputError
 from vsmpc.estimators import KalmanEstimator
 from vsmpc.estimators.kalman import measurement_matrix
 from vsmpc.messages import Command
@@ -249,3 +250,71 @@ def test_run_and_sweep_take_estimator_and_consistency_reads_the_sweep(tmp_path, 
     )
     assert main(["consistency", str(tmp_path)]) == 2
     assert "SWEEP_DIR: not a sweep folder" in capsys.readouterr().err
+
+
+# ---------------------------------------------------------------------------- the start covariance
+def test_start_variance_is_read_written_back_and_checked(tmp_path):
+    from vsmpc.scenario_file import dumps, load, to_dict
+    from vsmpc.sweep.spec import apply_set
+
+    assert "start_variance" not in to_dict(vsmpc.paper_scenario())["estimator"]  # unset: the files unchanged
+    text = (Path(__file__).parents[1] / "scenarios" / "paper.toml").read_text()
+    text = text.replace('kind = "paper"', 'kind = "kalman"\nstart_variance = 1e-10')
+    (tmp_path / "k.toml").write_text(text)
+    s = load(tmp_path / "k.toml")
+    assert s.estimator.start_variance == 1e-10
+    assert to_dict(s)["estimator"] == {"kind": "kalman", "start_variance": 1e-10}
+    (tmp_path / "again.toml").write_text(dumps(s))
+    assert load(tmp_path / "again.toml").estimator == s.estimator
+    swept = apply_set(vsmpc.paper_scenario(), "estimator.start_variance", 2e-6)  # --set on a file without it
+    assert swept.estimator.start_variance == 2e-6
+    for bad in (-1e-6, 0.0, float("nan"), "big"):
+        with pytest.raises(InputError, match=r"estimator\.start_variance"):
+            apply_set(vsmpc.paper_scenario(), "estimator.start_variance", bad)
+    with pytest.raises(InputError, match=r"estimator\.start_variance"):
+        vsmpc.scenario.validate(s.with_(estimator=dataclasses.replace(s.estimator, start_variance=float("inf"))))
+
+
+def test_start_variance_is_the_filter_s_p_t0_in_python_and_compiled():
+    s = vsmpc.load("crowd")
+    s = s.with_(estimator=dataclasses.replace(s.estimator, kind="kalman", start_variance=3e-9))
+    loop = vsmpc.ClosedLoop(s, steps=5, engine="python")
+    assert np.array_equal(loop.estimator.P, 3e-9 * np.eye(s.n_robots + 1))
+    default = vsmpc.ClosedLoop(vsmpc.load("crowd"), steps=5, estimator="kalman", engine="python")
+    assert np.array_equal(default.estimator.P, vsmpc.load("crowd").sensor.sigma ** 2 * np.eye(s.n_robots + 1))
+    a = vsmpc.simulate(s, seed=4, steps=150, engine="compiled")
+    b = vsmpc.simulate(s, seed=4, steps=150, engine="python")
+    assert not [k for k in b.arrays if k != "solve_time" and not np.array_equal(a[k], b[k])]
+    c = vsmpc.simulate(s.with_(estimator=dataclasses.replace(s.estimator, start_variance=None)), seed=4, steps=150)
+    assert not np.array_equal(a["covariance"], c["covariance"])  # the setting is used
+
+
+def test_a_state_never_corrected_has_nees_2_with_the_exact_start_and_below_with_sigma_s():
+    """Nothing in view (a field of view far off): the camera's error is a random walk from 0. With
+    P(t_0) = σ_s² its NEES at step k is 2kq/(σ_s² + kq) on average (1.22 at k = 5 on the paper's
+    numbers), with P(t_0) ≈ 0 it is 2: 2000 runs (sd of the mean 0.045)."""
+    s = dataclasses.replace(vsmpc.paper_scenario().sensor, fov_min=(40.0, 40.0), fov_max=(50.0, 50.0))
+    base = vsmpc.paper_scenario().with_(
+        sensor=s, estimator=dataclasses.replace(vsmpc.paper_scenario().estimator, kind="kalman")
+    )
+    steps, runs = 6, 2000
+    means = {}
+    for v in (None, 1e-12):
+        sc = base.with_(estimator=dataclasses.replace(base.estimator, start_variance=v))
+        world, kf = _parts(sc)
+        eps = []
+        zero_c, zero_r = np.zeros(2), np.zeros((sc.n_robots, 2))
+        for run in range(runs):
+            world.reset(draw_noise(20_000 + run, steps, sc.n_robots))
+            kf.reset()
+            for k in range(steps - 1):
+                assert not kf.correct(world.measure(k)).any()
+                world.apply(Command(k, 0, zero_c, zero_r, zero_c))
+                kf.propagate(zero_c, zero_r)
+            e = world.camera - kf.camera_model
+            eps.append(float(e @ e) / kf.P[0, 0])
+        means[v] = float(np.mean(eps))
+    q = sc.tau**2 * sc.camera.sigma**2
+    expected = 2 * 5 * q / (sc.sensor.sigma**2 + 5 * q)
+    assert abs(means[None] - expected) < 0.2 and expected < 1.4, means
+    assert abs(means[1e-12] - 2.0) < 0.2, means

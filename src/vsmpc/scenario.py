@@ -88,9 +88,16 @@ class EstimatorSettings:
     Attributes:
         kind: ``"paper"``, the paper's scalar uncertainties (17)–(19), or ``"kalman"``, a joint
             Kalman filter over the camera and the robots (docs/interpretation.md §11).
+        start_variance: the Kalman filter's start covariance P(t_0) = v I per axis [m²]; None (the
+            default) is σ_s², the paper's p_j(t_0) = σ_s² (§11). The models start at the real start
+            positions, so a small v is the filter's exact prior in the simulator (§18: the NEES of
+            a state the run never corrects is otherwise below 2). Read by ``kalman`` only, as the
+            ``[solver] cobyla_*`` keys are by ``cobyla`` only; > 0 (a zero covariance makes the
+            step-0 NEES 0/0).
     """
 
     kind: str = "paper"
+    start_variance: float | None = None
 
 
 @dataclass(frozen=True)
@@ -257,6 +264,8 @@ def _check_fields(s: Scenario) -> None:
         raise InputError("estimator", s.estimator, "expected an EstimatorSettings")
     if not isinstance(s.estimator.kind, str) or not s.estimator.kind:
         raise InputError("estimator.kind", s.estimator.kind, "expected the name of an estimator (paper, kalman)")
+    if s.estimator.start_variance is not None:
+        check_number("estimator.start_variance", s.estimator.start_variance, positive=True, limit=1e6)
     if not isinstance(s.robots, tuple):
         raise InputError("robots", s.robots, "expected a tuple of Robot")
     for i, r in enumerate(s.robots):

@@ -101,7 +101,11 @@ def from_dict(data: dict[str, Any], name: str = "scenario") -> Scenario:
     estimator = EstimatorSettings()
     if root.has("estimator"):
         est = root.table("estimator")
-        estimator = EstimatorSettings(kind=est.registered("kind", estimator.kind, ESTIMATORS))
+        start = est.raw("start_variance", None)
+        estimator = EstimatorSettings(
+            kind=est.registered("kind", estimator.kind, ESTIMATORS),
+            start_variance=None if start is None else est.number("start_variance", positive=True),
+        )
         est.finish()
 
     controller = ControllerSettings()

@@ -50,7 +50,10 @@ def to_dict(s: Scenario, registries: Registries) -> dict[str, Any]:
             "cobyla_xtol_abs": s.solver.cobyla_xtol_abs,
             "cobyla_watchdog": s.solver.cobyla_watchdog,
         },
-        "estimator": {"kind": s.estimator.kind},
+        "estimator": {
+            "kind": s.estimator.kind,
+            **({} if s.estimator.start_variance is None else {"start_variance": s.estimator.start_variance}),
+        },
         "controller": {
             "selection": s.controller.selection,
             "search": s.controller.search,

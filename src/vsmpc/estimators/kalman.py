@@ -20,7 +20,7 @@ holds both axes (column 0 x, column 1 y).
   (as the paper), σ_s² + Nmin_i τ² (σ_c² + σ_i²) = σ_s² + δ⁻²/9 for robot i (``|δ⁻|`` at 3σ of the
   relative error, the premise of (25)).
 - Initial state: the models start at the real start positions, P(t_0) = σ_s² I (the paper's
-  p_j(t_0) = σ_s²).
+  p_j(t_0) = σ_s²), or v I with the scenario's ``[estimator] start_variance = v``.
 
 :attr:`covariance` is the marginal covariance of the camera (index 0) and of each robot position,
 P_jj · I (the axes are independent).
@@ -94,13 +94,15 @@ class KalmanEstimator:
         """Per-step growth of each target's visibility variance: τ²σ_c², τ²(σ_c² + σ_i²)."""
         self.n_min = setup.n_min
         self.thresholds = self.sigma_s**2 + setup.n_min * self.growth
+        self.start_variance = scenario.estimator.start_variance
+        """P(t_0) = v I [m²] when the scenario sets v (``estimator.start_variance``), else σ_s² I."""
         self._eye = np.eye(n)
         self.reset()
 
     def reset(self) -> None:
         self.mean = np.concatenate([self.camera.start[None], self.robots.start]).astype(float)
         """X (N_r+1, 2): row 0 the camera model, rows 1 … N_r the robot models [m]."""
-        self.P = self.sigma_s**2 * self._eye
+        self.P = (self.sigma_s**2 if self.start_variance is None else self.start_variance) * self._eye
         """The joint covariance per axis, (N_r+1, N_r+1) [m²]."""
         self.seen = zero_seen(self.n_targets)
         self.known: Mapping[str, Any] = {**self.camera.start_state(), **self.robots.start_state()}

@@ -44,7 +44,7 @@ class JointKalmanEstimator(KalmanEstimator):
     def reset(self) -> None:
         n = self.n_targets
         self.mean = np.concatenate([self.camera.start[None], self.robots.start]).astype(float)
-        self.P = self.sigma_s**2 * np.eye(2 * n)
+        self.P = (self.sigma_s**2 if self.start_variance is None else self.start_variance) * np.eye(2 * n)
         """The joint covariance, (2n, 2n) [m²], x-axis entries first."""
         self.known = {**self.camera.start_state(), **self.robots.start_state()}
         self.seen = np.zeros(n, dtype=bool)

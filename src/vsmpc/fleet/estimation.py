@@ -192,7 +192,11 @@ class FleetKalmanEstimator(FleetPaperEstimator):
         super().reset()
         nc, nr = self.sigma_cam.size, self.sigma_rob.size
         self.mean = np.concatenate([self.cameras_model, self.robots_model])
-        self.P = np.diag(np.concatenate([self.sigma_s**2, np.full(nr, self.sigma_s.max() ** 2)]))
+        v = self.fleet.estimator.start_variance
+        if v is None:  # the paper's p_j(t_0) = σ_s²: each camera's own, the noisiest camera's for the robots
+            self.P = np.diag(np.concatenate([self.sigma_s**2, np.full(nr, self.sigma_s.max() ** 2)]))
+        else:
+            self.P = v * np.eye(nc + nr)
         self._n = (nc, nr)
         self._publish()
 

@@ -150,6 +150,10 @@ def _scalar(text: str, option: str = "--set") -> Any:
     return value
 
 
+OPTIONAL_FIELDS = {("estimator", "start_variance")}
+"""(table, key) of the settings ``to_dict()`` leaves out while unset, which ``--set`` may still set."""
+
+
 def _locate(data: Any, parts: Sequence[str], field: str) -> tuple[Any, str | int]:
     """The container of the field ``parts`` in a scenario's ``to_dict()`` and the key in it."""
     node = data
@@ -164,6 +168,8 @@ def _locate(data: Any, parts: Sequence[str], field: str) -> tuple[Any, str | int
                 raise InputError(f"--set {field}", part, f"index out of range: {where} has {len(node)} entries")
         elif isinstance(node, dict):
             key = part
+            if key not in node and depth == len(parts) - 1 and (where, key) in OPTIONAL_FIELDS:
+                return node, key  # an optional setting a scenario's tables leave out when unset
             if key not in node:
                 known = ", ".join(sorted(node))
                 raise InputError(f"--set {field}", part, f"unknown field in {where} (known: {known})")
