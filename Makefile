@@ -23,11 +23,12 @@ $(STAMP_DEV): pyproject.toml | $(BIN)/python
 run: $(STAMP_RUN)
 	$(BIN)/vsmpc run --out runs/paper --force
 
-# the team's inner loop (under 4 minutes): every test but the long ones, which CI runs too (make test-slow)
+# the team's inner loop (under 4 minutes): every test but the long ones, which CI runs too (make test-slow),
+# on two processes (pytest-xdist; the machines here have two cores)
 test: $(STAMP_DEV)
 	$(BIN)/ruff check src tests benchmarks studies examples docs
 	$(BIN)/mypy
-	$(BIN)/python -m pytest -q -m "not slow"
+	$(BIN)/python -m pytest -q -m "not slow" -n 2
 
 # the long tests (the wheel in a fresh venv, COBYLA at N = 22, the large property profile, ...): CI runs them
 test-slow: $(STAMP_DEV)

@@ -87,11 +87,16 @@ def test_camera_velocity_refuses_a_double_integrator():
 
 
 # ---------------------------------------------------------------------- actions checked against the space
+def _id(value: object) -> str:
+    """A test id that is the same in every process (an object's repr carries its address)."""
+    return "object()" if type(value) is object else repr(value)
+
+
 OUTSIDE_DISCRETE = [1.5, 1.0, True, False, np.bool_(True), "2", ["1", "0"], "a", np.nan, np.array([1, 0]), None]
 OUTSIDE_DISCRETE += [object(), 3, -1, 10**30, np.array(1.0), np.float64(1.0), [1], (1,), {1: 1}]
 
 
-@pytest.mark.parametrize("action", OUTSIDE_DISCRETE, ids=repr)
+@pytest.mark.parametrize("action", OUTSIDE_DISCRETE, ids=_id)
 def test_target_selection_refuses_an_action_outside_its_space(action):
     """1.5 (run as 1), True, "2" and ["1", "0"] were accepted; "a", NaN, arrays, None and objects were tracebacks."""
     import gymnasium
@@ -107,7 +112,7 @@ def test_target_selection_refuses_an_action_outside_its_space(action):
     assert env.loop.k == 0  # the step was not taken
 
 
-@pytest.mark.parametrize("action", [2, np.int64(2), np.int8(2), np.array(2), np.array(2, dtype=np.uint16)], ids=repr)
+@pytest.mark.parametrize("action", [2, np.int64(2), np.int8(2), np.array(2), np.array(2, dtype=np.uint16)], ids=_id)
 def test_target_selection_takes_ints_and_numpy_integers(action):
     env = TargetSelectionEnv(steps=5)
     env.reset(seed=0)
@@ -120,7 +125,7 @@ OUTSIDE_BOX += [np.array([2.5, 0.0]), np.array([0.0, 0.0, 0.0]), np.array([[0.0,
 OUTSIDE_BOX += [np.array(["1", "0"]), np.array([1j, 0]), [0.0, np.inf], [0.0, "0"], np.array([0.0, 0.0], dtype=object)]
 
 
-@pytest.mark.parametrize("action", OUTSIDE_BOX, ids=repr)
+@pytest.mark.parametrize("action", OUTSIDE_BOX, ids=_id)
 def test_camera_velocity_refuses_an_action_outside_its_space(action):
     from vsmpc.envs import InvalidAction
 
@@ -134,7 +139,7 @@ def test_camera_velocity_refuses_an_action_outside_its_space(action):
 @pytest.mark.parametrize(
     "action",
     [[0.5, -0.5], (0.5, -0.5), np.array([0.5, -0.5]), np.array([0.5, -0.5], dtype=np.float32), np.array([1, -1])],
-    ids=repr,
+    ids=_id,
 )
 def test_camera_velocity_takes_real_arrays_and_sequences(action):
     env = CameraVelocityEnv(steps=5)

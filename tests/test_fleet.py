@@ -305,3 +305,17 @@ def test_the_lookahead_plans_a_landmark_need_with_the_landmark_the_camera_then_f
                 assert np.array_equal(planned, loop.assignment.own[c][loop.landmark[c]].landmark)
         before = chosen
     assert took >= 10
+
+
+def test_the_fleet_memory_estimate_bounds_what_a_run_holds():
+    from vsmpc.fleet.scenario import fleet_run_memory
+
+    f = load("fleet")
+    loop = FleetLoop(f, steps=200)
+    log = loop.run()
+    held = sum(a.nbytes for a in log.arrays.values()) + sum(a.nbytes for a in loop._log.values())
+    held += sum(a.nbytes for a in dataclasses.astuple(loop.noise) if isinstance(a, np.ndarray))
+    need = fleet_run_memory(f, 200, loop.horizon)
+    assert held <= need <= 4 * held, (held, need)
+    with pytest.raises(InputError, match=r"simulation\.steps.*4 cameras, 20 robots"):
+        FleetLoop(f, steps=400_000)

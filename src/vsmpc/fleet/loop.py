@@ -32,7 +32,7 @@ from vsmpc.errors import InputError
 from vsmpc.fleet.assignment import FleetAssignment, make_assignment
 from vsmpc.fleet.estimation import make_fleet_estimator
 from vsmpc.fleet.log import FleetLog, FleetReplay, read_fleet_run
-from vsmpc.fleet.scenario import FleetScenario, fleet_horizon
+from vsmpc.fleet.scenario import FleetScenario, check_fleet_memory, fleet_horizon
 from vsmpc.fleet.world import FleetModels, FleetNoise, FleetWorld, LoggedFleet, draw_fleet_noise
 from vsmpc.noise import check_seed
 from vsmpc.scenario import MAX_STEPS
@@ -80,6 +80,7 @@ class FleetLoop:
         self.solver = solver or "dp"
         from vsmpc.validation import check_runnable
 
+        check_fleet_memory(f, self.steps, self.horizon, self.solver)  # before any camera's paths are computed
         for c in range(f.n_cameras):  # every camera's problem runnable (its field named as the fleet's)
             try:
                 table = check_runnable(f.view(c), self.horizon, self.steps, self.solver)

@@ -226,3 +226,42 @@ def fleet_horizon(fleet: FleetScenario) -> int:
     from vsmpc.horizon import resolve
 
     return max(int(resolve(fleet.view(c))) for c in range(fleet.n_cameras))
+
+
+def fleet_run_memory(fleet: FleetScenario, steps: int, horizon: int, solver: str = "dp") -> int:
+    """Estimated peak memory of one fleet run [bytes]: its log (the arrays of :mod:`vsmpc.fleet.loop`, each
+    step's kept twice: the loop's and the returned log's), its noise (drawn with a copy of each block), the
+    desired and nominal paths, and each camera's MPC per landmark (:func:`vsmpc.validation.run_memory`'s
+    solver term). A camera's own check (:func:`~vsmpc.validation.check_runnable` of its view) counts one
+    camera; this one counts them all."""
+    from vsmpc.validation import _SOLVER_BYTES_PER_N2
+
+    nc, nr, nl = fleet.n_cameras, fleet.n_robots, fleet.n_landmarks
+    log = 8 * (  # floats, ints and bools (counted as 8 bytes: an upper bound) per step
+        3 * 2 * nc  # cameras, cameras_model, u_cameras
+        + 2 * 2 * nr  # robots, robots_model
+        + (nc + nr) * 5  # uncertainty, covariance
+        + 2 * nc * (nr + 1)  # uncertainty_views, uncertainty_predicted
+        + 7 * nc  # assigned, landmark_used, measurement_sigma, solve_time, solver_status, violation, search
+        + nc * (nl + nr)  # seen_landmarks, seen_robots
+        + 2 * nc * (nl + nr)  # measurement_landmarks, measurement_robots
+    )
+    noise = 8 * 2 * (nc + nr + nc * (nr + 1) + nc * nl)
+    paths = 2 * 8 * 2 * nr
+    solver_bytes = _SOLVER_BYTES_PER_N2.get(solver, 800) * horizon**2 + 400 * horizon
+    return 2 * log * steps + 3 * noise * steps + paths * (steps + horizon) + nc * nl * solver_bytes
+
+
+def check_fleet_memory(fleet: FleetScenario, steps: int, horizon: int, solver: str = "dp") -> None:
+    """InputError naming ``simulation.steps`` when :func:`fleet_run_memory` is past
+    :data:`vsmpc.validation.MEMORY_LIMIT`."""
+    from vsmpc.validation import MEMORY_LIMIT
+
+    need = fleet_run_memory(fleet, steps, horizon, solver)
+    if need > MEMORY_LIMIT:
+        raise InputError(
+            "simulation.steps",
+            steps,
+            f"the fleet's run ({fleet.n_cameras} cameras, {fleet.n_robots} robots) would need about "
+            f"{need / 2**30:.1f} GiB, more than the {MEMORY_LIMIT / 2**30:.0f} GiB limit",
+        )

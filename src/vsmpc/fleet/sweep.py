@@ -91,7 +91,7 @@ def check_engine(engine: str) -> None:
 def check_fleet_cell(f: FleetScenario, horizon: int, steps: int, solver: str) -> None:
     """The run checks of a fleet cell (:meth:`vsmpc.sweep.Sweep.tasks`): its solver, estimator and assignment,
     and :func:`vsmpc.validation.check_cell` of every camera's view (the field named as the fleet file names it)."""
-    from vsmpc.fleet.scenario import ASSIGNMENTS, _renamed
+    from vsmpc.fleet.scenario import ASSIGNMENTS, _renamed, check_fleet_memory
     from vsmpc.validation import check_cell
 
     if solver not in FLEET_SOLVERS:
@@ -107,6 +107,7 @@ def check_fleet_cell(f: FleetScenario, horizon: int, steps: int, solver: str) ->
             check_cell(f.view(c), horizon, steps, solver)
         except InputError as exc:
             raise _renamed(exc, c, None) from None
+    check_fleet_memory(f, steps, horizon, solver)
 
 
 # ----------------------------------------------------------------------------------------
