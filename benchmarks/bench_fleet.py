@@ -3,7 +3,9 @@
     python benchmarks/bench_fleet.py            # the step: N_c = 1, 2, 4, 8 cameras, 100 robots, N = 22
     python benchmarks/bench_fleet.py --sweep    # also 1000-run sweeps: `fleet` against `paper`, 2 workers
 
-The step is :meth:`vsmpc.fleet.loop.FleetLoop.step` (the Python fleet loop, ``dp`` per camera) on a scenario of
+The step is timed on both engines: :meth:`vsmpc.fleet.loop.FleetLoop.step` (the Python fleet loop, ``dp`` per
+camera), and the compiled fleet loop (:mod:`vsmpc.fleet.engine`, what ``run()`` and sweeps use) called one step at a
+time, on a scenario of
 100 point robots on circles spread over the packaged ``fleet``'s 20 m square, its landmarks, and N_c of its
 cameras placed along the square, timed step by step after 10 warm-up steps (median and p90 over 200 steps), for
 each assignment; the cameras' count is the only thing that changes between rows. The growth exponent is the
@@ -23,6 +25,7 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -70,6 +73,21 @@ def step_times(fleet: FleetScenario, assignment: str, steps: int = 210) -> np.nd
     return np.array(out[10:])
 
 
+def compiled_step_times(fleet: FleetScenario, assignment: str, steps: int = 210) -> np.ndarray:
+    """The compiled fleet loop's steps (:mod:`vsmpc.fleet.engine`), one kernel call a step, each timed from the
+    call's start to its return (so the Python call's overhead is in it), the first 10 left out."""
+    from vsmpc.fleet.engine import CompiledFleet
+
+    loop = FleetLoop(fleet, seed=0, steps=steps, assignment=assignment)
+    assert loop.engine == "compiled"
+    engine = CompiledFleet(loop)
+    engine.run(chunk=steps)  # compile or load the kernels: the timed run below starts from a new reset
+    loop.reset(seed=0)
+    stamps = [time.perf_counter()]
+    assert engine.run(progress=lambda k: stamps.append(time.perf_counter()), chunk=1)
+    return np.diff(np.array(stamps))[10:]
+
+
 def bench_steps() -> None:
     print(f"load {os.getloadavg()[0]:.2f}; {ROBOTS} robots, N = {HORIZON}, dp; step = FleetLoop.step (ms)")
     print(
@@ -77,16 +95,22 @@ def bench_steps() -> None:
         + "".join(f"{f'N_c={n} med/p90':>18}" for n in CAMERAS)
         + f"{'growth':>9}{'per camera @8':>15}"
     )
+    for engine, times in (("python", step_times), ("compiled", compiled_step_times)):
+        print(f"engine {engine}")
+        _bench_rows(times)
+    print(f"load {os.getloadavg()[0]:.2f}")
+
+
+def _bench_rows(times: Any) -> None:
     for assignment in ("paper", "lookahead", "round-robin", "greedy"):
         med = []
         cells = []
         for n in CAMERAS:
-            t = step_times(scenario(n), assignment)
+            t = times(scenario(n), assignment)
             med.append(float(np.median(t)))
             cells.append(f"{1e3 * med[-1]:.3f}/{1e3 * np.percentile(t, 90):.3f}")
         slope = float(np.polyfit(np.log(CAMERAS), np.log(med), 1)[0])
         print(f"{assignment:<12}" + "".join(f"{c:>18}" for c in cells) + f"{slope:>9.2f}{1e3 * med[-1] / 8:>15.3f}")
-    print(f"load {os.getloadavg()[0]:.2f}")
 
 
 def bench_sweeps(runs: int = 1000, workers: int = 2, reps: int = 1) -> None:

@@ -220,7 +220,7 @@ def test_stats_pairs_the_two_cells_of_a_fleet_sweep(
     [
         (["--controller", "greedy"], "--controller: a fleet flies the MPC on every camera"),
         (["--controller", "mpc,round-robin"], "--controller: a fleet flies the MPC on every camera"),
-        (["--engine", "compiled"], "--engine: the compiled engine runs one camera"),
+        (["--engine", "compiled", "--solver", "qp"], "engine: the compiled fleet engine does not run the solver"),
         (["--solver", "cobyla"], "--solver: a fleet's cameras fly with dp or qp"),
         (["--estimator", "paper,oracle"], "estimator.kind: a fleet runs the paper or kalman estimator"),
         (["--set", "cameras.1.sigma=0.05,-1"], "--set cameras.1.sigma: rejected: cameras[1].sigma"),
@@ -243,8 +243,9 @@ def test_the_library_refuses_the_same(tmp_path: Path) -> None:
     assert isinstance(f, FleetScenario)
     with pytest.raises(InputError, match="a fleet flies the MPC"):
         Sweep(f, seeds=(0,), controllers=("mpc", "greedy"))
-    with pytest.raises(InputError, match="compiled engine runs one camera"):
-        run_sweep(fleet_sweep(), tmp_path / "c", workers=1, engine="compiled")
+    with pytest.raises(InputError, match="compiled fleet engine does not run the estimator"):
+        kalman = Sweep(f, seeds=(0,), sets=(parse_set("estimator.kind=kalman", f),), steps=10)
+        run_sweep(kalman, tmp_path / "c", workers=1, engine="compiled")
     with pytest.raises(InputError, match="dp or qp"):
         Sweep(f, seeds=(0,), solvers=("cobyla",)).tasks()
     assert not (tmp_path / "c").exists()

@@ -17,6 +17,11 @@ MAX_HORIZON = 10_000
 MAX_ROBOTS = 200
 """Most robots a scenario may have. The benchmarks go to 100 (a ``dp`` step at N = 400 takes 2–3 ms)."""
 MAX_STEPS = 10_000_000
+MEMORY_LIMIT = 4 * 2**30
+"""Most memory one run may need [bytes] (4 GiB): its log, noise and desired paths, and the solver's
+matrices. Past it a run is refused before it starts (a 2-core, 24 GiB machine runs two at once)."""
+SOLVER_BYTES_PER_N2 = {"qp": 800, "cobyla": 100, "dp": 0, "baseline": 0}
+"""The backends' dense matrices per N² (DAQP: four workspaces of (3N)×(5N) and (3N)²)."""
 
 
 MAX_LENGTH = 1e6

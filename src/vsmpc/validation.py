@@ -22,22 +22,16 @@ import numpy as np
 from numpy.typing import NDArray
 
 from vsmpc.errors import InputError
+from vsmpc.limits import MEMORY_LIMIT, SOLVER_BYTES_PER_N2
 from vsmpc.models import chain_refusal
 from vsmpc.scenario import MAX_HORIZON, Scenario
-
-MEMORY_LIMIT = 4 * 2**30
-"""Most memory one run may need [bytes] (4 GiB): its log, noise and desired paths, and the solver's
-matrices. Past it a run is refused before it starts (a 2-core, 24 GiB machine runs two at once)."""
-
-_SOLVER_BYTES_PER_N2 = {"qp": 800, "cobyla": 100, "dp": 0, "baseline": 0}
-"""The backends' dense matrices per N² (DAQP: four workspaces of (3N)×(5N) and (3N)²)."""
 
 
 def run_memory(n_robots: int, steps: int, horizon: int, solver: str = "dp") -> int:
     """Estimated peak memory of one run [bytes]."""
     nt = n_robots + 1
     per_step = 8 * (12 * n_robots + 10 * nt + 20)  # log, noise, desired paths, nominal loop
-    return 2 * per_step * (steps + horizon) + _SOLVER_BYTES_PER_N2.get(solver, 800) * horizon**2 + 400 * horizon
+    return 2 * per_step * (steps + horizon) + SOLVER_BYTES_PER_N2.get(solver, 800) * horizon**2 + 400 * horizon
 
 
 def check_runnable(s: Scenario, horizon: int, steps: int, solver: str = "dp") -> NDArray[np.float64]:

@@ -43,6 +43,17 @@ def run_all(steps: int = 30) -> int:
                     controller=controller,
                 )
                 runs += 1
+    from vsmpc.fleet.file import load as load_fleet
+    from vsmpc.fleet.loop import FleetLoop
+    from vsmpc.fleet.scenario import ASSIGNMENTS, FleetScenario
+    from vsmpc.scenario_file import fleet_names
+
+    for name in fleet_names():  # the compiled fleet loop (vsmpc.fleet.engine) with every assignment
+        fleet = load_fleet(name)
+        assert isinstance(fleet, FleetScenario)
+        for assignment in ASSIGNMENTS:
+            FleetLoop(fleet, seed=0, steps=steps, assignment=assignment).run()
+            runs += 1
     from vsmpc.scenario import Robot
 
     paper = vsmpc.paper_scenario()  # large: the compiled recursions and sums beyond BLAS's sizes

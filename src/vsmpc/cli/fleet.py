@@ -3,7 +3,7 @@
 The same commands and options as one camera's (:mod:`vsmpc.cli.run`); ``--selection`` names the fleet
 assignment (paper, lookahead, round-robin, greedy). Options that mean nothing for a fleet are one line and
 exit 2: ``--controller`` other than mpc (the baselines are assignments), ``--noise`` (a noise file holds one
-camera's draws), ``--engine compiled`` (the compiled loop runs one camera), ``--estimator oracle``.
+camera's draws), ``--estimator oracle``; ``--engine compiled`` where the compiled fleet loop does not run.
 """
 
 from __future__ import annotations
@@ -33,8 +33,6 @@ def _check_options(args: argparse.Namespace) -> None:
         )
     if getattr(args, "noise", None) is not None:
         raise InputError("--noise", str(args.noise), "a noise file holds one camera's draws; a fleet draws its own")
-    if getattr(args, "engine", "auto") == "compiled":
-        raise InputError("--engine", "compiled", "the compiled engine runs one camera: use auto or python for a fleet")
     if getattr(args, "selection", None) is not None and args.selection not in ASSIGNMENTS:
         raise InputError("--selection", args.selection, f"a fleet's assignment is one of {', '.join(ASSIGNMENTS)}")
     if getattr(args, "estimator", None) not in (None, "paper", "kalman"):
@@ -45,11 +43,10 @@ def _check_options(args: argparse.Namespace) -> None:
 
 def configured(args: argparse.Namespace, f: FleetScenario) -> FleetScenario:
     """The fleet with the command line's estimator, selection and search."""
-    from vsmpc.scenario import EstimatorSettings
 
     _check_options(args)
     if getattr(args, "estimator", None) is not None:
-        f = f.with_(estimator=EstimatorSettings(kind=args.estimator))
+        f = f.with_(estimator=dataclasses.replace(f.estimator, kind=args.estimator))
     sel, search = getattr(args, "selection", None), getattr(args, "search", None)
     if sel is not None or search is not None:
         c = f.controller
@@ -84,7 +81,7 @@ def run_fleet(args: argparse.Namespace, f: FleetScenario) -> int:
     )
     out = args.out or Path("runs") / f"{folder_name(f.name)}-N{n}-{label}-s{args.seed}"
     results.check_out_dir(Path(out), args.force)  # before the run: a place we may not write fails now
-    loop = FleetLoop(f, horizon=n, solver=solver, seed=args.seed, steps=steps)
+    loop = FleetLoop(f, horizon=n, solver=solver, seed=args.seed, steps=steps, engine=getattr(args, "engine", "auto"))
     if not args.quiet:
         for line in fleet_warnings(f, n):
             print(f"warning: {line}", file=sys.stderr)

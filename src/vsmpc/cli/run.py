@@ -221,7 +221,6 @@ def schedulability_lines(r: Any, names: list[str], total: int) -> list[str]:
 def cmd_run(args: argparse.Namespace) -> int:
     from vsmpc import results
     from vsmpc.horizon import resolve
-    from vsmpc.scenario import EstimatorSettings
     from vsmpc.simulation import load_noise
     from vsmpc.validation import check_runnable
 
@@ -231,7 +230,7 @@ def cmd_run(args: argparse.Namespace) -> int:
 
         return run_fleet(args, s)
     if args.estimator is not None:
-        s = s.with_(estimator=EstimatorSettings(kind=args.estimator))
+        s = s.with_(estimator=dataclasses.replace(s.estimator, kind=args.estimator))
     if args.selection is not None or args.search is not None:
         if args.controller != "mpc":
             raise InputError(

@@ -32,7 +32,7 @@ from vsmpc.errors import InputError
 from vsmpc.fleet.assignment import FleetAssignment, make_assignment
 from vsmpc.fleet.estimation import make_fleet_estimator
 from vsmpc.fleet.log import FleetLog, FleetReplay, read_fleet_run
-from vsmpc.fleet.scenario import FleetScenario, check_fleet_memory, fleet_horizon
+from vsmpc.fleet.scenario import FleetScenario, check_fleet_memory, compiled_refusal, fleet_horizon
 from vsmpc.fleet.world import FleetModels, FleetNoise, FleetWorld, LoggedFleet, draw_fleet_noise
 from vsmpc.noise import check_seed
 from vsmpc.scenario import MAX_STEPS
@@ -65,7 +65,10 @@ class FleetLoop:
         assignment: str | None = None,
         estimator: str | None = None,
         world: Any = None,
+        engine: str = "auto",
     ) -> None:
+        if engine not in ("auto", "compiled", "python"):
+            raise InputError("engine", engine, "unknown engine (known: auto, compiled, python)")
         if not isinstance(fleet, FleetScenario):
             raise InputError("scenario", fleet, "expected a FleetScenario")
         f = fleet
@@ -112,7 +115,11 @@ class FleetLoop:
         ]
         """Each landmark's viewpoint for camera c [m], (N_l, 2): where c sees it through its view's centre."""
         self.seed = seed
+        self.engine_name = engine
+        self._compiled: Any = None
         self.reset(seed=seed)
+        if engine == "compiled":
+            _ = self.engine  # what the compiled fleet loop does not run: an InputError now
 
     # ------------------------------------------------------------------ state
     @property
@@ -245,8 +252,40 @@ class FleetLoop:
 
         return check_target(t, self.fleet.n_robots + 1, f"targets[{c}]")
 
+    @property
+    def engine(self) -> str:
+        """The engine :meth:`run` uses from a run's start: ``compiled`` (:mod:`vsmpc.fleet.engine`) where it
+        runs the loop's models and ``engine`` is not ``python``, else ``python``."""
+        if self.engine_name == "python":
+            return "python"
+        from vsmpc.compiled import NUMBA_ERROR
+
+        why = compiled_refusal(self.fleet, self.solver, self.estimator.name, self.assignment_name)
+        if NUMBA_ERROR is not None:
+            why = f"anything: numba cannot be imported ({NUMBA_ERROR})"
+        elif why is None and type(self.world) is not FleetWorld:
+            why = "a world other than the simulated one (a log's)"
+        if why is not None:
+            if self.engine_name == "compiled":
+                raise InputError(
+                    "engine", "compiled", f"the compiled fleet engine does not run {why}: use engine 'python'"
+                )
+            return "python"
+        return "compiled"
+
     def run(self, progress: Any = None) -> FleetLog:
-        """Run the remaining steps (``progress(k)`` after each) and return the log."""
+        """Run the remaining steps (``progress(k)`` after each) and return the log. From a run's start the
+        compiled fleet engine runs it where it can (:attr:`engine`; the same log bit for bit)."""
+        if self.k == 0 and self.targets == [-1] * self.fleet.n_cameras and self.engine == "compiled":
+            from vsmpc.fleet.engine import CompiledFleet
+
+            if self._compiled is None:
+                self._compiled = CompiledFleet(self)
+            start = time.perf_counter()
+            if self._compiled.run(progress):
+                self._wall += time.perf_counter() - start
+                return self.log()
+            self.reset(noise=self.noise)  # a plan that is not finite: the Python loop runs the run again
         while not self.done:
             self.step()
             if progress is not None:
@@ -321,15 +360,17 @@ def run_fleet_log(task: Any) -> FleetLog:
     task's seed."""
     if not isinstance(task.scenario, FleetScenario):
         raise InputError("scenario", task.scenario, "expected a FleetScenario")
-    loop = _fleet_loop(task.scenario, task.horizon, task.solver, task.steps, threading.get_ident())
+    loop = _fleet_loop(task.scenario, task.horizon, task.solver, task.steps, task.engine, threading.get_ident())
     loop.reset(seed=task.seed)
     return loop.run()
 
 
 @functools.lru_cache(maxsize=8)
-def _fleet_loop(fleet: FleetScenario, horizon: int, solver: str, steps: int | None, thread: int) -> FleetLoop:
+def _fleet_loop(
+    fleet: FleetScenario, horizon: int, solver: str, steps: int | None, engine: str, thread: int
+) -> FleetLoop:
     """The cell's fleet loop of this thread (never shared between two Dask tasks running at once)."""
-    return FleetLoop(fleet, horizon=horizon, solver=solver, steps=steps)
+    return FleetLoop(fleet, horizon=horizon, solver=solver, steps=steps, engine=engine)
 
 
 # ----------------------------------------------------------------------------------------

@@ -21,6 +21,7 @@ from dataclasses import dataclass, replace
 from typing import Any
 
 from vsmpc.errors import InputError
+from vsmpc.limits import MEMORY_LIMIT, SOLVER_BYTES_PER_N2
 from vsmpc.scenario import Camera, Scenario, Sensor, Vec2
 
 MAX_CAMERAS = 64
@@ -234,8 +235,6 @@ def fleet_run_memory(fleet: FleetScenario, steps: int, horizon: int, solver: str
     desired and nominal paths, and each camera's MPC per landmark (:func:`vsmpc.validation.run_memory`'s
     solver term). A camera's own check (:func:`~vsmpc.validation.check_runnable` of its view) counts one
     camera; this one counts them all."""
-    from vsmpc.validation import _SOLVER_BYTES_PER_N2
-
     nc, nr, nl = fleet.n_cameras, fleet.n_robots, fleet.n_landmarks
     log = 8 * (  # floats, ints and bools (counted as 8 bytes: an upper bound) per step
         3 * 2 * nc  # cameras, cameras_model, u_cameras
@@ -248,15 +247,13 @@ def fleet_run_memory(fleet: FleetScenario, steps: int, horizon: int, solver: str
     )
     noise = 8 * 2 * (nc + nr + nc * (nr + 1) + nc * nl)
     paths = 2 * 8 * 2 * nr
-    solver_bytes = _SOLVER_BYTES_PER_N2.get(solver, 800) * horizon**2 + 400 * horizon
+    solver_bytes = SOLVER_BYTES_PER_N2.get(solver, 800) * horizon**2 + 400 * horizon
     return 2 * log * steps + 3 * noise * steps + paths * (steps + horizon) + nc * nl * solver_bytes
 
 
 def check_fleet_memory(fleet: FleetScenario, steps: int, horizon: int, solver: str = "dp") -> None:
     """InputError naming ``simulation.steps`` when :func:`fleet_run_memory` is past
-    :data:`vsmpc.validation.MEMORY_LIMIT`."""
-    from vsmpc.validation import MEMORY_LIMIT
-
+    :data:`vsmpc.limits.MEMORY_LIMIT`."""
     need = fleet_run_memory(fleet, steps, horizon, solver)
     if need > MEMORY_LIMIT:
         raise InputError(
@@ -265,3 +262,25 @@ def check_fleet_memory(fleet: FleetScenario, steps: int, horizon: int, solver: s
             f"the fleet's run ({fleet.n_cameras} cameras, {fleet.n_robots} robots) would need about "
             f"{need / 2**30:.1f} GiB, more than the {MEMORY_LIMIT / 2**30:.0f} GiB limit",
         )
+
+
+COMPILED_ASSIGNMENTS = ("paper", "lookahead", "round-robin", "greedy")
+"""The assignments the compiled fleet loop runs (:mod:`vsmpc.fleet.engine`)."""
+
+
+def compiled_refusal(fleet: FleetScenario, solver: str, estimator: str, assignment: str) -> str | None:
+    """Why the compiled fleet loop (:mod:`vsmpc.fleet.engine`) cannot run these settings, or None: it runs
+    single-integrator cameras, square sensors, point robots, the paper's estimator, ``dp`` and every assignment
+    (models are named by their module, :mod:`vsmpc.models`)."""
+    checks = (
+        ("estimator", estimator == "paper"),
+        ("solver", solver == "dp"),
+        ("camera model", all(c.model == "single-integrator" for c in fleet.cameras)),
+        ("sensor model", all(s.model == "square" for s in fleet.sensors)),
+        ("robot model", all(r.model == "point" for r in fleet.robots)),
+        ("assignment", assignment in COMPILED_ASSIGNMENTS),
+    )
+    for what, ok in checks:
+        if not ok:
+            return f"the {what}"
+    return None

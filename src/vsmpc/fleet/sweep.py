@@ -23,8 +23,8 @@ back, all runs); ``solve_median_us`` (the median over runs of each run's median 
 ``wall_mean_s``: the two wall-clock columns; ``horizon_resolved``.
 
 Options that mean nothing for a fleet are InputErrors before anything runs: a controller other than ``mpc`` (the
-baselines are assignments), the ``compiled`` engine (it runs one camera), a solver other than ``dp``/``qp``, an
-estimator other than paper/kalman, an assignment the fleet does not know.
+baselines are assignments), the ``compiled`` engine on a cell it does not run (:mod:`vsmpc.fleet.engine`), a
+solver other than ``dp``/``qp``, an estimator other than paper/kalman, an assignment the fleet does not know.
 """
 
 from __future__ import annotations
@@ -80,12 +80,22 @@ def check_controllers(controllers: Sequence[str]) -> None:
 
 
 def check_engine(engine: str) -> None:
-    """The fleet loop is Python: ``auto`` and ``python`` run it, ``compiled`` is refused (the engines' names are
+    """``--engine``: ``auto``, ``compiled`` (:mod:`vsmpc.fleet.engine`) or ``python`` (the engines' names are
     :data:`vsmpc.engine.ENGINES`, named here so that the sweep's settings need nothing of the compiled loop)."""
-    if engine == "compiled":
-        raise InputError("--engine", "compiled", "the compiled engine runs one camera: use auto or python for a fleet")
     if engine not in ("auto", "compiled", "python"):
         raise InputError("--engine", engine, "unknown engine (known: auto, compiled, python)")
+
+
+def check_fleet_engine(task: Any) -> None:
+    """``compiled`` for a fleet cell the compiled fleet loop cannot run is an InputError
+    (:func:`vsmpc.fleet.scenario.compiled_refusal`)."""
+    from vsmpc.fleet.scenario import compiled_refusal
+
+    check_engine(task.engine)
+    f = task.scenario
+    why = compiled_refusal(f, task.solver, f.estimator.kind, f.controller.selection)
+    if task.engine == "compiled" and why is not None:
+        raise InputError("engine", "compiled", f"the compiled fleet engine does not run {why}: use engine 'python'")
 
 
 def check_fleet_cell(f: FleetScenario, horizon: int, steps: int, solver: str) -> None:

@@ -263,9 +263,9 @@ def _import_figure_code() -> None:
 
 def _check_engine(tasks: Sequence[Task]) -> None:
     """Build one closed loop per cell with the tasks' engine: an unknown engine, or ``compiled`` for a cell it
-    cannot run (any fleet's), is an InputError before the sweep starts."""
+    cannot run, is an InputError before the sweep starts."""
     from vsmpc.closed_loop import ClosedLoop
-    from vsmpc.fleet.sweep import check_engine
+    from vsmpc.fleet.sweep import check_fleet_engine
 
     seen: set[str] = set()
     for t in tasks:
@@ -274,7 +274,7 @@ def _check_engine(tasks: Sequence[Task]) -> None:
             continue
         seen.add(key)
         if isinstance(t.scenario, FleetScenario):
-            check_engine(t.engine)
+            check_fleet_engine(t)
         else:
             ClosedLoop(
                 t.scenario, horizon=t.horizon, solver=t.solver, steps=1, controller=t.controller, engine=t.engine

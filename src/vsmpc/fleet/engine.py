@@ -1,0 +1,489 @@
+"""The compiled fleet loop: :meth:`vsmpc.fleet.loop.FleetLoop.run` as one compiled function where it can.
+
+The Python fleet loop (:mod:`vsmpc.fleet.loop`) calls a few dozen objects per camera and step; this engine
+runs the same steps over arrays that hold the same state, with the single camera's kernels
+(:mod:`vsmpc.engine`): the look-ahead and the search (:mod:`vsmpc.engine.policies`) on each camera's share or
+view, the robots' prediction, and each camera's MPC through the ``dp`` backend's compiled step. The fleet's
+own parts (the measurement of every camera, the paper's estimator camera by camera, the assignments ``paper``,
+``greedy``, ``round-robin`` and ``lookahead``, the landmark each camera flies to, the motion) are written
+again as loops, expression for expression, so that the log is the Python loop's bit for bit (``solve_time``
+apart, a clock): ``tests/test_fleet_engine.py`` compares every array.
+
+It runs what the packaged fleets are built with (:func:`vsmpc.fleet.scenario.compiled_refusal`: single-integrator
+cameras, square sensors, point robots, the paper's estimator, ``dp``, every assignment), in the simulated world,
+a whole run from its start (``run()`` after ``reset()``). Anything else (``kalman``, ``qp``, a logged world,
+``step(targets=)``) runs the Python loop, and ``FleetLoop(engine="python")`` forces it. A step whose plan is
+not finite is left to the Python loop, which then runs the whole run again from its start.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from vsmpc.backends.dp import _lean_step
+from vsmpc.compiled import jit, monotonic_ns
+from vsmpc.engine.kernels import predict_point_robots
+from vsmpc.engine.policies import lookahead, search_offset
+from vsmpc.engine.state import I_LA, I_S_NCELLS, I_S_TARGET, N_ISTATE, VIOLATION_FLAG, VIOLATION_TOL
+
+FloatArray = NDArray[np.float64]
+
+PAPER_A, GREEDY_A, ROUND_ROBIN_A, LOOKAHEAD_A = 0, 1, 2, 3
+"""The assignments' codes in the kernels."""
+_CODES = {"paper": PAPER_A, "greedy": GREEDY_A, "round-robin": ROUND_ROBIN_A, "lookahead": LOOKAHEAD_A}
+
+
+class CompiledFleet:
+    """The compiled engine of one :class:`~vsmpc.fleet.loop.FleetLoop` (its constants built once)."""
+
+    def __init__(self, loop: Any) -> None:
+        f, a = loop.fleet, loop.assignment
+        nc, nr, nl, n = f.n_cameras, f.n_robots, f.n_landmarks, loop.horizon
+        self.loop = loop
+        self.code = _CODES[loop.assignment_name]
+        est = loop.estimator
+        ctrl0 = loop.controllers[0][0]
+        pred = ctrl0.problem._predict
+        if pred.operator:
+            ops = np.stack([op for _, _, op in pred._groups])
+            powers = np.stack([pw[:, 0, 0] for _, pw, _ in pred._groups])
+            groups = np.zeros(nr, dtype=np.int64)
+            for g, (idx, _, _) in enumerate(pred._groups):
+                groups[idx] = g
+        else:
+            ops, powers, groups = np.zeros((1, n, n)), np.zeros((1, n)), np.zeros(nr, dtype=np.int64)
+        b0 = ctrl0.backend
+        vec = np.stack([np.stack([row[lm].backend._vec for lm in range(nl)]) for row in loop.controllers])
+        num = np.stack([np.stack([row[lm].backend._num for lm in range(nl)]) for row in loop.controllers])
+        self.mpc = (vec, num, b0._axes, b0._work, bool(pred.operator), ops, powers, groups)
+        cams = loop.models.cameras
+        sensors = [row[0] for row in loop.models.sensors]
+        self.consts = (
+            float(f.tau),
+            int(n),
+            loop.desired,
+            np.asarray(loop.models.robots.gains, dtype=float),
+            np.array([c.velocity_min for c in cams], dtype=float),
+            np.array([c.velocity_max for c in cams], dtype=float),
+            np.array([s.sigma for s in sensors], dtype=float),
+            np.array([s.fov_min for s in sensors], dtype=float),
+            np.array([s.fov_max for s in sensors], dtype=float),
+            loop.landmark_positions,
+            np.stack(loop._viewpoints),
+            est._threshold_views.copy(),
+            est._growth_views.copy(),
+            est.growth_cameras.copy(),
+            est.growth_robots.copy(),
+        )
+        # the searches: per camera, over its share (look-ahead) or its whole view (the others)
+        searches = a.share_searches if self.code == LOOKAHEAD_A else a.searches
+        self.search_on = searches[0] is not None
+        own = a.own if self.code == LOOKAHEAD_A else a.viewpoints
+        views = np.zeros((nc, nl, 2, 2))
+        for c in range(nc):
+            for lm in range(nl):
+                views[c, lm, 0], views[c, lm, 1] = own[c][lm].landmark, own[c][lm].centre
+        half = np.array([own[c][0].half_view for c in range(nc)], dtype=float)
+        if self.search_on:
+            s_half = np.array([s.half_view for s in searches], dtype=float)
+            cell = np.array([s.cell for s in searches], dtype=float)
+            s0 = searches[0]
+            after, reach, learn = int(s0.after), float(s0.reach), bool(s0.learn)
+        else:
+            s_half, cell, after, reach, learn = np.zeros((nc, 2)), np.zeros((nc, 2)), 0, 0.0, False
+        if self.code in (LOOKAHEAD_A, ROUND_ROBIN_A):
+            size = max(t.size for t in a.targets)
+            share = np.full((nc, size), -1, dtype=np.int64)
+            for c, t in enumerate(a.targets):
+                share[c, : t.size] = t
+            share_n = np.array([t.size for t in a.targets], dtype=np.int64)
+        else:
+            share, share_n = np.zeros((nc, 1), dtype=np.int64), np.ones(nc, dtype=np.int64)
+        if self.code == LOOKAHEAD_A:
+            pols = a.policies
+            step_length = np.array([p.step_length for p in pols], dtype=float)
+            la = (
+                np.array([p.margin for p in pols], dtype=float),
+                np.array([p.cell_steps for p in pols], dtype=float),
+                float(pols[0].settle),
+                float(pols[0].alpha),
+                int(pols[0].urgent),
+                pols[0]._table[0],
+                pols[0]._table[1],
+            )
+        else:
+            from vsmpc.controllers.routes import permutation_table
+
+            perms, counts = permutation_table(0)
+            step_length = np.zeros((nc, 2))
+            la = (np.zeros(nc), np.zeros(nc), 0.0, 0.0, 0, perms, counts)
+        self.select = (views, half, step_length, s_half, cell, after, reach, learn, share, share_n, *la)
+
+    def run(self, progress: Any = None, chunk: int | None = None) -> bool:
+        """Run the loop's whole run from its observed start (step 0) into its log, ``chunk`` steps a call of the
+        kernel (default: the run, or 100 with ``progress``, called after each step of a chunk); False (nothing
+        changed that a reset does not restore) when a step's plan is not finite: the Python loop then runs it."""
+        import numba
+
+        loop = self.loop
+        f, est, w = loop.fleet, loop.estimator, loop.world
+        nc = f.n_cameras
+        k_steps = loop.steps
+        istate = np.zeros((nc, N_ISTATE), dtype=np.int64)
+        istate[:, I_LA] = -1
+        istate[:, I_S_NCELLS] = -1
+        istate[:, I_S_TARGET] = -1  # no search target yet (Search.target None)
+        fstate = np.zeros((nc, 4))
+        cells = numba.typed.List([np.zeros((1, 2)) for _ in range(nc)])
+        state = (
+            w.cameras.copy(),
+            w.robots.copy(),
+            est.cameras_model.copy(),
+            est.robots_model.copy(),
+            np.asarray(est.p_cameras, dtype=float).copy(),
+            np.asarray(est.p_robots, dtype=float).copy(),
+            np.asarray(est.seen_cameras, dtype=bool).copy(),
+            np.asarray(est.seen_robots, dtype=bool).copy(),
+            np.array(loop.landmark, dtype=np.int64),
+            np.full(nc, -1, dtype=np.int64),  # the targets of the last step
+            np.zeros(nc, dtype=np.int64),  # round-robin positions
+        )
+        noise = (w._n_cameras, w._n_robots, loop.noise.landmark_measurements, loop.noise.robot_measurements)
+        lg = loop._log
+        log = (
+            lg["cameras"], lg["cameras_model"], lg["u_cameras"], lg["robots"], lg["robots_model"],
+            lg["uncertainty"], lg["uncertainty_views"], lg["uncertainty_predicted"], lg["covariance"],
+            lg["assigned"], lg["landmark_used"], lg["seen_landmarks"], lg["seen_robots"],
+            lg["measurement_landmarks"], lg["measurement_robots"], lg["measurement_sigma"],
+            lg["solve_time"], lg["solver_status"], lg["violation"], lg["search"],
+        )  # fmt: skip
+        if chunk is None:
+            chunk = 100 if progress is not None else k_steps
+        k = 0
+        while k < k_steps:
+            end = min(k_steps, k + chunk)
+            failed = _run(k, end, k_steps, self.code, self.search_on, istate, fstate, cells, state, noise,
+                          self.consts, self.select, self.mpc, log)  # fmt: skip
+            if failed >= 0:
+                return False
+            if progress is not None:
+                for j in range(k, end):
+                    progress(j)
+            k = end
+        cams, robots, cm, rm, p_cam, p_rob, seen_c, seen_r, landmark, targets, _ = state
+        w.cameras, w.robots = cams, robots
+        est.cameras_model, est.robots_model, est.p_cameras, est.p_robots = cm, rm, p_cam, p_rob
+        est.seen_cameras, est.seen_robots = seen_c, seen_r
+        loop.landmark, loop.targets, loop.k = [int(v) for v in landmark], [int(v) for v in targets], k_steps
+        return True
+
+
+# ---------------------------------------------------------------------------------------------------- kernels
+@jit
+def _nearest(vp: FloatArray, x: FloatArray) -> int:
+    """The landmark whose viewpoint ``vp`` (N_l, 2) is nearest to ``x`` in the ∞-norm, the lowest on a tie."""
+    if vp.shape[0] == 1:
+        return 0
+    best, best_d = 0, np.inf
+    for lm in range(vp.shape[0]):
+        d = max(abs(vp[lm, 0] - x[0]), abs(vp[lm, 1] - x[1]))
+        if d < best_d:
+            best, best_d = lm, d
+    return best
+
+
+@jit
+def _measure(out: FloatArray, x: FloatArray, y: FloatArray, sigma: float, z: FloatArray, lo: Any, hi: Any) -> bool:
+    """s̄ = (x − y) + σ z into ``out`` (2,), and whether it is in the field of view [lo, hi] (12)."""
+    inside = True
+    for ax in range(2):
+        out[ax] = (x[ax] - y[ax]) + sigma * z[ax]
+        if not (out[ax] >= lo[ax]) or not (out[ax] <= hi[ax]):
+            inside = False
+    return inside
+
+
+@jit
+def _views(
+    p_cam: Any, p_rob: Any, seen_c: Any, seen_r: Any, horizon: int, growth: Any, unc: Any, pred: Any, seen: Any
+) -> None:
+    """Each camera's view (:meth:`~vsmpc.fleet.estimation.FleetPaperEstimator.views`, ``seen_views``) and its
+    prediction (19), (N_c, N_r+1)."""
+    for c in range(unc.shape[0]):
+        unc[c, 0] = p_cam[c]
+        seen[c, 0] = seen_c[c]
+        for i in range(p_rob.size):
+            unc[c, i + 1] = p_rob[i]
+            seen[c, i + 1] = seen_r[i]
+        for j in range(unc.shape[1]):
+            pred[c, j] = unc[c, j] if seen[c, j] else unc[c, j] + horizon * growth[c, j]
+
+
+@jit
+def _observe(k: int, state: tuple, noise: tuple, consts: tuple, log: tuple, unc: Any, pred: Any, seen: Any) -> None:
+    """The world's measurement of every camera (:meth:`~vsmpc.models.sensor.square.SquareCamera.measure_fleet`),
+    the paper's estimator's correction camera by camera (:meth:`~vsmpc.fleet.estimation.FleetPaperEstimator.correct`),
+    each camera's view and its prediction (19), and the step's log."""
+    cams, robots, cm, rm, p_cam, p_rob, seen_c, seen_r, _, _, _ = state
+    _, _, z_lm, z_rob = noise
+    _, horizon, _, _, _, _, sigma, lo, hi, landmarks, _, _, growth, _, _ = consts
+    l_cam, l_cm, _, l_rob, l_rm, l_unc, l_views, l_pred, l_cov, _, _, l_sl, l_sr, l_ml, l_mr, l_ms = log[:16]
+    nc, nr, nl = cams.shape[0], robots.shape[0], landmarks.shape[0]
+    lms = l_ml[k]
+    rob = l_mr[k]
+    sl = l_sl[k]
+    sr = l_sr[k]
+    for c in range(nc):
+        for lm in range(nl):
+            sl[c, lm] = _measure(lms[c, lm], cams[c], landmarks[lm], sigma[c], z_lm[k, c, lm], lo[c], hi[c])
+        for i in range(nr):
+            sr[c, i] = _measure(rob[c, i], robots[i], cams[c], sigma[c], z_rob[k, c, i], lo[c], hi[c])
+    # the correction: a camera by the first landmark it sees; a robot through the seeing camera of least p
+    for c in range(nc):
+        seen_c[c] = False
+        for lm in range(nl):
+            if sl[c, lm]:
+                seen_c[c] = True
+                for ax in range(2):
+                    cm[c, ax] = lms[c, lm, ax] + landmarks[lm, ax]
+                break
+    for c in range(nc):
+        if seen_c[c]:
+            p_cam[c] = sigma[c] ** 2
+    any_robot = False
+    for i in range(nr):
+        seen_r[i] = False
+        for c in range(nc):
+            if sr[c, i]:
+                seen_r[i] = True
+                any_robot = True
+    if any_robot:
+        for i in range(nr):
+            if seen_r[i]:
+                who, best = 0, np.inf
+                for c in range(nc):
+                    v = p_cam[c] if sr[c, i] else np.inf
+                    if v < best:
+                        who, best = c, v
+                for ax in range(2):
+                    rm[i, ax] = rob[who, i, ax] + cm[who, ax]
+                p_rob[i] = sigma[who] ** 2
+    # each camera's view, its prediction (19) and the log
+    _views(p_cam, p_rob, seen_c, seen_r, horizon, growth, unc, pred, seen)
+    l_cam[k], l_cm[k], l_rob[k], l_rm[k] = cams, cm, robots, rm
+    for c in range(nc):
+        l_unc[k, c] = p_cam[c]
+        l_ms[k, c] = sigma[c]
+    for i in range(nr):
+        l_unc[k, nc + i] = p_rob[i]
+    for s in range(nc + nr):
+        pv = l_unc[k, s]
+        l_cov[k, s, 0, 0], l_cov[k, s, 0, 1], l_cov[k, s, 1, 0], l_cov[k, s, 1, 1] = pv, pv * 0.0, pv * 0.0, pv
+    l_views[k], l_pred[k] = unc, pred
+
+
+@jit
+def _in_turn(code: int, unc: Any, pred: Any, thr: Any, chosen: Any) -> None:
+    """:func:`vsmpc.fleet.assignment.in_turn` with rule (20) (``paper``) or the greedy rule."""
+    nc, nt = unc.shape[0], unc.shape[1]
+    taken = np.zeros(nt, dtype=np.bool_)
+    for c in range(nc):
+        j = 0
+        if code == PAPER_A:
+            best = -np.inf
+            for q in range(nt):
+                e = pred[c, q] - thr[c, q] if (q == 0 or not taken[q]) else -np.inf
+                if e > best or q == 0:
+                    j, best = q, e
+            if not best >= 0:
+                low = np.inf
+                for q in range(nt):
+                    v = pred[c, q] if (q == 0 or not taken[q]) else np.inf
+                    if v < low or q == 0:
+                        j, low = q, v
+        else:
+            best = -np.inf
+            for q in range(nt):
+                v = unc[c, q] / thr[c, q] if (q == 0 or not taken[q]) else -np.inf
+                if v > best or q == 0:
+                    j, best = q, v
+        if j > 0:
+            taken[j] = True
+        chosen[c] = j
+
+
+@jit
+def _run(
+    k0: int,
+    k_end: int,
+    k_steps: int,
+    code: int,
+    search_on: bool,
+    istate: Any,
+    fstate: Any,
+    cells: Any,
+    state: tuple,
+    noise: tuple,
+    consts: tuple,
+    select: tuple,
+    mpc: tuple,
+    log: tuple,
+) -> int:
+    """Steps k0 … k_end − 1 from the state after step k0's observation, each observing the next; returns the step
+    whose plan was not finite (−1: none)."""
+    cams, robots, cm, rm, p_cam, p_rob, seen_c, seen_r, landmark, targets, rr = state
+    n_cam, n_rob, _, _ = noise
+    tau, horizon, desired, gains, u_min, u_max, _, _, _, _, vp, thr, growth, g_cam, g_rob = consts
+    (views, half, step_length, s_half, cell, after, reach, learn, share, share_n,
+     margin, cell_steps, settle, alpha, urgent, perms, counts) = select  # fmt: skip
+    vec, num, ws, work, operator, ops, powers, groups = mpc
+    l_u, l_assigned, l_landmark = log[2], log[9], log[10]
+    l_time, l_status, l_viol, l_search = log[16], log[17], log[18], log[19]
+    nc, nr = cams.shape[0], robots.shape[0]
+    nt = nr + 1
+    unc = np.empty((nc, nt))
+    pred = np.empty((nc, nt))
+    seen = np.empty((nc, nt), dtype=np.bool_)
+    _views(p_cam, p_rob, seen_c, seen_r, horizon, growth, unc, pred, seen)  # step k0's (logged already)
+    ahead = np.empty(nc, dtype=np.int64)
+    chosen = np.empty(nc, dtype=np.int64)
+    size = share.shape[1]
+    sh_seen = np.empty(size, dtype=np.bool_)
+    sh_p = np.empty(size)
+    sh_thr = np.empty(size)
+    sh_g = np.empty(size)
+    sh_rm = np.empty((max(size - 1, 1), 2))
+    places = np.empty((size, 2))
+    offsets = np.zeros((nc, 2))
+    searching = np.zeros(nc, dtype=np.bool_)
+    shared = np.empty((horizon, nr, 2))
+    own = np.empty((horizon, nr, 2))
+    r0 = np.empty((nr, 2))
+    plan = np.empty((horizon, 2))
+    means = np.empty((nc, 2))
+    u_r = np.empty((nr, 2))
+    offset = np.empty(2)
+    for k in range(k0, k_end):
+        for c in range(nc):
+            if targets[c] == 0 and not seen[c, 0]:
+                ahead[c] = landmark[c]
+            else:
+                ahead[c] = _nearest(vp[c], cm[c])
+        # the assignment
+        if code == PAPER_A or code == GREEDY_A:
+            _in_turn(code, unc, pred, thr, chosen)
+        elif code == ROUND_ROBIN_A:
+            for c in range(nc):
+                if seen[c, share[c, rr[c]]]:
+                    rr[c] = (rr[c] + 1) % share_n[c]
+                chosen[c] = share[c, rr[c]]
+        else:
+            for c in range(nc):
+                m = share_n[c]
+                for q in range(m):
+                    t = share[c, q]
+                    sh_seen[q], sh_p[q], sh_thr[q], sh_g[q] = seen[c, t], unc[c, t], thr[c, t], growth[c, t]
+                    if q > 0:
+                        for ax in range(2):
+                            sh_rm[q - 1, ax] = rm[t - 1, ax]
+                local = lookahead(
+                    istate[c], sh_seen[:m], cm[c], sh_rm[: m - 1], sh_p[:m], sh_thr[:m], sh_g[:m],
+                    views[c, ahead[c]], half[c], step_length[c], settle, alpha, margin[c], urgent, perms, counts,
+                    places[:m], search_on, cell_steps[c],
+                )  # fmt: skip
+                chosen[c] = share[c, local]
+        for c in range(nc):
+            if chosen[c] == 0:
+                landmark[c] = ahead[c]
+            targets[c] = chosen[c]
+        # the searches
+        for c in range(nc):
+            searching[c] = False
+            if not search_on:
+                continue
+            if code == LOOKAHEAD_A:
+                m = share_n[c]
+                local = 0
+                for q in range(m):
+                    t = share[c, q]
+                    sh_seen[q], sh_p[q] = seen[c, t], unc[c, t]
+                    if q > 0:
+                        for ax in range(2):
+                            sh_rm[q - 1, ax] = rm[t - 1, ax]
+                    if t == chosen[c]:
+                        local = q
+                found, new = search_offset(
+                    istate[c], fstate[c], cells[c], sh_seen[:m], cm[c], sh_rm[: m - 1], sh_p[:m], local,
+                    views[c, landmark[c]], s_half[c], cell[c], after, reach, learn, offset,
+                )  # fmt: skip
+            else:
+                found, new = search_offset(
+                    istate[c], fstate[c], cells[c], seen[c], cm[c], rm, unc[c], chosen[c],
+                    views[c, landmark[c]], s_half[c], cell[c], after, reach, learn, offset,
+                )  # fmt: skip
+            cells[c] = new
+            searching[c] = found
+            if found:
+                offsets[c, 0], offsets[c, 1] = offset[0], offset[1]
+        # each camera's MPC
+        have_shared = False
+        for c in range(nc):
+            j = chosen[c]
+            lm = landmark[c]
+            c0 = cm[c]
+            if searching[c] and j == 0:
+                c0 = cm[c] - offsets[c]
+            if not searching[c] or j == 0:
+                if not have_shared:
+                    predict_point_robots(
+                        rm, desired[k : k + horizon], gains, tau, operator, ops, powers, groups, shared
+                    )
+                    have_shared = True
+                robots_pred = shared
+            else:
+                for i in range(nr):
+                    for ax in range(2):
+                        r0[i, ax] = rm[i, ax]
+                for ax in range(2):
+                    r0[j - 1, ax] += offsets[c, ax]
+                predict_point_robots(r0, desired[k : k + horizon], gains, tau, operator, ops, powers, groups, own)
+                robots_pred = own
+            start = monotonic_ns()
+            _, violation, _ = _lean_step(robots_pred, j, c0, vec[c, lm], num[c, lm], ws, work, plan)
+            l_time[k, c] = (monotonic_ns() - start) * 1e-9
+            for t in range(horizon):
+                for ax in range(2):
+                    if not np.isfinite(plan[t, ax]):
+                        return k
+            l_status[k, c] = VIOLATION_FLAG if violation > VIOLATION_TOL else 0
+            l_viol[k, c] = violation
+            for ax in range(2):
+                means[c, ax] = min(max(plan[0, ax], u_min[c, ax]), u_max[c, ax])
+        # the robots' law (8), the world (1), the estimator (3), (18)
+        for i in range(nr):
+            for ax in range(2):
+                u_r[i, ax] = gains[i] * (desired[k, i, ax] - rm[i, ax])
+        for c in range(nc):
+            for ax in range(2):
+                applied = min(max(means[c, ax], u_min[c, ax]), u_max[c, ax])
+                cams[c, ax] = cams[c, ax] + tau * (applied + n_cam[k, c, ax])
+        for i in range(nr):
+            for ax in range(2):
+                robots[i, ax] = robots[i, ax] + tau * (u_r[i, ax] + n_rob[k, i, ax])
+        for c in range(nc):
+            for ax in range(2):
+                cm[c, ax] = cm[c, ax] + tau * means[c, ax]
+            p_cam[c] = p_cam[c] + g_cam[c]
+        for i in range(nr):
+            for ax in range(2):
+                rm[i, ax] = rm[i, ax] + tau * u_r[i, ax]
+            p_rob[i] = p_rob[i] + g_rob[i]
+        for c in range(nc):
+            l_assigned[k, c], l_landmark[k, c], l_search[k, c] = chosen[c], landmark[c], searching[c]
+            l_u[k, c, 0], l_u[k, c, 1] = means[c, 0], means[c, 1]
+        if k + 1 < k_steps:
+            _observe(k + 1, state, noise, consts, log, unc, pred, seen)
+    return -1
