@@ -113,3 +113,18 @@ def test_sweep_engines_give_the_same_rows_and_compiled_is_refused_before_writing
     argv = ["sweep", "two-uavs", "--seeds", "0:2", "--steps", "20", "--estimator", "kalman", "--engine", "compiled"]
     assert main([*argv, "--out", str(out), "--quiet"]) == 2
     assert "does not run the estimator" in capsys.readouterr().err and not out.exists()
+
+
+@pytest.mark.parametrize("assignment", ["lookahead", "round-robin"])
+def test_compiled_equals_python_with_shares_of_different_sizes_and_short_runs(assignment):
+    f = load("two-uavs")
+    nine = f.with_(robots=f.base.robots[:9])  # shares of 4 and 5 robots
+    a, b = _pair(nine, seed=3, steps=150, assignment=assignment)
+    assert sorted(len(s) for s in b.shares) == [4, 5] and not _differ(a.arrays, b.arrays)
+    fleet = load("fleet")
+    four = fleet.with_(robots=fleet.base.robots[:4])  # one robot a camera
+    a, b = _pair(four, seed=1, steps=150, assignment=assignment)
+    assert all(len(s) == 1 for s in b.shares) and not _differ(a.arrays, b.arrays)
+    for steps in (1, 2):
+        a, b = _pair(f, seed=3, steps=steps, assignment=assignment)
+        assert not _differ(a.arrays, b.arrays)

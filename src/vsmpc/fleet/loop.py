@@ -11,6 +11,8 @@ One step k, as one camera's (:mod:`vsmpc.closed_loop`), with every camera in it:
 
 ``FleetLoop(fleet, seed=0).run()`` then ``.log()``; ``reset(seed=)`` and ``step(targets=)`` as Gymnasium's
 contract (``targets``: one target per camera overriding the assignment, the PettingZoo environment's actions).
+``run()`` from a run's start goes through the compiled fleet loop (:mod:`vsmpc.fleet.engine`) where it runs the
+fleet's models (``engine="auto"``, the default; ``"python"`` forces these steps); the log is the same bit for bit.
 """
 
 from __future__ import annotations
