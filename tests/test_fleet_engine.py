@@ -128,3 +128,15 @@ def test_compiled_equals_python_with_shares_of_different_sizes_and_short_runs(as
     for steps in (1, 2):
         a, b = _pair(f, seed=3, steps=steps, assignment=assignment)
         assert not _differ(a.arrays, b.arrays)
+
+
+def test_the_compiled_held_ratios_are_numpy_s():
+    from vsmpc.compiled import least_relative
+
+    rng = np.random.default_rng(3)
+    cam, rob = rng.normal(size=(50, 3, 2)), rng.normal(size=(50, 7, 2))
+    rob[10, 4, 1] = np.nan
+    out = np.empty(7)
+    least_relative(cam, rob, out)
+    want = np.abs(rob[:, None, :, :] - cam[:, :, None, :]).max(axis=-1).min(axis=1).max(axis=0)
+    assert np.array_equal(out, want, equal_nan=True) and np.isnan(out[4]) and np.isfinite(out[:4]).all()

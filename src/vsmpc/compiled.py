@@ -137,3 +137,21 @@ def unicycle_prediction(
             th = th + tau * w
             out[t, i, 0] = x
             out[t, i, 1] = y
+
+
+@jit
+def least_relative(cam: FloatArray, rob: FloatArray, out: FloatArray) -> None:
+    """The robots' real errors of :func:`vsmpc.fleet.log.held_ratios`: ``out[i]`` = max over k of min over c of
+    max over the axes of |rob[k, i] − cam[k, c]| (``cam`` (K, N_c, 2), ``rob`` (K, N_r, 2)); NaN where an error
+    is NaN, as NumPy's reductions give it."""
+    for i in range(rob.shape[1]):
+        worst, bad = -np.inf, False
+        for k in range(rob.shape[0]):
+            least = np.inf
+            for c in range(cam.shape[1]):
+                e0, e1 = abs(rob[k, i, 0] - cam[k, c, 0]), abs(rob[k, i, 1] - cam[k, c, 1])
+                if e0 != e0 or e1 != e1:
+                    bad = True
+                least = min(least, max(e0, e1))
+            worst = max(worst, least)
+        out[i] = np.nan if bad else worst

@@ -56,6 +56,17 @@ _DELTA_MINUS, _DELTA_PLUS, _H, _W, _TAU, _LM_SQ = range(6)
 
 
 @jit
+def sum_squares(pred: FloatArray) -> float:
+    """Σ |r_im(t_n)|² over the horizon and the robots, summed step by step, robot by robot, axis by axis."""
+    total = 0.0
+    for t in range(pred.shape[0]):
+        for i in range(pred.shape[1]):
+            for ax in range(2):
+                total += pred[t, i, ax] * pred[t, i, ax]
+    return total
+
+
+@jit
 def _lean_step(
     pred: FloatArray,
     selected: int,
@@ -74,17 +85,12 @@ def _lean_step(
     """
     landmark, lm_lo, lm_hi, fov_min, fov_max = vec[_LANDMARK], vec[_LM_LO], vec[_LM_HI], vec[_FOV_MIN], vec[_FOV_MAX]
     u_min, u_max = vec[_U_MIN], vec[_U_MAX]
-    delta_minus, delta_plus, h, w = num[_DELTA_MINUS], num[_DELTA_PLUS], num[_H], num[_W]
-    tau, lm_sq = num[_TAU], num[_LM_SQ]
-    f, lo, hi, olo, ohi, c = ws[0], ws[1], ws[2], ws[3], ws[4], ws[5]
+    delta_minus, delta_plus, tau = num[_DELTA_MINUS], num[_DELTA_PLUS], num[_TAU]
+    f, lo, hi, olo, ohi = ws[0], ws[1], ws[2], ws[3], ws[4]
     n, nr = pred.shape[0], pred.shape[1]
     nt = nr + 1
     active = np.zeros(2, dtype=np.bool_)
-    pred_sq = 0.0
-    for t in range(n):
-        for i in range(nr):
-            for ax in range(2):
-                pred_sq += pred[t, i, ax] * pred[t, i, ax]
+    pred_sq = sum_squares(pred)
     for ax in range(2):
         for t in range(n):
             total = 0.0
@@ -102,6 +108,32 @@ def _lean_step(
             # a non-selected box matters only where it cuts the camera's reachable set
             if o_lo > c0[ax] + tau * (t + 1.0) * u_min[ax] or o_hi < c0[ax] + tau * (t + 1.0) * u_max[ax]:
                 active[ax] = True
+    return _lean_solve(pred, selected, c0, vec, num, ws, work, u, active, pred_sq)
+
+
+@jit
+def _lean_solve(
+    pred: FloatArray,
+    selected: int,
+    c0: FloatArray,
+    vec: FloatArray,
+    num: FloatArray,
+    ws: FloatArray,
+    work: FloatArray,
+    u: FloatArray,
+    active: NDArray[np.bool_],
+    pred_sq: float,
+) -> tuple[float, float, float]:
+    """The second half of :func:`_lean_step`: from the linear terms and boxes in ``ws`` (and which axes' δ⁺ boxes
+    are ``active``), the chain DP per axis, the plan ``u`` and its (J, violation, bound); ``pred_sq`` is
+    Σ |r_im(t_n)|² over the horizon (the objective's constant)."""
+    lm_lo, lm_hi, fov_min, fov_max = vec[_LM_LO], vec[_LM_HI], vec[_FOV_MIN], vec[_FOV_MAX]
+    u_min, u_max = vec[_U_MIN], vec[_U_MAX]
+    delta_plus, h, w = num[_DELTA_PLUS], num[_H], num[_W]
+    tau, lm_sq = num[_TAU], num[_LM_SQ]
+    f, lo, hi, olo, ohi, c = ws[0], ws[1], ws[2], ws[3], ws[4], ws[5]
+    n, nt = pred.shape[0], pred.shape[1] + 1
+    for ax in range(2):
         dp_axis(
             h,
             f[ax],

@@ -3,7 +3,8 @@
 The Python fleet loop (:mod:`vsmpc.fleet.loop`) calls a few dozen objects per camera and step; this engine
 runs the same steps over arrays that hold the same state, with the single camera's kernels
 (:mod:`vsmpc.engine`): the look-ahead and the search (:mod:`vsmpc.engine.policies`) on each camera's share or
-view, the robots' prediction, and each camera's MPC through the ``dp`` backend's compiled step. The fleet's
+view, the robots' prediction, and each camera's MPC through the ``dp`` backend's compiled step, whose parts that
+depend on the robots alone are computed once a step for every camera (:func:`_shared_parts`). The fleet's
 own parts (the measurement of every camera, the paper's estimator camera by camera, the assignments ``paper``,
 ``greedy``, ``round-robin`` and ``lookahead``, the landmark each camera flies to, the motion) are written
 again as loops, expression for expression, so that the log is the Python loop's bit for bit (``solve_time``
@@ -23,7 +24,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from vsmpc.backends.dp import _lean_step
+from vsmpc.backends.dp import _box, _lean_solve, _lean_step, sum_squares
 from vsmpc.compiled import jit, monotonic_ns
 from vsmpc.engine.kernels import predict_point_robots
 from vsmpc.engine.policies import lookahead, search_offset
@@ -58,7 +59,12 @@ class CompiledFleet:
         b0 = ctrl0.backend
         vec = np.stack([np.stack([row[lm].backend._vec for lm in range(nl)]) for row in loop.controllers])
         num = np.stack([np.stack([row[lm].backend._num for lm in range(nl)]) for row in loop.controllers])
-        self.mpc = (vec, num, b0._axes, b0._work, bool(pred.operator), ops, powers, groups)
+        same_boxes = (  # a camera whose field of view and δ⁺ are camera 0's shares the robots' δ⁺ boxes
+            (vec[:, :, 3] == vec[0, 0, 3]).all(axis=-1)
+            & (vec[:, :, 4] == vec[0, 0, 4]).all(axis=-1)
+            & (num[:, :, 1] == num[0, 0, 1])
+        )
+        self.mpc = (vec, num, b0._axes, b0._work, bool(pred.operator), ops, powers, groups, same_boxes)
         cams = loop.models.cameras
         sensors = [row[0] for row in loop.models.sensors]
         self.consts = (
@@ -121,12 +127,16 @@ class CompiledFleet:
             step_length = np.zeros((nc, 2))
             la = (np.zeros(nc), np.zeros(nc), 0.0, 0.0, 0, perms, counts)
         self.select = (views, half, step_length, s_half, cell, after, reach, learn, share, share_n, *la)
+        import numba
+
+        self._no_cells = np.zeros((1, 2))
+        self._cells = numba.typed.List([self._no_cells for _ in range(nc)])
+        """Each camera's search cells (a kernel's table, replaced when a search phase starts)."""
 
     def run(self, progress: Any = None, chunk: int | None = None) -> bool:
         """Run the loop's whole run from its observed start (step 0) into its log, ``chunk`` steps a call of the
         kernel (default: the run, or 100 with ``progress``, called after each step of a chunk); False (nothing
         changed that a reset does not restore) when a step's plan is not finite: the Python loop then runs it."""
-        import numba
 
         loop = self.loop
         f, est, w = loop.fleet, loop.estimator, loop.world
@@ -137,7 +147,9 @@ class CompiledFleet:
         istate[:, I_S_NCELLS] = -1
         istate[:, I_S_TARGET] = -1  # no search target yet (Search.target None)
         fstate = np.zeros((nc, 4))
-        cells = numba.typed.List([np.zeros((1, 2)) for _ in range(nc)])
+        cells = self._cells
+        for c in range(nc):
+            cells[c] = self._no_cells
         state = (
             w.cameras.copy(),
             w.robots.copy(),
@@ -286,6 +298,76 @@ def _observe(k: int, state: tuple, noise: tuple, consts: tuple, log: tuple, unc:
 
 
 @jit
+def _shared_parts(pred: Any, fov_min: Any, fov_max: Any, delta_plus: float, totals: Any, ext: Any, idx: Any) -> float:
+    """What :func:`~vsmpc.backends.dp._lean_step` computes from the robots' predictions alone, once for every
+    camera that shares them: Σ_i r_im per axis and step (``totals``, (2, N)); the robots' δ⁺ boxes' largest and
+    second largest lower bound, smallest and second smallest upper bound (``ext``, (2, N, 4)), with the robot of
+    the largest lower and of the smallest upper bound (``idx``, (2, N, 2), the first on a tie); returns
+    Σ |r_im|² over the horizon, summed in ``_lean_step``'s order."""
+    n, nr = pred.shape[0], pred.shape[1]
+    pred_sq = sum_squares(pred)
+    for ax in range(2):
+        for t in range(n):
+            total = 0.0
+            lo1, lo2, hi1, hi2, ilo, ihi = -np.inf, -np.inf, np.inf, np.inf, -1, -1
+            for i in range(nr):
+                r = pred[t, i, ax]
+                total += r
+                b_lo, b_hi = (r - fov_max[ax]) - delta_plus, (r - fov_min[ax]) + delta_plus
+                if b_lo > lo1:
+                    lo1, lo2, ilo = b_lo, lo1, i
+                elif b_lo > lo2:
+                    lo2 = b_lo
+                if b_hi < hi1:
+                    hi1, hi2, ihi = b_hi, hi1, i
+                elif b_hi < hi2:
+                    hi2 = b_hi
+            totals[ax, t] = total
+            ext[ax, t, 0], ext[ax, t, 1], ext[ax, t, 2], ext[ax, t, 3] = lo1, lo2, hi1, hi2
+            idx[ax, t, 0], idx[ax, t, 1] = ilo, ihi
+    return pred_sq
+
+
+@jit
+def _shared_lean_step(
+    pred: Any,
+    selected: int,
+    c0: Any,
+    vec: Any,
+    num: Any,
+    ws: Any,
+    work: Any,
+    u: Any,
+    totals: Any,
+    ext: Any,
+    idx: Any,
+    pred_sq: float,
+) -> tuple[float, float, float]:
+    """:func:`~vsmpc.backends.dp._lean_step` from :func:`_shared_parts`: the same linear terms and boxes (the δ⁺
+    intersection over the targets but ``selected``: the landmark's box unless it is selected, and the robots'
+    extremes without the selected robot, the same maximum and minimum), then the same chain DP."""
+    landmark, lm_lo, lm_hi, fov_min, fov_max = vec[0], vec[1], vec[2], vec[3], vec[4]
+    u_min, u_max = vec[5], vec[6]
+    delta_minus, delta_plus, tau = num[0], num[1], num[4]
+    f, lo, hi, olo, ohi = ws[0], ws[1], ws[2], ws[3], ws[4]
+    active = np.zeros(2, dtype=np.bool_)
+    for ax in range(2):
+        for t in range(pred.shape[0]):
+            f[ax, t] = -2.0 * (totals[ax, t] + landmark[ax])
+            lo[ax, t], hi[ax, t] = _box(selected, t, ax, pred, lm_lo, lm_hi, fov_min, fov_max, delta_minus)
+            o_lo, o_hi = -np.inf, np.inf
+            if selected != 0:
+                o_lo = max(o_lo, lm_lo[ax] - delta_plus)
+                o_hi = min(o_hi, lm_hi[ax] + delta_plus)
+            o_lo = max(o_lo, ext[ax, t, 1] if selected - 1 == idx[ax, t, 0] else ext[ax, t, 0])
+            o_hi = min(o_hi, ext[ax, t, 3] if selected - 1 == idx[ax, t, 1] else ext[ax, t, 2])
+            olo[ax, t], ohi[ax, t] = o_lo, o_hi
+            if o_lo > c0[ax] + tau * (t + 1.0) * u_min[ax] or o_hi < c0[ax] + tau * (t + 1.0) * u_max[ax]:
+                active[ax] = True
+    return _lean_solve(pred, selected, c0, vec, num, ws, work, u, active, pred_sq)
+
+
+@jit
 def _in_turn(code: int, unc: Any, pred: Any, thr: Any, chosen: Any) -> None:
     """:func:`vsmpc.fleet.assignment.in_turn` with rule (20) (``paper``) or the greedy rule."""
     nc, nt = unc.shape[0], unc.shape[1]
@@ -339,7 +421,7 @@ def _run(
     tau, horizon, desired, gains, u_min, u_max, _, _, _, _, vp, thr, growth, g_cam, g_rob = consts
     (views, half, step_length, s_half, cell, after, reach, learn, share, share_n,
      margin, cell_steps, settle, alpha, urgent, perms, counts) = select  # fmt: skip
-    vec, num, ws, work, operator, ops, powers, groups = mpc
+    vec, num, ws, work, operator, ops, powers, groups, same_boxes = mpc
     l_u, l_assigned, l_landmark = log[2], log[9], log[10]
     l_time, l_status, l_viol, l_search = log[16], log[17], log[18], log[19]
     nc, nr = cams.shape[0], robots.shape[0]
@@ -366,6 +448,10 @@ def _run(
     means = np.empty((nc, 2))
     u_r = np.empty((nr, 2))
     offset = np.empty(2)
+    totals = np.empty((2, horizon))
+    ext = np.empty((2, horizon, 4))
+    idx = np.empty((2, horizon, 2), dtype=np.int64)
+    pred_sq = 0.0
     for k in range(k0, k_end):
         for c in range(nc):
             if targets[c] == 0 and not seen[c, 0]:
@@ -441,6 +527,7 @@ def _run(
                     predict_point_robots(
                         rm, desired[k : k + horizon], gains, tau, operator, ops, powers, groups, shared
                     )
+                    pred_sq = _shared_parts(shared, vec[0, 0, 3], vec[0, 0, 4], num[0, 0, 1], totals, ext, idx)
                     have_shared = True
                 robots_pred = shared
             else:
@@ -452,7 +539,12 @@ def _run(
                 predict_point_robots(r0, desired[k : k + horizon], gains, tau, operator, ops, powers, groups, own)
                 robots_pred = own
             start = monotonic_ns()
-            _, violation, _ = _lean_step(robots_pred, j, c0, vec[c, lm], num[c, lm], ws, work, plan)
+            if robots_pred is shared and same_boxes[c, lm] and np.isfinite(pred_sq):  # the shared parts hold
+                _, violation, _ = _shared_lean_step(
+                    shared, j, c0, vec[c, lm], num[c, lm], ws, work, plan, totals, ext, idx, pred_sq
+                )
+            else:
+                _, violation, _ = _lean_step(robots_pred, j, c0, vec[c, lm], num[c, lm], ws, work, plan)
             l_time[k, c] = (monotonic_ns() - start) * 1e-9
             for t in range(horizon):
                 for ax in range(2):

@@ -81,13 +81,25 @@ def held_ratios(a: dict[str, NDArray[Any]], delta_minus: float) -> tuple[NDArray
     """(each camera's largest |c − c_m|_∞ / |δ⁻|, each robot's largest least-over-cameras relative error / |δ⁻|)."""
     cam = a["cameras"] - a["cameras_model"]  # (K, N_c, 2)
     rob = a["robots"] - a["robots_model"]  # (K, N_r, 2)
-    rel = np.abs(rob[:, None, :, :] - cam[:, :, None, :]).max(axis=-1)  # (K, N_c, N_r)
     d = abs(float(delta_minus))
     cam_err = np.abs(cam).max(axis=(0, 2))
-    rob_err = rel.min(axis=1).max(axis=0)
+    rob_err = _least_relative(np.ascontiguousarray(cam), np.ascontiguousarray(rob))
     if d == 0.0:
         return np.where(cam_err > 0, np.inf, 0.0), np.where(rob_err > 0, np.inf, 0.0)
     return cam_err / d, rob_err / d
+
+
+def _least_relative(cam: NDArray[np.float64], rob: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Each robot's largest over the steps of its least over the cameras of |(r_i − r_im) − (c − c_m)|_∞ (N_r,):
+    compiled where numba is (max, min and |·| are exact: the same numbers as NumPy's reductions)."""
+    from vsmpc.compiled import NUMBA_ERROR, least_relative
+
+    if NUMBA_ERROR is None:
+        out = np.empty(rob.shape[1])
+        least_relative(cam, rob, out)
+        return out
+    rel = np.abs(rob[:, None, :, :] - cam[:, :, None, :]).max(axis=-1)  # (K, N_c, N_r)
+    return np.asarray(rel.min(axis=1).max(axis=0), dtype=np.float64)
 
 
 def closest_approach(cameras: NDArray[Any]) -> tuple[float, int, int, int]:
