@@ -24,7 +24,22 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from vsmpc.backends.dp import _box, _lean_solve, _lean_step, sum_squares
+from vsmpc.backends.dp import (
+    _DELTA_MINUS,
+    _DELTA_PLUS,
+    _FOV_MAX,
+    _FOV_MIN,
+    _LANDMARK,
+    _LM_HI,
+    _LM_LO,
+    _TAU,
+    _U_MAX,
+    _U_MIN,
+    _box,
+    _lean_solve,
+    _lean_step,
+    sum_squares,
+)
 from vsmpc.compiled import jit, monotonic_ns
 from vsmpc.engine.kernels import predict_point_robots
 from vsmpc.engine.policies import lookahead, search_offset
@@ -60,9 +75,9 @@ class CompiledFleet:
         vec = np.stack([np.stack([row[lm].backend._vec for lm in range(nl)]) for row in loop.controllers])
         num = np.stack([np.stack([row[lm].backend._num for lm in range(nl)]) for row in loop.controllers])
         same_boxes = (  # a camera whose field of view and δ⁺ are camera 0's shares the robots' δ⁺ boxes
-            (vec[:, :, 3] == vec[0, 0, 3]).all(axis=-1)
-            & (vec[:, :, 4] == vec[0, 0, 4]).all(axis=-1)
-            & (num[:, :, 1] == num[0, 0, 1])
+            (vec[:, :, _FOV_MIN] == vec[0, 0, _FOV_MIN]).all(axis=-1)
+            & (vec[:, :, _FOV_MAX] == vec[0, 0, _FOV_MAX]).all(axis=-1)
+            & (num[:, :, _DELTA_PLUS] == num[0, 0, _DELTA_PLUS])
         )
         self.mpc = (vec, num, b0._axes, b0._work, bool(pred.operator), ops, powers, groups, same_boxes)
         cams = loop.models.cameras
@@ -197,8 +212,6 @@ class CompiledFleet:
 @jit
 def _nearest(vp: FloatArray, x: FloatArray) -> int:
     """The landmark whose viewpoint ``vp`` (N_l, 2) is nearest to ``x`` in the ∞-norm, the lowest on a tie."""
-    if vp.shape[0] == 1:
-        return 0
     best, best_d = 0, np.inf
     for lm in range(vp.shape[0]):
         d = max(abs(vp[lm, 0] - x[0]), abs(vp[lm, 1] - x[1]))
@@ -265,24 +278,18 @@ def _observe(k: int, state: tuple, noise: tuple, consts: tuple, log: tuple, unc:
     for c in range(nc):
         if seen_c[c]:
             p_cam[c] = sigma[c] ** 2
-    any_robot = False
     for i in range(nr):
         seen_r[i] = False
+        who, best = 0, np.inf
         for c in range(nc):
             if sr[c, i]:
                 seen_r[i] = True
-                any_robot = True
-    if any_robot:
-        for i in range(nr):
-            if seen_r[i]:
-                who, best = 0, np.inf
-                for c in range(nc):
-                    v = p_cam[c] if sr[c, i] else np.inf
-                    if v < best:
-                        who, best = c, v
-                for ax in range(2):
-                    rm[i, ax] = rob[who, i, ax] + cm[who, ax]
-                p_rob[i] = sigma[who] ** 2
+                if p_cam[c] < best:
+                    who, best = c, p_cam[c]
+        if seen_r[i]:
+            for ax in range(2):
+                rm[i, ax] = rob[who, i, ax] + cm[who, ax]
+            p_rob[i] = sigma[who] ** 2
     # each camera's view, its prediction (19) and the log
     _views(p_cam, p_rob, seen_c, seen_r, horizon, growth, unc, pred, seen)
     l_cam[k], l_cm[k], l_rob[k], l_rm[k] = cams, cm, robots, rm
@@ -298,12 +305,20 @@ def _observe(k: int, state: tuple, noise: tuple, consts: tuple, log: tuple, unc:
 
 
 @jit
-def _shared_parts(pred: Any, fov_min: Any, fov_max: Any, delta_plus: float, totals: Any, ext: Any, idx: Any) -> float:
+def _shared_parts(pred: Any, vec: Any, num: Any, totals: Any, ext: Any, idx: Any) -> float:
     """What :func:`~vsmpc.backends.dp._lean_step` computes from the robots' predictions alone, once for every
     camera that shares them: Σ_i r_im per axis and step (``totals``, (2, N)); the robots' δ⁺ boxes' largest and
     second largest lower bound, smallest and second smallest upper bound (``ext``, (2, N, 4)), with the robot of
-    the largest lower and of the smallest upper bound (``idx``, (2, N, 2), the first on a tie); returns
-    Σ |r_im|² over the horizon, summed in ``_lean_step``'s order."""
+    the largest lower and of the smallest upper bound (``idx``, (2, N, 2), the first on a tie), with the field of
+    view and δ⁺ of ``vec`` and ``num`` (a camera's, as ``_lean_step`` takes them); returns Σ |r_im|² over the
+    horizon, summed in ``_lean_step``'s order."""
+    lm_lo, lm_hi, fov_min, fov_max, delta_plus = (
+        vec[_LM_LO],
+        vec[_LM_HI],
+        vec[_FOV_MIN],
+        vec[_FOV_MAX],
+        num[_DELTA_PLUS],
+    )
     n, nr = pred.shape[0], pred.shape[1]
     pred_sq = sum_squares(pred)
     for ax in range(2):
@@ -311,9 +326,8 @@ def _shared_parts(pred: Any, fov_min: Any, fov_max: Any, delta_plus: float, tota
             total = 0.0
             lo1, lo2, hi1, hi2, ilo, ihi = -np.inf, -np.inf, np.inf, np.inf, -1, -1
             for i in range(nr):
-                r = pred[t, i, ax]
-                total += r
-                b_lo, b_hi = (r - fov_max[ax]) - delta_plus, (r - fov_min[ax]) + delta_plus
+                total += pred[t, i, ax]
+                b_lo, b_hi = _box(i + 1, t, ax, pred, lm_lo, lm_hi, fov_min, fov_max, delta_plus)
                 if b_lo > lo1:
                     lo1, lo2, ilo = b_lo, lo1, i
                 elif b_lo > lo2:
@@ -346,9 +360,9 @@ def _shared_lean_step(
     """:func:`~vsmpc.backends.dp._lean_step` from :func:`_shared_parts`: the same linear terms and boxes (the δ⁺
     intersection over the targets but ``selected``: the landmark's box unless it is selected, and the robots'
     extremes without the selected robot, the same maximum and minimum), then the same chain DP."""
-    landmark, lm_lo, lm_hi, fov_min, fov_max = vec[0], vec[1], vec[2], vec[3], vec[4]
-    u_min, u_max = vec[5], vec[6]
-    delta_minus, delta_plus, tau = num[0], num[1], num[4]
+    landmark, lm_lo, lm_hi, fov_min, fov_max = vec[_LANDMARK], vec[_LM_LO], vec[_LM_HI], vec[_FOV_MIN], vec[_FOV_MAX]
+    u_min, u_max = vec[_U_MIN], vec[_U_MAX]
+    delta_minus, delta_plus, tau = num[_DELTA_MINUS], num[_DELTA_PLUS], num[_TAU]
     f, lo, hi, olo, ohi = ws[0], ws[1], ws[2], ws[3], ws[4]
     active = np.zeros(2, dtype=np.bool_)
     for ax in range(2):
@@ -356,9 +370,10 @@ def _shared_lean_step(
             f[ax, t] = -2.0 * (totals[ax, t] + landmark[ax])
             lo[ax, t], hi[ax, t] = _box(selected, t, ax, pred, lm_lo, lm_hi, fov_min, fov_max, delta_minus)
             o_lo, o_hi = -np.inf, np.inf
-            if selected != 0:
-                o_lo = max(o_lo, lm_lo[ax] - delta_plus)
-                o_hi = min(o_hi, lm_hi[ax] + delta_plus)
+            if selected != 0:  # the landmark's δ⁺ box
+                b_lo, b_hi = _box(0, t, ax, pred, lm_lo, lm_hi, fov_min, fov_max, delta_plus)
+                o_lo = max(o_lo, b_lo)
+                o_hi = min(o_hi, b_hi)
             o_lo = max(o_lo, ext[ax, t, 1] if selected - 1 == idx[ax, t, 0] else ext[ax, t, 0])
             o_hi = min(o_hi, ext[ax, t, 3] if selected - 1 == idx[ax, t, 1] else ext[ax, t, 2])
             olo[ax, t], ohi[ax, t] = o_lo, o_hi
@@ -433,11 +448,12 @@ def _run(
     ahead = np.empty(nc, dtype=np.int64)
     chosen = np.empty(nc, dtype=np.int64)
     size = share.shape[1]
-    sh_seen = np.empty(size, dtype=np.bool_)
-    sh_p = np.empty(size)
-    sh_thr = np.empty(size)
-    sh_g = np.empty(size)
-    sh_rm = np.empty((max(size - 1, 1), 2))
+    sh_seen = np.empty((nc, size), dtype=np.bool_)  # each camera's share of its view (the look-ahead's)
+    sh_p = np.empty((nc, size))
+    sh_thr = np.empty((nc, size))
+    sh_g = np.empty((nc, size))
+    sh_rm = np.empty((nc, max(size - 1, 1), 2))
+    local = np.zeros(nc, dtype=np.int64)  # the look-ahead's target in the share
     places = np.empty((size, 2))
     offsets = np.zeros((nc, 2))
     searching = np.zeros(nc, dtype=np.bool_)
@@ -471,16 +487,16 @@ def _run(
                 m = share_n[c]
                 for q in range(m):
                     t = share[c, q]
-                    sh_seen[q], sh_p[q], sh_thr[q], sh_g[q] = seen[c, t], unc[c, t], thr[c, t], growth[c, t]
+                    sh_seen[c, q], sh_p[c, q], sh_thr[c, q], sh_g[c, q] = seen[c, t], unc[c, t], thr[c, t], growth[c, t]
                     if q > 0:
                         for ax in range(2):
-                            sh_rm[q - 1, ax] = rm[t - 1, ax]
-                local = lookahead(
-                    istate[c], sh_seen[:m], cm[c], sh_rm[: m - 1], sh_p[:m], sh_thr[:m], sh_g[:m],
+                            sh_rm[c, q - 1, ax] = rm[t - 1, ax]
+                local[c] = lookahead(
+                    istate[c], sh_seen[c, :m], cm[c], sh_rm[c, : m - 1], sh_p[c, :m], sh_thr[c, :m], sh_g[c, :m],
                     views[c, ahead[c]], half[c], step_length[c], settle, alpha, margin[c], urgent, perms, counts,
                     places[:m], search_on, cell_steps[c],
                 )  # fmt: skip
-                chosen[c] = share[c, local]
+                chosen[c] = share[c, local[c]]
         for c in range(nc):
             if chosen[c] == 0:
                 landmark[c] = ahead[c]
@@ -490,19 +506,10 @@ def _run(
             searching[c] = False
             if not search_on:
                 continue
-            if code == LOOKAHEAD_A:
+            if code == LOOKAHEAD_A:  # on the share the look-ahead saw (nothing changed since)
                 m = share_n[c]
-                local = 0
-                for q in range(m):
-                    t = share[c, q]
-                    sh_seen[q], sh_p[q] = seen[c, t], unc[c, t]
-                    if q > 0:
-                        for ax in range(2):
-                            sh_rm[q - 1, ax] = rm[t - 1, ax]
-                    if t == chosen[c]:
-                        local = q
                 found, new = search_offset(
-                    istate[c], fstate[c], cells[c], sh_seen[:m], cm[c], sh_rm[: m - 1], sh_p[:m], local,
+                    istate[c], fstate[c], cells[c], sh_seen[c, :m], cm[c], sh_rm[c, : m - 1], sh_p[c, :m], local[c],
                     views[c, landmark[c]], s_half[c], cell[c], after, reach, learn, offset,
                 )  # fmt: skip
             else:
@@ -527,7 +534,7 @@ def _run(
                     predict_point_robots(
                         rm, desired[k : k + horizon], gains, tau, operator, ops, powers, groups, shared
                     )
-                    pred_sq = _shared_parts(shared, vec[0, 0, 3], vec[0, 0, 4], num[0, 0, 1], totals, ext, idx)
+                    pred_sq = _shared_parts(shared, vec[0, 0], num[0, 0], totals, ext, idx)
                     have_shared = True
                 robots_pred = shared
             else:

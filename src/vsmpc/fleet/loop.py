@@ -34,7 +34,7 @@ from vsmpc.errors import InputError
 from vsmpc.fleet.assignment import FleetAssignment, make_assignment
 from vsmpc.fleet.estimation import make_fleet_estimator
 from vsmpc.fleet.log import FleetLog, FleetReplay, read_fleet_run
-from vsmpc.fleet.scenario import FleetScenario, check_fleet_memory, compiled_refusal, fleet_horizon
+from vsmpc.fleet.scenario import FleetScenario, check_fleet_memory, compiled_refusal, compiled_refused, fleet_horizon
 from vsmpc.fleet.world import FleetModels, FleetNoise, FleetWorld, LoggedFleet, draw_fleet_noise
 from vsmpc.noise import check_seed
 from vsmpc.scenario import MAX_STEPS
@@ -262,23 +262,21 @@ class FleetLoop:
             return "python"
         from vsmpc.compiled import NUMBA_ERROR
 
-        why = compiled_refusal(self.fleet, self.solver, self.estimator.name, self.assignment_name)
+        why = compiled_refusal(self.fleet, self.solver, self.estimator.name)
         if NUMBA_ERROR is not None:
             why = f"anything: numba cannot be imported ({NUMBA_ERROR})"
         elif why is None and type(self.world) is not FleetWorld:
             why = "a world other than the simulated one (a log's)"
         if why is not None:
             if self.engine_name == "compiled":
-                raise InputError(
-                    "engine", "compiled", f"the compiled fleet engine does not run {why}: use engine 'python'"
-                )
+                raise compiled_refused(why)
             return "python"
         return "compiled"
 
     def run(self, progress: Any = None) -> FleetLog:
         """Run the remaining steps (``progress(k)`` after each) and return the log. From a run's start the
         compiled fleet engine runs it where it can (:attr:`engine`; the same log bit for bit)."""
-        if self.k == 0 and self.targets == [-1] * self.fleet.n_cameras and self.engine == "compiled":
+        if self.k == 0 and self.engine == "compiled":  # a run from its start (every step advances k)
             from vsmpc.fleet.engine import CompiledFleet
 
             if self._compiled is None:

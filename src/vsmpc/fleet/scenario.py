@@ -264,23 +264,24 @@ def check_fleet_memory(fleet: FleetScenario, steps: int, horizon: int, solver: s
         )
 
 
-COMPILED_ASSIGNMENTS = ("paper", "lookahead", "round-robin", "greedy")
-"""The assignments the compiled fleet loop runs (:mod:`vsmpc.fleet.engine`)."""
-
-
-def compiled_refusal(fleet: FleetScenario, solver: str, estimator: str, assignment: str) -> str | None:
+def compiled_refusal(fleet: FleetScenario, solver: str, estimator: str) -> str | None:
     """Why the compiled fleet loop (:mod:`vsmpc.fleet.engine`) cannot run these settings, or None: it runs
-    single-integrator cameras, square sensors, point robots, the paper's estimator, ``dp`` and every assignment
-    (models are named by their module, :mod:`vsmpc.models`)."""
+    single-integrator cameras, square sensors, point robots, the paper's estimator and ``dp``, with every
+    assignment (models are named by their module, :mod:`vsmpc.models`)."""
     checks = (
         ("estimator", estimator == "paper"),
         ("solver", solver == "dp"),
         ("camera model", all(c.model == "single-integrator" for c in fleet.cameras)),
         ("sensor model", all(s.model == "square" for s in fleet.sensors)),
         ("robot model", all(r.model == "point" for r in fleet.robots)),
-        ("assignment", assignment in COMPILED_ASSIGNMENTS),
     )
     for what, ok in checks:
         if not ok:
             return f"the {what}"
     return None
+
+
+def compiled_refused(why: str) -> InputError:
+    """The error of ``engine="compiled"`` on what the compiled fleet loop does not run (``why``, as
+    :func:`compiled_refusal` words it)."""
+    return InputError("engine", "compiled", f"the compiled fleet engine does not run {why}: use engine 'python'")

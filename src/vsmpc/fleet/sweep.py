@@ -89,13 +89,12 @@ def check_engine(engine: str) -> None:
 def check_fleet_engine(task: Any) -> None:
     """``compiled`` for a fleet cell the compiled fleet loop cannot run is an InputError
     (:func:`vsmpc.fleet.scenario.compiled_refusal`)."""
-    from vsmpc.fleet.scenario import compiled_refusal
+    from vsmpc.fleet.scenario import compiled_refusal, compiled_refused
 
     check_engine(task.engine)
-    f = task.scenario
-    why = compiled_refusal(f, task.solver, f.estimator.kind, f.controller.selection)
+    why = compiled_refusal(task.scenario, task.solver, task.scenario.estimator.kind)
     if task.engine == "compiled" and why is not None:
-        raise InputError("engine", "compiled", f"the compiled fleet engine does not run {why}: use engine 'python'")
+        raise compiled_refused(why)
 
 
 def check_fleet_cell(f: FleetScenario, horizon: int, steps: int, solver: str) -> None:
