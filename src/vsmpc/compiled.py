@@ -44,6 +44,22 @@ def jit(fn: _F) -> _F:
     return dispatcher
 
 
+def bare_jit(fn: _F) -> _F:
+    """:func:`jit` without numba's reference counting (its NRT), for a kernel that allocates nothing: it reads and
+    writes arrays its caller owns (and views of them), so no count need change while it runs.
+
+    Compiled with the counts, every array a kernel passes to a helper or slices is counted up and down with an
+    atomic instruction: on the chain solver, whose helpers take the workspace's four stacks and heaps, that was
+    most of its time (``benchmarks/bench_chain.py``). The arithmetic is the same instruction for instruction
+    (no fast-math either way), so the results are the same bit for bit. A bare kernel may call only bare kernels
+    and cannot create an array (numba refuses to compile it)."""
+    if _numba is None:
+        return fn
+    dispatcher = _numba.njit(cache=False, _nrt=False)(fn)
+    dispatcher._cache = kernel_cache(fn, bare=True)
+    return dispatcher
+
+
 def _clock_intrinsic() -> Any:
     """``monotonic_ns()`` for compiled code: libc's ``clock_gettime(CLOCK_MONOTONIC)`` called by its name,
     so that a kernel that reads the clock can still be cached (a ctypes pointer could not). About 0.1 µs."""

@@ -133,8 +133,9 @@ def use_generic_cpu(numba: Any) -> None:
         numba.config.CPU_FEATURES = ""
 
 
-def kernel_cache(py_func: Any) -> Any:
-    """The cache object of one kernel (what ``Dispatcher._cache`` holds)."""
+def kernel_cache(py_func: Any, bare: bool = False) -> Any:
+    """The cache object of one kernel (what ``Dispatcher._cache`` holds); ``bare``: compiled without reference
+    counting (:func:`vsmpc.compiled.bare_jit`), a flag numba's index does not hold, so it is in the entries' key."""
     from numba.core import caching
 
     class _Impl(caching.CompileResultCacheImpl):
@@ -159,7 +160,7 @@ def kernel_cache(py_func: Any) -> Any:
             return kernel_stamp(self._func)
 
         def get_disambiguator(self) -> str:
-            return str(self._lineno)
+            return f"{self._lineno}-bare" if bare else str(self._lineno)
 
         @classmethod
         def from_function(cls, py_func: Any, py_file: str) -> None:  # never searched for

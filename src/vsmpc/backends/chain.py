@@ -62,7 +62,8 @@ synthetic problems; the sorted form's 2.0). Whole MPC steps of the paper's scena
 (``MPCController.plan``): 17 µs at N = 22, 51 µs at N = 200, 0.10 ms at N = 400, 0.38 ms at
 N = 1600 (the sorted form: 15 µs, 0.63 ms, 2.4 ms, 36 ms).
 
-Compilation. The solver is compiled by numba through :func:`vsmpc.compiled.jit`, its machine code
+Compilation. The solver is compiled by numba through :func:`vsmpc.compiled.bare_jit` (it allocates nothing, so it
+runs without numba's reference counts, which its helpers' array arguments made most of its time), its machine code
 kept in vsmpc's kernel cache (:mod:`vsmpc.kernel_cache`: stamped by source content, shipped in the
 wheel): a process that finds no entry compiles it (about 2 s for this module), later ones load it
 (0.35 s to the first solve, imports included). numba is a dependency of vsmpc; where it cannot be
@@ -74,7 +75,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from vsmpc.compiled import NUMBA_ERROR, jit
+from vsmpc.compiled import NUMBA_ERROR, bare_jit
 
 FloatArray = NDArray[np.float64]
 
@@ -86,7 +87,7 @@ def workspace_size(horizon: int) -> int:
     return 12 * cap + horizon
 
 
-@jit
+@bare_jit
 def _push(hp: FloatArray, size: int, key: float, da: float, e: float) -> int:
     """Push the breakpoint (key, Δa, e) on the min-heap ``hp`` (records of 3 floats): the new size."""
     i = size
@@ -104,7 +105,7 @@ def _push(hp: FloatArray, size: int, key: float, da: float, e: float) -> int:
     return size + 1
 
 
-@jit
+@bare_jit
 def _pop(hp: FloatArray, size: int) -> int:
     """Remove the top of the min-heap ``hp`` (read it first): the new size."""
     size -= 1
@@ -128,7 +129,7 @@ def _pop(hp: FloatArray, size: int) -> int:
     return size
 
 
-@jit
+@bare_jit
 def _add(st: FloatArray, ns: int, hp: FloatArray, nh: int, key: float, da: float, e: float) -> tuple[int, int]:
     """Add a breakpoint to one side (a stack sorted with its smallest key on top, and a min-heap):
     on the stack when its key is at most the stack's top key (O(1)), else on the heap. (ns, nh)."""
@@ -140,7 +141,7 @@ def _add(st: FloatArray, ns: int, hp: FloatArray, nh: int, key: float, da: float
     return ns, _push(hp, nh, key, da, e)
 
 
-@jit
+@bare_jit
 def _top(st: FloatArray, ns: int, hp: FloatArray, nh: int) -> tuple[int, float, float, float]:
     """The breakpoint of smallest key on one side: (where: 1 the stack, 0 the heap, −1 none; key, Δa, e)."""
     if ns > 0 and (nh == 0 or st[3 * ns - 3] <= hp[0]):
@@ -150,7 +151,7 @@ def _top(st: FloatArray, ns: int, hp: FloatArray, nh: int) -> tuple[int, float, 
     return -1, np.inf, 0.0, 0.0
 
 
-@jit
+@bare_jit
 def _add_jump(
     sl: FloatArray,
     nsl: int,
@@ -177,7 +178,7 @@ def _add_jump(
     return nsl, nhl, nsr, nhr, e
 
 
-@jit
+@bare_jit
 def dp_axis(
     h: float,
     f: FloatArray,

@@ -22,7 +22,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from vsmpc.backends.chain import dp_axis, workspace_size
-from vsmpc.compiled import NUMBA_ERROR, jit
+from vsmpc.compiled import NUMBA_ERROR, bare_jit
 from vsmpc.errors import InputError
 from vsmpc.problem import VIOLATION_TOL, MPCProblem, StepData
 from vsmpc.solution import Solution, Status, finish
@@ -30,7 +30,7 @@ from vsmpc.solution import Solution, Status, finish
 FloatArray = NDArray[np.float64]
 
 
-@jit
+@bare_jit
 def _box(
     j: int,
     t: int,
@@ -55,7 +55,7 @@ _LANDMARK, _LM_LO, _LM_HI, _FOV_MIN, _FOV_MAX, _U_MIN, _U_MAX = range(7)
 _DELTA_MINUS, _DELTA_PLUS, _H, _W, _TAU, _LM_SQ = range(6)
 
 
-@jit
+@bare_jit
 def sum_squares(pred: FloatArray) -> float:
     """Σ |r_im(t_n)|² over the horizon and the robots, summed step by step, robot by robot, axis by axis."""
     total = 0.0
@@ -66,7 +66,7 @@ def sum_squares(pred: FloatArray) -> float:
     return total
 
 
-@jit
+@bare_jit
 def _lean_step(
     pred: FloatArray,
     selected: int,
@@ -89,7 +89,7 @@ def _lean_step(
     f, lo, hi, olo, ohi = ws[0], ws[1], ws[2], ws[3], ws[4]
     n, nr = pred.shape[0], pred.shape[1]
     nt = nr + 1
-    active = np.zeros(2, dtype=np.bool_)
+    active_x, active_y = False, False
     pred_sq = sum_squares(pred)
     for ax in range(2):
         for t in range(n):
@@ -107,11 +107,14 @@ def _lean_step(
             olo[ax, t], ohi[ax, t] = o_lo, o_hi
             # a non-selected box matters only where it cuts the camera's reachable set
             if o_lo > c0[ax] + tau * (t + 1.0) * u_min[ax] or o_hi < c0[ax] + tau * (t + 1.0) * u_max[ax]:
-                active[ax] = True
-    return _lean_solve(pred, selected, c0, vec, num, ws, work, u, active, pred_sq)
+                if ax == 0:
+                    active_x = True
+                else:
+                    active_y = True
+    return _lean_solve(pred, selected, c0, vec, num, ws, work, u, active_x, active_y, pred_sq)
 
 
-@jit
+@bare_jit
 def _lean_solve(
     pred: FloatArray,
     selected: int,
@@ -121,12 +124,13 @@ def _lean_solve(
     ws: FloatArray,
     work: FloatArray,
     u: FloatArray,
-    active: NDArray[np.bool_],
+    active_x: bool,
+    active_y: bool,
     pred_sq: float,
 ) -> tuple[float, float, float]:
-    """The second half of :func:`_lean_step`: from the linear terms and boxes in ``ws`` (and which axes' δ⁺ boxes
-    are ``active``), the chain DP per axis, the plan ``u`` and its (J, violation, bound); ``pred_sq`` is
-    Σ |r_im(t_n)|² over the horizon (the objective's constant)."""
+    """The second half of :func:`_lean_step`: from the linear terms and boxes in ``ws`` (and whether the δ⁺ boxes
+    of the x and the y axis are active), the chain DP per axis, the plan ``u`` and its (J, violation, bound);
+    ``pred_sq`` is Σ |r_im(t_n)|² over the horizon (the objective's constant)."""
     lm_lo, lm_hi, fov_min, fov_max = vec[_LM_LO], vec[_LM_HI], vec[_FOV_MIN], vec[_FOV_MAX]
     u_min, u_max = vec[_U_MIN], vec[_U_MAX]
     delta_plus, h, w = num[_DELTA_PLUS], num[_H], num[_W]
@@ -142,7 +146,7 @@ def _lean_solve(
             hi[ax],
             olo[ax],
             ohi[ax],
-            active[ax],
+            active_x if ax == 0 else active_y,
             c0[ax],
             tau * u_min[ax],
             tau * u_max[ax],
@@ -161,13 +165,16 @@ def _lean_solve(
     objective = lm_sq + pred_sq
     violation = 0.0
     for ax in range(2):
+        active = active_x if ax == 0 else active_y
         cum = 0.0
         for t in range(n):
             cum += u[t, ax]
             x = c0[ax] + tau * cum
             objective += 0.5 * h * x * x + f[ax, t] * x
             violation += max(lo[ax, t] - x, 0.0) + max(x - hi[ax, t], 0.0)
-            if active[ax]:
+            # x inside the δ⁺ intersection [lo', hi'] (the maximum and minimum of the same bounds) is inside every
+            # non-selected box: each of their terms is +0.0 and adds nothing, so the loop is skipped (same sum)
+            if active and not (olo[ax, t] <= x <= ohi[ax, t]):
                 for j in range(nt):
                     if j != selected:
                         b_lo, b_hi = _box(j, t, ax, pred, lm_lo, lm_hi, fov_min, fov_max, delta_plus)

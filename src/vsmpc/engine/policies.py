@@ -10,7 +10,7 @@ import math
 import numba
 import numpy as np
 
-from vsmpc.compiled import jit
+from vsmpc.compiled import bare_jit, jit
 from vsmpc.controllers.routes import deadline_orders as _deadline_orders
 from vsmpc.controllers.routes import evaluate_orders as _evaluate
 from vsmpc.controllers.routes import legs as _legs
@@ -147,10 +147,12 @@ def square_rings(rings: int) -> FloatArray:
     return out
 
 
-@jit
-def _viewpoint(views: FloatArray, rm: FloatArray, target: int, out: FloatArray) -> None:
-    for ax in range(2):
-        out[ax] = views[0, ax] if target == 0 else rm[target - 1, ax] - views[1, ax]
+@bare_jit
+def _viewpoint(views: FloatArray, rm: FloatArray, target: int) -> tuple[float, float]:
+    """The target's viewpoint (x, y): a pair, not an array, so that a call allocates nothing."""
+    if target == 0:
+        return views[0, 0], views[0, 1]
+    return rm[target - 1, 0] - views[1, 0], rm[target - 1, 1] - views[1, 1]
 
 
 @jit
@@ -173,18 +175,17 @@ def search_offset(
 ) -> tuple[bool, FloatArray]:
     """:meth:`vsmpc.controllers.search.Search.offset`: (whether to fly a cell, the cells' table). ``fstate``
     holds found (0:2) and the last place (2:4); ``cells`` the current table (possibly reallocated)."""
-    place = np.empty(2)
     if target != istate[I_S_TARGET] or seen[target]:
         old = istate[I_S_TARGET]
         if learn and old > 0 and seen[old] and istate[I_S_NCELLS] >= 0 and istate[I_S_PLACE] == 1:
-            _viewpoint(views, rm, old, place)
+            was = _viewpoint(views, rm, old)
             for ax in range(2):
-                fstate[ax] = place[ax] - fstate[2 + ax]
+                fstate[ax] = was[ax] - fstate[2 + ax]
             istate[I_S_FOUND] = 1
         istate[I_S_TARGET], istate[I_S_WAITING], istate[I_S_NCELLS] = target, 0, -1
         if seen[target]:
             return False, cells
-    _viewpoint(views, rm, target, place)
+    place = _viewpoint(views, rm, target)
     fstate[2], fstate[3] = place[0], place[1]
     istate[I_S_PLACE] = 1
     if istate[I_S_NCELLS] < 0:

@@ -38,10 +38,9 @@ from vsmpc.backends.dp import (
     _box,
     _lean_solve,
     _lean_step,
-    sum_squares,
 )
-from vsmpc.compiled import jit, monotonic_ns
-from vsmpc.engine.kernels import predict_point_robots
+from vsmpc.compiled import bare_jit, jit, monotonic_ns
+from vsmpc.engine.kernels import forced_prediction, predict_point_robots, start_prediction
 from vsmpc.engine.policies import lookahead, search_offset
 from vsmpc.engine.state import I_LA, I_S_NCELLS, I_S_TARGET, N_ISTATE, VIOLATION_FLAG, VIOLATION_TOL
 
@@ -80,6 +79,9 @@ class CompiledFleet:
             & (num[:, :, _DELTA_PLUS] == num[0, 0, _DELTA_PLUS])
         )
         self.mpc = (vec, num, b0._axes, b0._work, bool(pred.operator), ops, powers, groups, same_boxes)
+        self._forced: FloatArray | None = None
+        """The robots' prediction's forced part at every step (:func:`forced_windows`; None until the first run,
+        an empty array when it is not kept)."""
         cams = loop.models.cameras
         sensors = [row[0] for row in loop.models.sensors]
         self.consts = (
@@ -187,13 +189,15 @@ class CompiledFleet:
             lg["measurement_landmarks"], lg["measurement_robots"], lg["measurement_sigma"],
             lg["solve_time"], lg["solver_status"], lg["violation"], lg["search"],
         )  # fmt: skip
+        if self._forced is None:
+            self._forced = _forced_table(loop.desired, k_steps, self.consts[1], self.mpc)
         if chunk is None:
             chunk = 100 if progress is not None else k_steps
         k = 0
         while k < k_steps:
             end = min(k_steps, k + chunk)
             failed = _run(k, end, k_steps, self.code, self.search_on, istate, fstate, cells, state, noise,
-                          self.consts, self.select, self.mpc, log)  # fmt: skip
+                          self.consts, self.select, self.mpc, self._forced, log)  # fmt: skip
             if failed >= 0:
                 return False
             if progress is not None:
@@ -208,8 +212,33 @@ class CompiledFleet:
         return True
 
 
-# ---------------------------------------------------------------------------------------------------- kernels
+FORCED_TABLE_BYTES = 64 * 2**20
+"""Largest table of the robots' forced predictions a compiled fleet loop keeps [bytes] (:func:`_forced_table`)."""
+
+
+def _forced_table(desired: FloatArray, steps: int, horizon: int, mpc: tuple) -> FloatArray:
+    """The forced part of the robots' operator prediction at every step k of a run, (K, N, N_r, 2)
+    (:func:`~vsmpc.engine.kernels.forced_prediction` of the desired window at k): it depends on the desired
+    paths alone, so every run of the loop shares it, and a step adds only the robots' models
+    (:func:`~vsmpc.engine.kernels.start_prediction`, the same sum as the whole prediction). Empty (each step
+    computes it) with the recursion, or past :data:`FORCED_TABLE_BYTES`."""
+    operator, ops, groups = mpc[4], mpc[5], mpc[7]
+    nr = desired.shape[1]
+    if not operator or steps * horizon * nr * 2 * 8 > FORCED_TABLE_BYTES:
+        return np.empty((0, horizon, nr, 2))
+    table = np.empty((steps, horizon, nr, 2))
+    _forced_windows(desired, ops, groups, table)
+    return table
+
+
 @jit
+def _forced_windows(desired: FloatArray, ops: FloatArray, groups: Any, table: FloatArray) -> None:
+    for k in range(table.shape[0]):
+        forced_prediction(desired[k : k + table.shape[1]], ops, groups, table[k])
+
+
+# ---------------------------------------------------------------------------------------------------- kernels
+@bare_jit
 def _nearest(vp: FloatArray, x: FloatArray) -> int:
     """The landmark whose viewpoint ``vp`` (N_l, 2) is nearest to ``x`` in the ∞-norm, the lowest on a tie."""
     best, best_d = 0, np.inf
@@ -220,7 +249,7 @@ def _nearest(vp: FloatArray, x: FloatArray) -> int:
     return best
 
 
-@jit
+@bare_jit
 def _measure(out: FloatArray, x: FloatArray, y: FloatArray, sigma: float, z: FloatArray, lo: Any, hi: Any) -> bool:
     """s̄ = (x − y) + σ z into ``out`` (2,), and whether it is in the field of view [lo, hi] (12)."""
     inside = True
@@ -231,7 +260,7 @@ def _measure(out: FloatArray, x: FloatArray, y: FloatArray, sigma: float, z: Flo
     return inside
 
 
-@jit
+@bare_jit
 def _views(
     p_cam: Any, p_rob: Any, seen_c: Any, seen_r: Any, horizon: int, growth: Any, unc: Any, pred: Any, seen: Any
 ) -> None:
@@ -304,14 +333,18 @@ def _observe(k: int, state: tuple, noise: tuple, consts: tuple, log: tuple, unc:
     l_views[k], l_pred[k] = unc, pred
 
 
-@jit
-def _shared_parts(pred: Any, vec: Any, num: Any, totals: Any, ext: Any, idx: Any) -> float:
+@bare_jit
+def _shared_parts(pred: Any, vec: Any, num: Any, totals: Any, ext: Any, idx: Any) -> bool:
     """What :func:`~vsmpc.backends.dp._lean_step` computes from the robots' predictions alone, once for every
     camera that shares them: Σ_i r_im per axis and step (``totals``, (2, N)); the robots' δ⁺ boxes' largest and
     second largest lower bound, smallest and second smallest upper bound (``ext``, (2, N, 4)), with the robot of
     the largest lower and of the smallest upper bound (``idx``, (2, N, 2), the first on a tie), with the field of
-    view and δ⁺ of ``vec`` and ``num`` (a camera's, as ``_lean_step`` takes them); returns Σ |r_im|² over the
-    horizon, summed in ``_lean_step``'s order."""
+    view and δ⁺ of ``vec`` and ``num`` (a camera's, as ``_lean_step`` takes them); returns whether every sum is
+    finite (else a camera takes ``_lean_step`` itself).
+
+    Each step's sum and extremes take the robots in ``_lean_step``'s order (the same additions and comparisons,
+    so the same numbers); the steps are the inner loop, so that the steps' sums, each a chain of additions,
+    proceed side by side. Σ |r_im|², the objective's constant, is left out: the fleet logs no objective."""
     lm_lo, lm_hi, fov_min, fov_max, delta_plus = (
         vec[_LM_LO],
         vec[_LM_HI],
@@ -320,29 +353,32 @@ def _shared_parts(pred: Any, vec: Any, num: Any, totals: Any, ext: Any, idx: Any
         num[_DELTA_PLUS],
     )
     n, nr = pred.shape[0], pred.shape[1]
-    pred_sq = sum_squares(pred)
     for ax in range(2):
         for t in range(n):
-            total = 0.0
-            lo1, lo2, hi1, hi2, ilo, ihi = -np.inf, -np.inf, np.inf, np.inf, -1, -1
-            for i in range(nr):
-                total += pred[t, i, ax]
+            totals[ax, t] = 0.0
+            ext[ax, t, 0], ext[ax, t, 1], ext[ax, t, 2], ext[ax, t, 3] = -np.inf, -np.inf, np.inf, np.inf
+            idx[ax, t, 0], idx[ax, t, 1] = -1, -1
+        for i in range(nr):
+            for t in range(n):
+                totals[ax, t] += pred[t, i, ax]
                 b_lo, b_hi = _box(i + 1, t, ax, pred, lm_lo, lm_hi, fov_min, fov_max, delta_plus)
-                if b_lo > lo1:
-                    lo1, lo2, ilo = b_lo, lo1, i
-                elif b_lo > lo2:
-                    lo2 = b_lo
-                if b_hi < hi1:
-                    hi1, hi2, ihi = b_hi, hi1, i
-                elif b_hi < hi2:
-                    hi2 = b_hi
-            totals[ax, t] = total
-            ext[ax, t, 0], ext[ax, t, 1], ext[ax, t, 2], ext[ax, t, 3] = lo1, lo2, hi1, hi2
-            idx[ax, t, 0], idx[ax, t, 1] = ilo, ihi
-    return pred_sq
+                if b_lo > ext[ax, t, 0]:
+                    ext[ax, t, 1], ext[ax, t, 0], idx[ax, t, 0] = ext[ax, t, 0], b_lo, i
+                elif b_lo > ext[ax, t, 1]:
+                    ext[ax, t, 1] = b_lo
+                if b_hi < ext[ax, t, 2]:
+                    ext[ax, t, 3], ext[ax, t, 2], idx[ax, t, 1] = ext[ax, t, 2], b_hi, i
+                elif b_hi < ext[ax, t, 3]:
+                    ext[ax, t, 3] = b_hi
+    finite = True
+    for ax in range(2):
+        for t in range(n):
+            if not np.isfinite(totals[ax, t]):
+                finite = False
+    return finite
 
 
-@jit
+@bare_jit
 def _shared_lean_step(
     pred: Any,
     selected: int,
@@ -355,16 +391,16 @@ def _shared_lean_step(
     totals: Any,
     ext: Any,
     idx: Any,
-    pred_sq: float,
-) -> tuple[float, float, float]:
+) -> float:
     """:func:`~vsmpc.backends.dp._lean_step` from :func:`_shared_parts`: the same linear terms and boxes (the δ⁺
     intersection over the targets but ``selected``: the landmark's box unless it is selected, and the robots'
-    extremes without the selected robot, the same maximum and minimum), then the same chain DP."""
+    extremes without the selected robot, the same maximum and minimum), then the same chain DP into ``u``;
+    returns the plan's L1 violation of (21) (its objective is not computed whole: the fleet logs none)."""
     landmark, lm_lo, lm_hi, fov_min, fov_max = vec[_LANDMARK], vec[_LM_LO], vec[_LM_HI], vec[_FOV_MIN], vec[_FOV_MAX]
     u_min, u_max = vec[_U_MIN], vec[_U_MAX]
     delta_minus, delta_plus, tau = num[_DELTA_MINUS], num[_DELTA_PLUS], num[_TAU]
     f, lo, hi, olo, ohi = ws[0], ws[1], ws[2], ws[3], ws[4]
-    active = np.zeros(2, dtype=np.bool_)
+    active_x, active_y = False, False
     for ax in range(2):
         for t in range(pred.shape[0]):
             f[ax, t] = -2.0 * (totals[ax, t] + landmark[ax])
@@ -378,8 +414,11 @@ def _shared_lean_step(
             o_hi = min(o_hi, ext[ax, t, 3] if selected - 1 == idx[ax, t, 1] else ext[ax, t, 2])
             olo[ax, t], ohi[ax, t] = o_lo, o_hi
             if o_lo > c0[ax] + tau * (t + 1.0) * u_min[ax] or o_hi < c0[ax] + tau * (t + 1.0) * u_max[ax]:
-                active[ax] = True
-    return _lean_solve(pred, selected, c0, vec, num, ws, work, u, active, pred_sq)
+                if ax == 0:
+                    active_x = True
+                else:
+                    active_y = True
+    return _lean_solve(pred, selected, c0, vec, num, ws, work, u, active_x, active_y, 0.0)[1]
 
 
 @jit
@@ -427,6 +466,7 @@ def _run(
     consts: tuple,
     select: tuple,
     mpc: tuple,
+    forced: FloatArray,
     log: tuple,
 ) -> int:
     """Steps k0 … k_end − 1 from the state after step k0's observation, each observing the next; returns the step
@@ -467,7 +507,7 @@ def _run(
     totals = np.empty((2, horizon))
     ext = np.empty((2, horizon, 4))
     idx = np.empty((2, horizon, 2), dtype=np.int64)
-    pred_sq = 0.0
+    finite = False
     for k in range(k0, k_end):
         for c in range(nc):
             if targets[c] == 0 and not seen[c, 0]:
@@ -531,10 +571,13 @@ def _run(
                 c0 = cm[c] - offsets[c]
             if not searching[c] or j == 0:
                 if not have_shared:
-                    predict_point_robots(
-                        rm, desired[k : k + horizon], gains, tau, operator, ops, powers, groups, shared
-                    )
-                    pred_sq = _shared_parts(shared, vec[0, 0], num[0, 0], totals, ext, idx)
+                    if forced.shape[0]:
+                        start_prediction(rm, forced[k], powers, groups, shared)
+                    else:
+                        predict_point_robots(
+                            rm, desired[k : k + horizon], gains, tau, operator, ops, powers, groups, shared
+                        )
+                    finite = _shared_parts(shared, vec[0, 0], num[0, 0], totals, ext, idx)
                     have_shared = True
                 robots_pred = shared
             else:
@@ -543,13 +586,14 @@ def _run(
                         r0[i, ax] = rm[i, ax]
                 for ax in range(2):
                     r0[j - 1, ax] += offsets[c, ax]
-                predict_point_robots(r0, desired[k : k + horizon], gains, tau, operator, ops, powers, groups, own)
+                if forced.shape[0]:
+                    start_prediction(r0, forced[k], powers, groups, own)
+                else:
+                    predict_point_robots(r0, desired[k : k + horizon], gains, tau, operator, ops, powers, groups, own)
                 robots_pred = own
             start = monotonic_ns()
-            if robots_pred is shared and same_boxes[c, lm] and np.isfinite(pred_sq):  # the shared parts hold
-                _, violation, _ = _shared_lean_step(
-                    shared, j, c0, vec[c, lm], num[c, lm], ws, work, plan, totals, ext, idx, pred_sq
-                )
+            if robots_pred is shared and same_boxes[c, lm] and finite:  # the shared parts hold
+                violation = _shared_lean_step(shared, j, c0, vec[c, lm], num[c, lm], ws, work, plan, totals, ext, idx)
             else:
                 _, violation, _ = _lean_step(robots_pred, j, c0, vec[c, lm], num[c, lm], ws, work, plan)
             l_time[k, c] = (monotonic_ns() - start) * 1e-9
