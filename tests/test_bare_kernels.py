@@ -12,6 +12,7 @@ import pytest
 from vsmpc import kernel_cache
 from vsmpc.backends import chain, dp
 from vsmpc.compiled import NUMBA_ERROR, bare_jit, jit
+from vsmpc.controllers import routes
 from vsmpc.engine import kernels, policies
 from vsmpc.fleet import engine
 
@@ -86,10 +87,21 @@ def test_bare_and_counted_entries_of_one_kernel_are_kept_apart() -> None:
         dp._lean_solve,
         dp._box,
         kernels.start_prediction,
+        routes.legs_into,
+        routes.evaluate_orders,
+        routes.orders_into,
+        routes.stable_order,
+        routes.search_budget_into,
         policies._viewpoint,
+        policies.viewpoints,
+        policies.lookahead,
+        policies.lookahead_choose,
+        policies.search_step,
+        policies.search_walk,
         engine._shared_parts,
         engine._shared_lean_step,
         engine._views,
+        engine._observe,
     ],
     ids=lambda k: k.py_func.__qualname__,
 )

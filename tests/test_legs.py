@@ -126,3 +126,59 @@ def test_the_search_budget_is_the_same_in_both_engines_on_a_searching_run():
             assert loop.controller.selection.cell_steps > 0
     for name in ("selected", "search", "u_camera", "camera"):
         assert np.array_equal(logs[0][name], logs[1][name]), name
+
+
+@settings(max_examples=300, deadline=None)
+@given(
+    st.lists(
+        st.one_of(
+            st.sampled_from([0.0, -0.0, 1.0, math.inf, -math.inf, math.nan]),
+            st.floats(-1e3, 1e3).map(lambda x: round(x, 1)),
+        ),
+        min_size=1,
+        max_size=70,
+    )
+)
+def test_the_compiled_stable_order_is_numpy_s_stable_argsort(values: list[float]) -> None:
+    """Ties, signed zeros, infinities and NaN (last) included: a stable sort's order is unique."""
+    from vsmpc.controllers.routes import stable_order
+
+    v = np.array(values)
+    out, tmp = np.empty(v.size, dtype=np.int64), np.empty(v.size, dtype=np.int64)
+    stable_order(v, out, tmp)
+    assert np.array_equal(out, np.argsort(v, kind="stable"))
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_the_orders_and_the_search_budget_into_workspaces_are_the_allocating_ones(seed: int) -> None:
+    """deadline_orders (NumPy's stable argsort, as the Python look-ahead builds its orders) against orders_into
+    in reused workspaces larger than the call's, and search_budget against search_budget_into."""
+    from vsmpc.controllers.routes import (
+        deadline_orders,
+        orders_into,
+        permutation_table,
+        search_budget,
+        search_budget_into,
+    )
+    from vsmpc.engine.policies import lookahead_workspace
+
+    rng = np.random.default_rng(seed)
+    perms, counts = permutation_table(4)
+    vec, mat, work, orders = lookahead_workspace(12, perms)
+    for _ in range(20):
+        n = int(rng.integers(1, 10))
+        deadline = rng.choice([1.0, 2.0, 5.0, math.inf, -3.0], n) if seed % 2 else rng.normal(30, 20, n)
+        exclude = int(rng.integers(-1, n))
+        by = np.argsort(deadline, kind="stable")
+        by = by[by != exclude]
+        h = min(4, by.size)
+        expected = np.array([[*by[list(p)], *by[h:]] for p in perms[h, : counts[h], :h]], dtype=np.int64)
+        got = deadline_orders(deadline, exclude, perms, counts, 4)
+        assert np.array_equal(got.reshape(expected.shape), expected)
+        count = orders_into(deadline, exclude, perms, counts, 4, work, orders)
+        assert np.array_equal(orders[:count, : by.size].reshape(expected.shape), expected)
+        first, between = rng.uniform(1, 9, n), rng.uniform(1, 9, (n, n))
+        current, left = int(rng.integers(n)), float(rng.uniform(0, 40))
+        assert search_budget(current, left, deadline, first, between, perms, counts, 4) == search_budget_into(
+            current, left, deadline, first, between, perms, counts, 4, vec[2:], mat[1], work, orders
+        )

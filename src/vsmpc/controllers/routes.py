@@ -15,7 +15,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from vsmpc.compiled import jit
+from vsmpc.compiled import bare_jit, jit
 
 FloatArray = NDArray[np.float64]
 
@@ -26,10 +26,26 @@ def legs(
 ) -> tuple[FloatArray, FloatArray]:
     """Leg times [steps] from the camera to every target, (n,), and between targets, (n, n): per axis the
     distance until the target is within half the field of view, over the step length, the slower
-    axis, plus ``settle``."""
+    axis, plus ``settle`` (:func:`legs_into` into new arrays)."""
     n = places.shape[0]
     first = np.empty(n)
     between = np.empty((n, n))
+    legs_into(here, places, half_view, step, settle, first, between)
+    return first, between
+
+
+@bare_jit
+def legs_into(
+    here: FloatArray,
+    places: FloatArray,
+    half_view: FloatArray,
+    step: FloatArray,
+    settle: float,
+    first: FloatArray,
+    between: FloatArray,
+) -> None:
+    """:func:`legs` into ``first`` (n,) and ``between`` (n, n)."""
+    n = places.shape[0]
     for a in range(n + 1):
         for b in range(n):
             worst = 0.0
@@ -41,7 +57,6 @@ def legs(
                 first[b] = worst + settle
             else:
                 between[a, b] = worst + settle
-    return first, between
 
 
 @jit
@@ -107,7 +122,7 @@ def accel_legs(
     return first, between
 
 
-@jit
+@bare_jit
 def evaluate_orders(
     deadline: FloatArray, first: FloatArray, between: FloatArray, orders: NDArray[np.int64]
 ) -> tuple[float, int, bool]:
@@ -154,25 +169,82 @@ def deadline_orders(
     deadline: FloatArray, exclude: int, perms: NDArray[np.int64], counts: NDArray[np.int64], urgent: int
 ) -> NDArray[np.int64]:
     """The look-ahead's visiting orders of the targets but ``exclude`` (−1: none): every permutation of the
-    ``urgent`` most urgent, the others after them by deadline (:func:`permutation_table`)."""
-    by = np.argsort(deadline, kind="mergesort")
+    ``urgent`` most urgent, the others after them by deadline (:func:`permutation_table`; :func:`orders_into`
+    into a new array)."""
+    n = deadline.size
+    m = n - 1 if exclude >= 0 else n
+    orders = np.empty((counts[min(urgent, m)], m), dtype=np.int64)
+    orders_into(deadline, exclude, perms, counts, urgent, np.empty((2, n), dtype=np.int64), orders)
+    return orders
+
+
+@bare_jit
+def _before(a: float, b: float) -> bool:
+    """NumPy's sort order: ``a`` < ``b``, NaN after every number."""
+    return a < b or (np.isnan(b) and not np.isnan(a))
+
+
+@bare_jit
+def stable_order(values: FloatArray, out: NDArray[np.int64], tmp: NDArray[np.int64]) -> None:
+    """``np.argsort(values, kind="stable")`` into ``out`` (n,), NaN last, by a bottom-up merge sort with the
+    workspace ``tmp`` (n,). A stable sort's result is unique (ties keep their order), so it is NumPy's and
+    numba's ``mergesort`` index by index."""
+    n = values.size
+    for i in range(n):
+        out[i] = i
+    width = 1
+    src, dst = out, tmp
+    in_out = True  # whether src is out
+    while width < n:
+        for lo in range(0, n, 2 * width):
+            mid, hi = min(lo + width, n), min(lo + 2 * width, n)
+            i, j = lo, mid
+            for k in range(lo, hi):
+                if i < mid and (j >= hi or not _before(values[src[j]], values[src[i]])):
+                    dst[k] = src[i]
+                    i += 1
+                else:
+                    dst[k] = src[j]
+                    j += 1
+        src, dst = dst, src
+        in_out = not in_out
+        width *= 2
+    if not in_out:
+        for i in range(n):
+            out[i] = tmp[i]
+
+
+@bare_jit
+def orders_into(
+    deadline: FloatArray,
+    exclude: int,
+    perms: NDArray[np.int64],
+    counts: NDArray[np.int64],
+    urgent: int,
+    work: NDArray[np.int64],
+    orders: NDArray[np.int64],
+) -> int:
+    """:func:`deadline_orders` into the first rows of ``orders`` (at least (P, m) for m targets left), with the
+    workspace ``work`` (2, n); returns the number of orders (their rows ``orders[:count, :m]``)."""
+    n = deadline.size
+    by, tmp = work[0], work[1]
+    stable_order(deadline, by, tmp)
+    m = n
     if exclude >= 0:
-        keep = np.empty(by.size - 1, dtype=np.int64)
         q = 0
-        for b in by:
-            if b != exclude:
-                keep[q] = b
+        for i in range(n):
+            if by[i] != exclude:
+                by[q] = by[i]
                 q += 1
-        by = keep
-    h = min(urgent, by.size)
+        m = q
+    h = min(urgent, m)
     count = counts[h]
-    orders = np.empty((count, by.size), dtype=np.int64)
     for o in range(count):
         for q in range(h):
             orders[o, q] = by[perms[h, o, q]]
-        for q in range(h, by.size):
+        for q in range(h, m):
             orders[o, q] = by[q]
-    return orders
+    return count
 
 
 @jit
@@ -193,24 +265,51 @@ def search_budget(
     viewpoint once the search has ended, meets every deadline; otherwise leave the search for the first
     target of the order of least total time that meets every deadline from here with ``current``
     among them at the cost of a whole search again (its legs lengthened by ``left``: it was not where
-    its model says); when no order does, search on."""
+    its model says); when no order does, search on (:func:`search_budget_into` with new workspaces)."""
+    n = deadline.size
+    return search_budget_into(
+        current, left, deadline, first, between, perms, counts, urgent, np.empty((2, n)), np.empty((n, n)),
+        np.empty((2, n), dtype=np.int64), np.empty((perms.shape[1], n), dtype=np.int64),
+    )  # fmt: skip
+
+
+@bare_jit
+def search_budget_into(
+    current: int,
+    left: float,
+    deadline: FloatArray,
+    first: FloatArray,
+    between: FloatArray,
+    perms: NDArray[np.int64],
+    counts: NDArray[np.int64],
+    urgent: int,
+    vec: FloatArray,
+    mat: FloatArray,
+    work: NDArray[np.int64],
+    orders: NDArray[np.int64],
+) -> int:
+    """:func:`search_budget` with workspaces: ``vec`` (2, n), ``mat`` (n, n), ``work`` (2, n) and ``orders``
+    (P, n) for P orders at most (``perms.shape[1]``)."""
     n = deadline.size
     if n < 2:
         return current
-    others = deadline_orders(deadline, current, perms, counts, urgent)
-    after = np.empty(n)
+    count = orders_into(deadline, current, perms, counts, urgent, work, orders)
+    after = vec[0, :n]
     for j in range(n):
         after[j] = left + between[current, j]
-    _, _, feasible = evaluate_orders(deadline, after, between, others)
+    _, _, feasible = evaluate_orders(deadline, after, between, orders[:count, : n - 1])
     if feasible:
         return current
-    first_again = first.copy()
-    between_again = between.copy()
+    first_again, between_again = vec[1, :n], mat[:n, :n]
+    for i in range(n):
+        first_again[i] = first[i]
+        for j in range(n):
+            between_again[i, j] = between[i, j]
     first_again[current] += left
     for i in range(n):
         between_again[i, current] += left
-    orders = deadline_orders(deadline, -1, perms, counts, urgent)
-    _, best, feasible = evaluate_orders(deadline, first_again, between_again, orders)
+    count = orders_into(deadline, -1, perms, counts, urgent, work, orders)
+    _, best, feasible = evaluate_orders(deadline, first_again, between_again, orders[:count, :n])
     if not feasible:
         return current
     return int(orders[best, 0])

@@ -24,7 +24,7 @@ import numpy as np
 from vsmpc.backends.dp import _lean_step
 from vsmpc.compiled import bare_jit, jit, monotonic_ns, point_prediction
 from vsmpc.engine.observation import kalman_publish, observe
-from vsmpc.engine.policies import greedy, lookahead, rule_20, search_offset
+from vsmpc.engine.policies import greedy, lookahead, lookahead_workspace, rule_20, search_offset
 from vsmpc.engine.state import (
     FULL_SPEED,
     GREEDY,
@@ -191,6 +191,7 @@ def run(
     (l_time, l_status, l_iter, l_obj, l_viol, l_pred, l_sel, l_u, l_search) = step_log
     landmark = views[2]
     places = np.empty((p.size, 2))
+    la_vec, la_mat, la_work, la_orders = lookahead_workspace(p.size, perms)
     offset = np.empty(2)
     u = np.empty(2)
     for k in range(s_int[I_K], k_end):
@@ -233,6 +234,10 @@ def run(
                     places,
                     search,
                     cell_steps,
+                    la_vec,
+                    la_mat,
+                    la_work,
+                    la_orders,
                 )
             start = monotonic_ns()
             if controller == FULL_SPEED:

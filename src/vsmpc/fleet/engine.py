@@ -41,7 +41,15 @@ from vsmpc.backends.dp import (
 )
 from vsmpc.compiled import bare_jit, jit, monotonic_ns
 from vsmpc.engine.kernels import forced_prediction, predict_point_robots, start_prediction
-from vsmpc.engine.policies import lookahead, search_offset
+from vsmpc.engine.policies import (
+    NEW_TABLE,
+    _viewpoint,
+    lookahead,
+    lookahead_workspace,
+    search_step,
+    search_table,
+    search_walk,
+)
 from vsmpc.engine.state import I_LA, I_S_NCELLS, I_S_TARGET, N_ISTATE, VIOLATION_FLAG, VIOLATION_TOL
 
 FloatArray = NDArray[np.float64]
@@ -276,7 +284,7 @@ def _views(
             pred[c, j] = unc[c, j] if seen[c, j] else unc[c, j] + horizon * growth[c, j]
 
 
-@jit
+@bare_jit
 def _observe(k: int, state: tuple, noise: tuple, consts: tuple, log: tuple, unc: Any, pred: Any, seen: Any) -> None:
     """The world's measurement of every camera (:meth:`~vsmpc.models.sensor.square.SquareCamera.measure_fleet`),
     the paper's estimator's correction camera by camera (:meth:`~vsmpc.fleet.estimation.FleetPaperEstimator.correct`),
@@ -321,7 +329,11 @@ def _observe(k: int, state: tuple, noise: tuple, consts: tuple, log: tuple, unc:
             p_rob[i] = sigma[who] ** 2
     # each camera's view, its prediction (19) and the log
     _views(p_cam, p_rob, seen_c, seen_r, horizon, growth, unc, pred, seen)
-    l_cam[k], l_cm[k], l_rob[k], l_rm[k] = cams, cm, robots, rm
+    for ax in range(2):  # element by element: a copy of a whole row would allocate (the kernel is bare)
+        for c in range(nc):
+            l_cam[k, c, ax], l_cm[k, c, ax] = cams[c, ax], cm[c, ax]
+        for i in range(nr):
+            l_rob[k, i, ax], l_rm[k, i, ax] = robots[i, ax], rm[i, ax]
     for c in range(nc):
         l_unc[k, c] = p_cam[c]
         l_ms[k, c] = sigma[c]
@@ -330,7 +342,9 @@ def _observe(k: int, state: tuple, noise: tuple, consts: tuple, log: tuple, unc:
     for s in range(nc + nr):
         pv = l_unc[k, s]
         l_cov[k, s, 0, 0], l_cov[k, s, 0, 1], l_cov[k, s, 1, 0], l_cov[k, s, 1, 1] = pv, pv * 0.0, pv * 0.0, pv
-    l_views[k], l_pred[k] = unc, pred
+    for c in range(nc):
+        for j in range(unc.shape[1]):
+            l_views[k, c, j], l_pred[k, c, j] = unc[c, j], pred[c, j]
 
 
 @bare_jit
@@ -495,6 +509,7 @@ def _run(
     sh_rm = np.empty((nc, max(size - 1, 1), 2))
     local = np.zeros(nc, dtype=np.int64)  # the look-ahead's target in the share
     places = np.empty((size, 2))
+    la_vec, la_mat, la_work, la_orders = lookahead_workspace(size, perms)
     offsets = np.zeros((nc, 2))
     searching = np.zeros(nc, dtype=np.bool_)
     shared = np.empty((horizon, nr, 2))
@@ -504,6 +519,7 @@ def _run(
     means = np.empty((nc, 2))
     u_r = np.empty((nr, 2))
     offset = np.empty(2)
+    no_cells = np.zeros((1, 2))
     totals = np.empty((2, horizon))
     ext = np.empty((2, horizon, 4))
     idx = np.empty((2, horizon, 2), dtype=np.int64)
@@ -534,7 +550,7 @@ def _run(
                 local[c] = lookahead(
                     istate[c], sh_seen[c, :m], cm[c], sh_rm[c, : m - 1], sh_p[c, :m], sh_thr[c, :m], sh_g[c, :m],
                     views[c, ahead[c]], half[c], step_length[c], settle, alpha, margin[c], urgent, perms, counts,
-                    places[:m], search_on, cell_steps[c],
+                    places[:m], search_on, cell_steps[c], la_vec, la_mat, la_work, la_orders,
                 )  # fmt: skip
                 chosen[c] = share[c, local[c]]
         for c in range(nc):
@@ -548,16 +564,19 @@ def _run(
                 continue
             if code == LOOKAHEAD_A:  # on the share the look-ahead saw (nothing changed since)
                 m = share_n[c]
-                found, new = search_offset(
-                    istate[c], fstate[c], cells[c], sh_seen[c, :m], cm[c], sh_rm[c, : m - 1], sh_p[c, :m], local[c],
-                    views[c, landmark[c]], s_half[c], cell[c], after, reach, learn, offset,
-                )  # fmt: skip
+                t_seen, t_rm, t_p, t = sh_seen[c, :m], sh_rm[c, : m - 1], sh_p[c, :m], local[c]
             else:
-                found, new = search_offset(
-                    istate[c], fstate[c], cells[c], seen[c], cm[c], rm, unc[c], chosen[c],
-                    views[c, landmark[c]], s_half[c], cell[c], after, reach, learn, offset,
-                )  # fmt: skip
-            cells[c] = new
+                t_seen, t_rm, t_p, t = seen[c], rm, unc[c], chosen[c]
+            view = views[c, landmark[c]]
+            table = cells[c] if istate[c, I_S_NCELLS] >= 0 else no_cells  # (the list is read only in a phase)
+            status = search_step(
+                istate[c], fstate[c], table, t_seen, cm[c], t_rm, t_p, t, view, s_half[c], cell[c], after, learn,
+                offset,
+            )  # fmt: skip
+            found = status == 1
+            if status == NEW_TABLE:  # a search phase starts: its table of cells
+                cells[c] = search_table(istate[c], fstate[c], t_p, t, cell[c], reach, learn)
+                found = search_walk(istate[c], cells[c], cm[c], _viewpoint(view, t_rm, t), s_half[c], offset)
             searching[c] = found
             if found:
                 offsets[c, 0], offsets[c, 1] = offset[0], offset[1]
