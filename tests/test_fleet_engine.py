@@ -140,3 +140,20 @@ def test_the_compiled_held_ratios_are_numpy_s():
     least_relative(cam, rob, out)
     want = np.abs(rob[:, None, :, :] - cam[:, :, None, :]).max(axis=-1).min(axis=1).max(axis=0)
     assert np.array_equal(out, want, equal_nan=True) and np.isnan(out[4]) and np.isfinite(out[:4]).all()
+
+
+def test_a_log_without_copies_is_the_log_and_shares_the_loop_s_arrays():
+    """``log(copy=False)`` (what a sweep's metrics read): the same arrays as ``log()``, views of the loop's own;
+    the forced predictions the compiled loop keeps give the prediction a step computes whole (the same run)."""
+    loop = FleetLoop(load("fleet"), seed=2, steps=60)
+    copied = loop.run()
+    views = loop.log(copy=False)
+    assert copied.arrays.keys() == views.arrays.keys()
+    for name, a in copied.arrays.items():
+        assert np.array_equal(a, views.arrays[name]), name
+    assert np.shares_memory(views.arrays["cameras"], loop._log["cameras"])
+    assert not np.shares_memory(copied.arrays["cameras"], loop._log["cameras"])
+    assert loop._compiled is not None and loop._compiled._forced.shape[0] == 60
+    python = FleetLoop(load("fleet"), seed=2, steps=60, engine="python").run()
+    for name in ("cameras", "u_cameras", "violation", "assigned"):
+        assert np.array_equal(copied.arrays[name], python.arrays[name]), name

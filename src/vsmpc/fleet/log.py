@@ -107,9 +107,8 @@ def closest_approach(cameras: NDArray[Any]) -> tuple[float, int, int, int]:
     _, nc, _ = cameras.shape
     if nc < 2:
         return float("inf"), -1, -1, -1
-    d = np.linalg.norm(cameras[:, :, None, :] - cameras[:, None, :, :], axis=-1)
     iu = np.triu_indices(nc, 1)
-    pairs = d[:, iu[0], iu[1]]  # (K, P)
+    pairs = np.linalg.norm(cameras[:, iu[0]] - cameras[:, iu[1]], axis=-1)  # (K, P): the pairs a < b only
     flat = int(np.argmin(pairs))
     step, p = divmod(flat, pairs.shape[1])
     return float(pairs[step, p]), step, int(iu[0][p]), int(iu[1][p])

@@ -119,6 +119,8 @@ class FleetLoop:
         self.seed = seed
         self.engine_name = engine
         self._compiled: Any = None
+        self._nominal: NDArray[Any] | None = None
+        """The robots' nominal loops of the last log (they depend on the desired paths alone)."""
         self.reset(seed=seed)
         if engine == "compiled":
             _ = self.engine  # what the compiled fleet loop does not run: an InputError now
@@ -273,9 +275,10 @@ class FleetLoop:
             return "python"
         return "compiled"
 
-    def run(self, progress: Any = None) -> FleetLog:
-        """Run the remaining steps (``progress(k)`` after each) and return the log. From a run's start the
-        compiled fleet engine runs it where it can (:attr:`engine`; the same log bit for bit)."""
+    def run(self, progress: Any = None, *, copy: bool = True) -> FleetLog:
+        """Run the remaining steps (``progress(k)`` after each) and return the log (``copy``: as :meth:`log`).
+        From a run's start the compiled fleet engine runs it where it can (:attr:`engine`; the same log bit for
+        bit)."""
         if self.k == 0 and self.engine == "compiled":  # a run from its start (every step advances k)
             from vsmpc.fleet.engine import CompiledFleet
 
@@ -284,26 +287,30 @@ class FleetLoop:
             start = time.perf_counter()
             if self._compiled.run(progress):
                 self._wall += time.perf_counter() - start
-                return self.log()
+                return self.log(copy=copy)
             self.reset(noise=self.noise)  # a plan that is not finite: the Python loop runs the run again
         while not self.done:
             self.step()
             if progress is not None:
                 progress(self.k - 1)
-        return self.log()
+        return self.log(copy=copy)
 
-    def log(self) -> FleetLog:
-        """The log of the steps done so far."""
+    def log(self, *, copy: bool = True) -> FleetLog:
+        """The log of the steps done so far. ``copy=False``: the step arrays are views of the loop's own, valid
+        until its next reset (for a caller that reads them at once, as a sweep's metrics do: no 2.5 MB copy a
+        ``fleet`` run)."""
         k, f = self.k, self.fleet
         desired = self.desired[:k]
+        if self._nominal is None or self._nominal.shape[0] != k:  # the desired paths alone set it
+            self._nominal = self.models.robots.nominal(desired)
         arrays: dict[str, NDArray[Any]] = {
             "t": f.tau * np.arange(k),
             "landmarks": self.landmark_positions.copy(),
-            "robots_desired": desired.copy(),
-            "robots_nominal": self.models.robots.nominal(desired),
+            "robots_desired": desired.copy() if copy else desired,
+            "robots_nominal": self._nominal.copy() if copy else self._nominal,
             "threshold": self.estimator.thresholds.copy(),
             "threshold_views": self.estimator.views()[1].copy(),
-            **{name: a[:k].copy() for name, a in self._log.items()},
+            **{name: a[:k].copy() if copy else a[:k] for name, a in self._log.items()},
         }
         return FleetLog(
             fleet=f,
@@ -352,17 +359,17 @@ def run_fleet_metrics(task: Any) -> dict[str, Any]:
     fleet; :func:`vsmpc.sweep.run_row` moves its wall-clock entries to ``timing``)."""
     from vsmpc.fleet.log import fleet_metrics
 
-    return fleet_metrics(run_fleet_log(task))
+    return fleet_metrics(run_fleet_log(task, copy=False))
 
 
-def run_fleet_log(task: Any) -> FleetLog:
+def run_fleet_log(task: Any, *, copy: bool = True) -> FleetLog:
     """The log of one fleet task (a :class:`vsmpc.sweep.Task`): the worker's loop of the cell, reset to the
-    task's seed."""
+    task's seed (``copy=False``: views of the loop's arrays, valid until its next run: :meth:`FleetLoop.log`)."""
     if not isinstance(task.scenario, FleetScenario):
         raise InputError("scenario", task.scenario, "expected a FleetScenario")
     loop = _fleet_loop(task.scenario, task.horizon, task.solver, task.steps, task.engine, threading.get_ident())
     loop.reset(seed=task.seed)
-    return loop.run()
+    return loop.run(copy=copy)
 
 
 @functools.lru_cache(maxsize=8)

@@ -50,20 +50,23 @@ def draw_fleet_noise(seed: int, steps: int, n_cameras: int, n_robots: int, n_lan
     check_seed(seed)
     rng = np.random.default_rng(seed)
     k, nc, nr, nl = steps, n_cameras, n_robots, n_landmarks
-    cam0 = rng.standard_normal((k, 2))
+    cams = np.empty((nc, k, 2))  # each camera's draws, then (K, N_c, 2); each block drawn in its place
+    meas = np.empty((nc, k, nr + 1, 2))  # each camera's measurement draws, landmark 0 first
+    rng.standard_normal((k, 2), out=cams[0])
     robots = rng.standard_normal((k, nr, 2))
-    meas0 = rng.standard_normal((k, nr + 1, 2))
-    cams = rng.standard_normal((nc - 1, k, 2))
-    meas = rng.standard_normal((nc - 1, k, nr + 1, 2))
-    more = rng.standard_normal((nc, k, nl - 1, 2))
-    cameras = np.concatenate([cam0[None], cams]).transpose(1, 0, 2)
-    all_meas = np.concatenate([meas0[None], meas]).transpose(1, 0, 2, 3)  # (K, N_c, N_r+1, 2)
-    landmarks = np.concatenate([all_meas[:, :, :1], more.transpose(1, 0, 2, 3)], axis=2)
+    rng.standard_normal((k, nr + 1, 2), out=meas[0])
+    if nc > 1:
+        rng.standard_normal((nc - 1, k, 2), out=cams[1:])
+        rng.standard_normal((nc - 1, k, nr + 1, 2), out=meas[1:])
+    landmarks = np.empty((k, nc, nl, 2))
+    landmarks[:, :, 0] = meas[:, :, 0].transpose(1, 0, 2)
+    if nl > 1:
+        landmarks[:, :, 1:] = rng.standard_normal((nc, k, nl - 1, 2)).transpose(1, 0, 2, 3)
     return FleetNoise(
-        np.ascontiguousarray(cameras),
+        np.ascontiguousarray(cams.transpose(1, 0, 2)),
         robots,
-        np.ascontiguousarray(all_meas[:, :, 1:]),
-        np.ascontiguousarray(landmarks),
+        np.ascontiguousarray(meas[:, :, 1:].transpose(1, 0, 2, 3)),
+        landmarks,
     )
 
 
