@@ -114,7 +114,8 @@ def _bench_rows(times: Any) -> None:
 
 
 def bench_sweeps(runs: int = 1000, workers: int = 2, reps: int = 1) -> None:
-    """Whole ``vsmpc sweep`` commands, ``paper`` then ``fleet``, ``runs`` seeds each, ``reps`` times alternated."""
+    """Whole ``vsmpc sweep`` commands, ``paper`` then ``fleet``, ``runs`` seeds each, ``reps`` times alternated; the
+    best of each and the ratio of each pair (a fleet sweep over the paper sweep just before it)."""
     times: dict[str, list[float]] = {"paper": [], "fleet": []}
     with tempfile.TemporaryDirectory() as tmp:
         for rep in range(reps):
@@ -126,8 +127,10 @@ def bench_sweeps(runs: int = 1000, workers: int = 2, reps: int = 1) -> None:
                 times[name].append(time.perf_counter() - start)
                 print(f"  {name}: {times[name][-1]:.1f} s (load {os.getloadavg()[0]:.2f})", flush=True)
     p, f = min(times["paper"]), min(times["fleet"])
+    pairs = sorted(b / a for a, b in zip(times["paper"], times["fleet"], strict=True))
     print(
-        f"{runs}-run sweeps on {workers} workers (best of {reps}): paper {p:.1f} s, fleet {f:.1f} s, ratio {f / p:.1f}x"
+        f"{runs}-run sweeps on {workers} workers (best of {reps}): paper {p:.1f} s, fleet {f:.1f} s, "
+        f"ratio {f / p:.1f}x; pairs {pairs[0]:.2f}-{pairs[-1]:.2f}x (median {float(np.median(pairs)):.2f}x)"
     )
 
 

@@ -589,8 +589,22 @@ def test_the_command_starts_the_fork_server_first_for_a_local_sweep_only(
     from vsmpc import launch
 
     started: list[bool] = []
-    monkeypatch.setattr(vsmpc.workers, "start_worker_server", lambda: started.append(True))
+    monkeypatch.setattr(vsmpc.workers, "start_worker_server", lambda fleet=False: started.append(fleet))
     assert launch.main(["scenarios"]) == 0 and started == []
     assert launch.main(["sweep", "--help"]) == 0 and started == []
     args = ["sweep", "--seeds", "0:1", "--horizon", "1", "--steps", "5", "--workers", "1", "--quiet"]
-    assert launch.main([*args, "--out", str(tmp_path / "s")]) == 0 and started == [True]
+    assert launch.main([*args, "--out", str(tmp_path / "s")]) == 0 and started == [False]  # not a fleet's
+
+
+def test_a_fleet_sweep_s_fork_server_preloads_the_fleet_loop(tmp_path: Path) -> None:
+    """The scenario argument names a fleet (a packaged one or a file with [[cameras]]): its server preloads the
+    compiled fleet loop; anything else (a one-camera scenario, an option, a missing file) does not."""
+    import vsmpc
+    from vsmpc.workers import names_a_fleet
+
+    own = tmp_path / "mine.toml"
+    own.write_text((Path(vsmpc.__file__).parent / "scenarios" / "fleets" / "corridor.toml").read_text("utf-8"))
+    for source in ("fleet", "two-uavs", "corridor", str(own)):
+        assert names_a_fleet(source), source
+    for source in ("paper", "crowd", "--seeds", str(tmp_path / "missing.toml"), str(tmp_path)):
+        assert not names_a_fleet(source), source

@@ -14,9 +14,9 @@ import sys
 def main(argv: list[str] | None = None) -> int:
     args = sys.argv[1:] if argv is None else argv
     if args[:1] == ["sweep"] and not {"--scheduler", "-h", "--help"} & set(args):
-        from vsmpc.workers import start_worker_server
+        from vsmpc.workers import names_a_fleet, start_worker_server
 
-        start_worker_server()
+        start_worker_server(fleet=len(args) > 1 and names_a_fleet(args[1]))
     from vsmpc.cli import main as cli_main
 
     return cli_main(args)

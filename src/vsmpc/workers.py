@@ -15,24 +15,42 @@ from typing import Any
 
 PRELOAD = "vsmpc.sweep.preload"
 """The module the fork server imports once (numba and the paper's compiled loop)."""
+FLEET_PRELOAD = "vsmpc.sweep.preload_fleet"
+"""What the fork server of a fleet's sweep imports after it (the compiled fleet loop)."""
 
 
-def worker_context() -> Any:
+def worker_context(fleet: bool = False) -> Any:
     """Where local workers come from: forked from a fork server that has loaded numba and the compiled
-    loop's kernels once (:mod:`vsmpc.sweep.preload`), so that a worker starts in milliseconds, not the
-    1.2 s of a fresh process; the server itself starts clean (no threads or state of the parent's), at
-    the first sweep of a process and with that process's environment then. Where there is no fork
-    server (Windows), spawned processes."""
+    loop's kernels once (:mod:`vsmpc.sweep.preload`, and for a ``fleet`` sweep the compiled fleet loop's,
+    :mod:`vsmpc.sweep.preload_fleet`), so that a worker starts in milliseconds, not the 1.2 s of a fresh
+    process; the server itself starts clean (no threads or state of the parent's), at the first sweep of a
+    process and with that process's environment and preloads then. Where there is no fork server (Windows),
+    spawned processes."""
     if "forkserver" not in multiprocessing.get_all_start_methods():
         return multiprocessing.get_context("spawn")
     ctx = multiprocessing.get_context("forkserver")
-    ctx.set_forkserver_preload([PRELOAD])
+    ctx.set_forkserver_preload([PRELOAD, FLEET_PRELOAD] if fleet else [PRELOAD])
     return ctx
 
 
-def start_worker_server() -> None:
+def names_a_fleet(source: str) -> bool:
+    """Whether a sweep's scenario argument (a packaged name or a file) is a fleet's, by a look at its text (a
+    ``[[cameras]]`` table) without reading it as a scenario: only the fork server's preload depends on it."""
+    from pathlib import Path
+
+    here = Path(__file__).resolve().parent / "scenarios"
+    for path in (here / "fleets" / f"{source}.toml", Path(source)):
+        try:
+            if path.is_file() and path.stat().st_size <= 1 << 20:
+                return any(line.strip().startswith("[[cameras]]") for line in path.read_text("utf-8").splitlines())
+        except (OSError, UnicodeDecodeError, ValueError):
+            return False
+    return False
+
+
+def start_worker_server(fleet: bool = False) -> None:
     """Start the fork server now (it preloads while the caller prepares the sweep); no-op without one."""
-    ctx = worker_context()
+    ctx = worker_context(fleet)
     if ctx.get_start_method() == "forkserver":
         from multiprocessing import forkserver
 

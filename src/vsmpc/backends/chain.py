@@ -55,12 +55,8 @@ breakpoint the crossing passes: O((N + P) log N) per axis for P passes in all. O
 problems P ≈ 1.5 N at N = 200 … 1600, so O(N log N); P grows only when the unconstrained optimum
 jumps far beyond the rate bounds between stages (f alternating by ±1e7 with h = 6 gives P ≈ N²/2,
 still 4x faster than the sorted form, O(N²), whose stage scans every breakpoint of the reachable set).
-Measured (``benchmarks/bench_chain.py``, dp_axis alone, paper problems, 2-core shared machine,
-medians, side by side): 1.9 / 23 / 41 / 181 µs at N = 22 / 200 / 400 / 1600 against the sorted
-form's 3.2 / 279 / 1199 / 18390 µs; growth exponent over N = 200 … 1600 1.00 (1.08–1.15 on its
-synthetic problems; the sorted form's 2.0). Whole MPC steps of the paper's scenario
-(``MPCController.plan``): 17 µs at N = 22, 51 µs at N = 200, 0.10 ms at N = 400, 0.38 ms at
-N = 1600 (the sorted form: 15 µs, 0.63 ms, 2.4 ms, 36 ms).
+Its times against the sorted form's, and how they grow in N: ``benchmarks/bench_chain.py`` and
+docs/results/performance.md (section "The chain DP in heap form").
 
 Compilation. The solver is compiled by numba through :func:`vsmpc.compiled.bare_jit` (it allocates nothing, so it
 runs without numba's reference counts, which its helpers' array arguments made most of its time), its machine code

@@ -186,7 +186,7 @@ def run_sweep(
         from vsmpc.validation import check_workers
 
         check_workers(workers)  # at most 4 per core and what the memory holds, before any process starts
-        start_worker_server()
+        start_worker_server(fleet=isinstance(sweep.scenario, FleetScenario))
     tasks = sweep.tasks()  # validates every cell before anything is written
     if engine != "auto":
         tasks = [dataclasses.replace(t, engine=engine) for t in tasks]

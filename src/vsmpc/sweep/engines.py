@@ -199,7 +199,7 @@ class LocalPool:
         from collections import deque
         from multiprocessing.connection import wait as wait_ready
 
-        ctx = worker_context()
+        ctx = worker_context(fleet=any(isinstance(t.scenario, FleetScenario) for t in tasks))
         queue = deque(tasks)
         size = batch_size(len(queue), self.workers)
         crashes: dict[tuple[str, int], int] = {}
