@@ -51,6 +51,7 @@ from vsmpc.engine.policies import (
     search_walk,
 )
 from vsmpc.engine.state import I_LA, I_S_NCELLS, I_S_TARGET, N_ISTATE, VIOLATION_FLAG, VIOLATION_TOL
+from vsmpc.limits import FORCED_TABLE_BYTES
 
 FloatArray = NDArray[np.float64]
 
@@ -220,16 +221,12 @@ class CompiledFleet:
         return True
 
 
-FORCED_TABLE_BYTES = 64 * 2**20
-"""Largest table of the robots' forced predictions a compiled fleet loop keeps [bytes] (:func:`_forced_table`)."""
-
-
 def _forced_table(desired: FloatArray, steps: int, horizon: int, mpc: tuple) -> FloatArray:
     """The forced part of the robots' operator prediction at every step k of a run, (K, N, N_r, 2)
     (:func:`~vsmpc.engine.kernels.forced_prediction` of the desired window at k): it depends on the desired
     paths alone, so every run of the loop shares it, and a step adds only the robots' models
     (:func:`~vsmpc.engine.kernels.start_prediction`, the same sum as the whole prediction). Empty (each step
-    computes it) with the recursion, or past :data:`FORCED_TABLE_BYTES`."""
+    computes it) with the recursion, or past :data:`vsmpc.limits.FORCED_TABLE_BYTES`."""
     operator, ops, groups = mpc[4], mpc[5], mpc[7]
     nr = desired.shape[1]
     if not operator or steps * horizon * nr * 2 * 8 > FORCED_TABLE_BYTES:

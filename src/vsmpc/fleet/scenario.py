@@ -21,7 +21,7 @@ from dataclasses import dataclass, replace
 from typing import Any
 
 from vsmpc.errors import InputError
-from vsmpc.limits import MEMORY_LIMIT, SOLVER_BYTES_PER_N2
+from vsmpc.limits import FORCED_TABLE_BYTES, MEMORY_LIMIT, SOLVER_BYTES_PER_N2
 from vsmpc.scenario import Camera, Scenario, Sensor, Vec2
 
 MAX_CAMERAS = 64
@@ -232,9 +232,10 @@ def fleet_horizon(fleet: FleetScenario) -> int:
 def fleet_run_memory(fleet: FleetScenario, steps: int, horizon: int, solver: str = "dp") -> int:
     """Estimated peak memory of one fleet run [bytes]: its log (the arrays of :mod:`vsmpc.fleet.loop`, each
     step's kept twice: the loop's and the returned log's), its noise (drawn with a copy of each block), the
-    desired and nominal paths, and each camera's MPC per landmark (:func:`vsmpc.validation.run_memory`'s
-    solver term). A camera's own check (:func:`~vsmpc.validation.check_runnable` of its view) counts one
-    camera; this one counts them all."""
+    desired and nominal paths, the compiled loop's table of forced predictions (at most
+    :data:`vsmpc.limits.FORCED_TABLE_BYTES`), and each camera's MPC per landmark
+    (:func:`vsmpc.validation.run_memory`'s solver term). A camera's own check
+    (:func:`~vsmpc.validation.check_runnable` of its view) counts one camera; this one counts them all."""
     nc, nr, nl = fleet.n_cameras, fleet.n_robots, fleet.n_landmarks
     log = 8 * (  # floats, ints and bools (counted as 8 bytes: an upper bound) per step
         3 * 2 * nc  # cameras, cameras_model, u_cameras
@@ -248,7 +249,8 @@ def fleet_run_memory(fleet: FleetScenario, steps: int, horizon: int, solver: str
     noise = 8 * 2 * (nc + nr + nc * (nr + 1) + nc * nl)
     paths = 2 * 8 * 2 * nr
     solver_bytes = SOLVER_BYTES_PER_N2.get(solver, 800) * horizon**2 + 400 * horizon
-    return 2 * log * steps + 3 * noise * steps + paths * (steps + horizon) + nc * nl * solver_bytes
+    forced = min(8 * 2 * nr * horizon * steps, FORCED_TABLE_BYTES)
+    return 2 * log * steps + 3 * noise * steps + paths * (steps + horizon) + nc * nl * solver_bytes + forced
 
 
 def check_fleet_memory(fleet: FleetScenario, steps: int, horizon: int, solver: str = "dp") -> None:
