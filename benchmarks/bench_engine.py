@@ -34,7 +34,7 @@ from vsmpc.backends.dp import _lean_step
 from vsmpc.compiled import monotonic_ns
 from vsmpc.controllers import MPCController
 from vsmpc.engine import _mpc_const
-from vsmpc.engine.kernels import predict_point_robots
+from vsmpc.engine.prediction import predict_point_robots
 from vsmpc.solution import Status
 
 CASES = ((22, 2), (200, 1), (200, 2), (200, 50), (400, 2), (800, 2), (1600, 2))

@@ -13,8 +13,8 @@ from vsmpc import kernel_cache
 from vsmpc.backends import chain, dp
 from vsmpc.compiled import NUMBA_ERROR, bare_jit, jit
 from vsmpc.controllers import routes
-from vsmpc.engine import kernels, policies
-from vsmpc.fleet import engine
+from vsmpc.engine import policies, prediction
+from vsmpc.fleet import kernels as fleet_kernels
 
 pytestmark = pytest.mark.skipif(NUMBA_ERROR is not None, reason="numba is a dependency; these test its kernels")
 
@@ -86,7 +86,8 @@ def test_bare_and_counted_entries_of_one_kernel_are_kept_apart() -> None:
         dp._lean_step,
         dp._lean_solve,
         dp._box,
-        kernels.start_prediction,
+        dp.cuts,
+        prediction.start_prediction,
         routes.legs_into,
         routes.evaluate_orders,
         routes.orders_into,
@@ -98,10 +99,10 @@ def test_bare_and_counted_entries_of_one_kernel_are_kept_apart() -> None:
         policies.lookahead_choose,
         policies.search_step,
         policies.search_walk,
-        engine._shared_parts,
-        engine._shared_lean_step,
-        engine._views,
-        engine._observe,
+        fleet_kernels._shared_parts,
+        fleet_kernels._shared_lean_step,
+        fleet_kernels._views,
+        fleet_kernels._observe,
     ],
     ids=lambda k: k.py_func.__qualname__,
 )

@@ -22,7 +22,7 @@ MEMORY_LIMIT = 4 * 2**30
 matrices. Past it a run is refused before it starts (a 2-core, 24 GiB machine runs two at once)."""
 FORCED_TABLE_BYTES = 64 * 2**20
 """Largest table of the robots' forced predictions a compiled fleet loop keeps [bytes]
-(:func:`vsmpc.fleet.engine._forced_table`; past it each step computes them)."""
+(``vsmpc.fleet.engine._forced_table``; past it each step computes them)."""
 SOLVER_BYTES_PER_N2 = {"qp": 800, "cobyla": 100, "dp": 0, "baseline": 0}
 """The backends' dense matrices per N² (DAQP: four workspaces of (3N)×(5N) and (3N)²)."""
 

@@ -105,13 +105,16 @@ def _lean_step(
                     o_lo = max(o_lo, b_lo)
                     o_hi = min(o_hi, b_hi)
             olo[ax, t], ohi[ax, t] = o_lo, o_hi
-            # a non-selected box matters only where it cuts the camera's reachable set
-            if o_lo > c0[ax] + tau * (t + 1.0) * u_min[ax] or o_hi < c0[ax] + tau * (t + 1.0) * u_max[ax]:
-                if ax == 0:
-                    active_x = True
-                else:
-                    active_y = True
+            if cuts(o_lo, o_hi, c0[ax], tau, t, u_min[ax], u_max[ax]):
+                active_x, active_y = active_x or ax == 0, active_y or ax == 1
     return _lean_solve(pred, selected, c0, vec, num, ws, work, u, active_x, active_y, pred_sq)
+
+
+@bare_jit
+def cuts(o_lo: float, o_hi: float, c0: float, tau: float, t: int, u_min: float, u_max: float) -> bool:
+    """Whether the non-selected boxes' intersection [o_lo, o_hi] at step t cuts the camera's reachable set from
+    c0 on this axis (else it does not matter there)."""
+    return o_lo > c0 + tau * (t + 1.0) * u_min or o_hi < c0 + tau * (t + 1.0) * u_max
 
 
 @bare_jit

@@ -22,9 +22,10 @@ from __future__ import annotations
 import numpy as np
 
 from vsmpc.backends.dp import _lean_step
-from vsmpc.compiled import bare_jit, jit, monotonic_ns, point_prediction
+from vsmpc.compiled import jit, monotonic_ns
 from vsmpc.engine.observation import kalman_publish, observe
 from vsmpc.engine.policies import greedy, lookahead, lookahead_workspace, rule_20, search_offset
+from vsmpc.engine.prediction import predict_point_robots
 from vsmpc.engine.state import (
     FULL_SPEED,
     GREEDY,
@@ -42,67 +43,6 @@ from vsmpc.engine.state import (
 
 
 # ----------------------------------------------------------------------------------------------- the MPC
-@jit
-def predict_point_robots(
-    rm: FloatArray,
-    window: FloatArray,
-    gains: FloatArray,
-    tau: float,
-    operator: bool,
-    ops: FloatArray,
-    powers: FloatArray,
-    groups: IntArray,
-    out: FloatArray,
-) -> None:
-    """:class:`vsmpc.models.robot.point.PointPredictor`: the closed-form operator of each gain group (a BLAS
-    product, the same shapes as the Python predictor: :func:`forced_prediction`, then
-    :func:`start_prediction`), or the compiled recursion."""
-    if not operator:
-        point_prediction(rm, window, gains, tau, out)
-        return
-    forced_prediction(window, ops, groups, out)
-    start_prediction(rm, out, powers, groups, out)
-
-
-@jit
-def forced_prediction(window: FloatArray, ops: FloatArray, groups: IntArray, out: FloatArray) -> None:
-    """The part of the operator's prediction that the desired positions ``window`` (N, N_r, 2) alone set (each
-    gain group's BLAS product of its operator with its robots' window) into ``out`` (N, N_r, 2): the same for
-    every run of a scenario, so a loop may compute it once a step k (:func:`start_prediction` adds the rest)."""
-    n, nr = window.shape[0], window.shape[1]
-    n_groups = ops.shape[0]
-    if n_groups == 1:
-        forced = np.dot(ops[0], window.reshape(n, nr * 2))
-        for t in range(n):
-            for i in range(nr):
-                for ax in range(2):
-                    out[t, i, ax] = forced[t, i * 2 + ax]
-        return
-    for g in range(n_groups):
-        members = np.nonzero(groups == g)[0]
-        size = members.size
-        w = np.empty((n, size, 2))
-        for t in range(n):
-            for q in range(size):
-                for ax in range(2):
-                    w[t, q, ax] = window[t, members[q], ax]
-        forced = np.dot(ops[g], w.reshape(n, size * 2))
-        for t in range(n):
-            for q in range(size):
-                for ax in range(2):
-                    out[t, members[q], ax] = forced[t, q * 2 + ax]
-
-
-@bare_jit
-def start_prediction(rm: FloatArray, forced: FloatArray, powers: FloatArray, groups: IntArray, out: FloatArray) -> None:
-    """The operator's prediction from its forced part (:func:`forced_prediction`, (N, N_r, 2)) and the robots'
-    models r_im(t_k) ``rm``: forced + A_g^t r_im, per gain group g (``out`` may be ``forced`` itself)."""
-    for t in range(forced.shape[0]):
-        for i in range(forced.shape[1]):
-            for ax in range(2):
-                out[t, i, ax] = forced[t, i, ax] + powers[groups[i], t] * rm[i, ax]
-
-
 @jit
 def full_speed(
     target: int,
