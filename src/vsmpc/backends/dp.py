@@ -176,7 +176,8 @@ def _lean_solve(
             objective += 0.5 * h * x * x + f[ax, t] * x
             violation += max(lo[ax, t] - x, 0.0) + max(x - hi[ax, t], 0.0)
             # x inside the δ⁺ intersection [lo', hi'] (the maximum and minimum of the same bounds) is inside every
-            # non-selected box: each of their terms is +0.0 and adds nothing, so the loop is skipped (same sum)
+            # non-selected box: each of their terms is a zero (±0.0), which leaves a sum ≥ +0.0 as it is, so the
+            # loop is skipped (the same sum bit for bit)
             if active and not (olo[ax, t] <= x <= ohi[ax, t]):
                 for j in range(nt):
                     if j != selected:
