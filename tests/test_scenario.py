@@ -149,7 +149,7 @@ def test_a_trajectory_built_in_code_is_validated():
         _paper_with(trajectory=bad)
 
 
-from hypothesis import given, settings  # noqa: E402
+from hypothesis import example, given, settings  # noqa: E402
 from hypothesis import strategies as st  # noqa: E402
 
 from vsmpc.scenario import MAX_SPEED, MIN_SIGMA  # noqa: E402
@@ -157,6 +157,7 @@ from vsmpc.scenario import MAX_SPEED, MIN_SIGMA  # noqa: E402
 
 @settings(max_examples=150, deadline=None)
 @given(sigma=st.floats(allow_nan=True, allow_infinity=True), gain=st.floats(allow_nan=True, allow_infinity=True))
+@example(sigma=1.0, gain=5e-324)  # τ k rounds to 0 (found by hypothesis in the wheel's test run): refused
 def test_sigma_and_gain_are_accepted_iff_finite_and_in_range(sigma, gain):
     """σ_i ∈ [1e-9, 1e3] m/s, 0 < k_i < 2/τ (law (8) stable), everything else refused naming the field."""
     import math

@@ -277,6 +277,9 @@ def _check_fields(s: Scenario) -> None:
         gain = check_number(f"robots[{i}].gain", r.gain, positive=True)
         if gain * s.tau >= 2.0:  # the discrete law (8), r ← r + τ k (r* − r), diverges for τ k ≥ 2
             raise InputError(f"robots[{i}].gain", gain, f"must be < 2 / tau = {2.0 / s.tau:g} (law (8) diverges)")
+        if not gain * s.tau > 0.0:  # a gain so small that τ k rounds to 0: law (8) would not pull at all
+            why = f"is too small: tau * gain = {gain * s.tau:g} (law (8) needs > 0)"
+            raise InputError(f"robots[{i}].gain", gain, why)
 
 
 def check_models(s: Scenario) -> None:
