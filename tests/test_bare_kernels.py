@@ -97,6 +97,7 @@ def test_bare_and_counted_entries_of_one_kernel_are_kept_apart() -> None:
         policies.viewpoints,
         policies.lookahead,
         policies.lookahead_choose,
+        policies.deadlines,
         policies.search_step,
         policies.search_walk,
         fleet_kernels._shared_parts,

@@ -37,11 +37,7 @@ _F = TypeVar("_F", bound=Callable[..., Any])
 
 def jit(fn: _F) -> _F:
     """numba's ``njit``, its compiled code kept in :mod:`vsmpc.kernel_cache`; without numba the plain function."""
-    if _numba is None:
-        return fn
-    dispatcher = _numba.njit(cache=False)(fn)
-    dispatcher._cache = kernel_cache(fn)
-    return dispatcher
+    return _compile(fn, bare=False)
 
 
 def bare_jit(fn: _F) -> _F:
@@ -53,10 +49,14 @@ def bare_jit(fn: _F) -> _F:
     most of its time (``benchmarks/bench_chain.py``). The arithmetic is the same instruction for instruction
     (no fast-math either way), so the results are the same bit for bit. A bare kernel may call only bare kernels
     and cannot create an array (numba refuses to compile it)."""
+    return _compile(fn, bare=True)
+
+
+def _compile(fn: _F, bare: bool) -> _F:
     if _numba is None:
         return fn
-    dispatcher = _numba.njit(cache=False, _nrt=False)(fn)
-    dispatcher._cache = kernel_cache(fn, bare=True)
+    dispatcher = _numba.njit(cache=False, _nrt=not bare)(fn)
+    dispatcher._cache = kernel_cache(fn, bare=bare)
     return dispatcher
 
 

@@ -38,7 +38,7 @@ def names_a_fleet(source: str) -> bool:
     ``[[cameras]]`` table) without reading it as a scenario: only the fork server's preload depends on it."""
     from pathlib import Path
 
-    here = Path(__file__).resolve().parent / "scenarios"
+    here = Path(__file__).resolve().parent / "scenarios"  # vsmpc.outputs.PACKAGED, not imported: see above
     for path in (here / "fleets" / f"{source}.toml", Path(source)):
         try:
             if path.is_file() and path.stat().st_size <= 1 << 20:

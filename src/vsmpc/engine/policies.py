@@ -85,6 +85,13 @@ def lookahead_workspace(targets: int, perms: IntArray) -> tuple[FloatArray, Floa
 
 
 @bare_jit
+def deadlines(alpha: float, p: FloatArray, p_max: FloatArray, growth: FloatArray, out: FloatArray) -> None:
+    """Each target's steps until its uncertainty reaches ``alpha`` p_max, (α p_max − p) / growth, into ``out``."""
+    for j in range(p.size):
+        out[j] = (alpha * p_max[j] - p[j]) / growth[j]
+
+
+@bare_jit
 def lookahead_choose(
     current: int,
     alpha: float,
@@ -104,8 +111,7 @@ def lookahead_choose(
     """:meth:`vsmpc.controllers.lookahead.LookaheadSelection._choose` (``current`` −1 for none), its deadlines
     into ``deadline`` (n,), its orders into ``orders`` (:func:`~vsmpc.controllers.routes.orders_into`)."""
     n = p.size
-    for j in range(n):
-        deadline[j] = (alpha * p_max[j] - p[j]) / growth[j]
+    deadlines(alpha, p, p_max, growth, deadline)
     count = _orders_into(deadline, current, perms, counts, urgent, work, orders)
     m = n - 1 if current >= 0 else n
     best_stay, best, feasible = _evaluate(deadline, first, between, orders[:count, :m])
@@ -151,8 +157,7 @@ def lookahead(
         viewpoints(views, rm, places)  # a search for it: its steps in the budget
         _legs_into(cm, places, half_view, step_length, settle, first, between)
         left = (istate[I_S_NCELLS] - istate[I_S_INDEX]) * cell_steps
-        for j in range(n):
-            deadline[j] = (1.0 * p_max[j] - p[j]) / growth[j]
+        deadlines(1.0, p, p_max, growth, deadline)
         choice = _search_budget_into(
             current, left, deadline, first, between, perms, counts, urgent, vec[2:], mat[1], work, orders
         )

@@ -126,9 +126,9 @@ class CompiledFleet:
         self.select = (views, half, step_length, s_half, cell, after, reach, learn, share, share_n, *la)
         import numba
 
-        self._no_cells = np.zeros((1, 2))
-        self._cells = numba.typed.List([self._no_cells for _ in range(nc)])
-        """Each camera's search cells (a kernel's table, replaced when a search phase starts)."""
+        self._cells = numba.typed.List([np.zeros((1, 2)) for _ in range(nc)])
+        """Each camera's search cells (a kernel's table, written when a search phase starts and read only during
+        one: a run starts none, so no run reads another's)."""
 
     def run(self, progress: Any = None, chunk: int | None = None) -> bool:
         """Run the loop's whole run from its observed start (step 0) into its log, ``chunk`` steps a call of the
@@ -144,9 +144,6 @@ class CompiledFleet:
         istate[:, I_S_NCELLS] = -1
         istate[:, I_S_TARGET] = -1  # no search target yet (Search.target None)
         fstate = np.zeros((nc, 4))
-        cells = self._cells
-        for c in range(nc):
-            cells[c] = self._no_cells
         state = (
             w.cameras.copy(),
             w.robots.copy(),
@@ -176,8 +173,8 @@ class CompiledFleet:
         k = 0
         while k < k_steps:
             end = min(k_steps, k + chunk)
-            failed = run_steps(k, end, k_steps, self.code, self.search_on, istate, fstate, cells, state, noise,
-                          self.consts, self.select, self.mpc, self._forced, log)  # fmt: skip
+            failed = run_steps(k, end, k_steps, self.code, self.search_on, istate, fstate, self._cells, state,
+                               noise, self.consts, self.select, self.mpc, self._forced, log)  # fmt: skip
             if failed >= 0:
                 return False
             if progress is not None:

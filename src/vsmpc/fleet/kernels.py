@@ -34,17 +34,9 @@ from vsmpc.backends.dp import (
     cuts,
 )
 from vsmpc.compiled import bare_jit, jit, monotonic_ns
-from vsmpc.engine.policies import (
-    NEW_TABLE,
-    _viewpoint,
-    lookahead,
-    lookahead_workspace,
-    search_step,
-    search_table,
-    search_walk,
-)
+from vsmpc.engine.policies import lookahead, lookahead_workspace, search_offset
 from vsmpc.engine.prediction import forced_prediction, predict_point_robots, start_prediction
-from vsmpc.engine.state import I_S_NCELLS, VIOLATION_FLAG, VIOLATION_TOL
+from vsmpc.engine.state import I_S_NCELLS, I_S_PHASES, VIOLATION_FLAG, VIOLATION_TOL
 
 FloatArray = NDArray[np.float64]
 
@@ -277,6 +269,28 @@ def _in_turn(code: int, unc: Any, pred: Any, thr: Any, chosen: Any) -> None:
 
 
 @jit
+def _predict(
+    k: int,
+    rm: FloatArray,
+    forced: FloatArray,
+    desired: FloatArray,
+    gains: FloatArray,
+    tau: float,
+    operator: bool,
+    ops: FloatArray,
+    powers: FloatArray,
+    groups: Any,
+    out: FloatArray,
+) -> None:
+    """The robots' predictions over the horizon from step k and their models ``rm`` into ``out``: from the kept
+    forced part of step k (:func:`forced_windows`) where the loop keeps them, else computed whole."""
+    if forced.shape[0]:
+        start_prediction(rm, forced[k], powers, groups, out)
+    else:
+        predict_point_robots(rm, desired[k : k + out.shape[0]], gains, tau, operator, ops, powers, groups, out)
+
+
+@jit
 def run_steps(
     k0: int,
     k_end: int,
@@ -378,16 +392,15 @@ def run_steps(
                 t_seen, t_rm, t_p, t = sh_seen[c, :m], sh_rm[c, : m - 1], sh_p[c, :m], local[c]
             else:
                 t_seen, t_rm, t_p, t = seen[c], rm, unc[c], chosen[c]
-            view = views[c, landmark[c]]
-            table = cells[c] if istate[c, I_S_NCELLS] >= 0 else no_cells  # (the list is read only in a phase)
-            status = search_step(
-                istate[c], fstate[c], table, t_seen, cm[c], t_rm, t_p, t, view, s_half[c], cell[c], after, learn,
-                offset,
+            # the list's table is read only during a phase and written only when one starts (a new table)
+            table = cells[c] if istate[c, I_S_NCELLS] >= 0 else no_cells
+            phases = istate[c, I_S_PHASES]
+            found, table = search_offset(
+                istate[c], fstate[c], table, t_seen, cm[c], t_rm, t_p, t, views[c, landmark[c]], s_half[c], cell[c],
+                after, reach, learn, offset,
             )  # fmt: skip
-            found = status == 1
-            if status == NEW_TABLE:  # a search phase starts: its table of cells
-                cells[c] = search_table(istate[c], fstate[c], t_p, t, cell[c], reach, learn)
-                found = search_walk(istate[c], cells[c], cm[c], _viewpoint(view, t_rm, t), s_half[c], offset)
+            if istate[c, I_S_PHASES] != phases:
+                cells[c] = table
             searching[c] = found
             if found:
                 offsets[c, 0], offsets[c, 1] = offset[0], offset[1]
@@ -401,12 +414,7 @@ def run_steps(
                 c0 = cm[c] - offsets[c]
             if not searching[c] or j == 0:
                 if not have_shared:
-                    if forced.shape[0]:
-                        start_prediction(rm, forced[k], powers, groups, shared)
-                    else:
-                        predict_point_robots(
-                            rm, desired[k : k + horizon], gains, tau, operator, ops, powers, groups, shared
-                        )
+                    _predict(k, rm, forced, desired, gains, tau, operator, ops, powers, groups, shared)
                     finite = _shared_parts(shared, vec[0, 0], num[0, 0], totals, ext, idx)
                     have_shared = True
                 robots_pred = shared
@@ -416,10 +424,7 @@ def run_steps(
                         r0[i, ax] = rm[i, ax]
                 for ax in range(2):
                     r0[j - 1, ax] += offsets[c, ax]
-                if forced.shape[0]:
-                    start_prediction(r0, forced[k], powers, groups, own)
-                else:
-                    predict_point_robots(r0, desired[k : k + horizon], gains, tau, operator, ops, powers, groups, own)
+                _predict(k, r0, forced, desired, gains, tau, operator, ops, powers, groups, own)
                 robots_pred = own
             start = monotonic_ns()
             if robots_pred is shared and same_boxes[c, lm] and finite:  # the shared parts hold
